@@ -1,0 +1,262 @@
+"""Polynomial coefficients by corrected SPH and by moving least squares (paper 2.4, 3.1; SPEC 3.4).
+
+The local polynomial of particle i (eq. 11, degree 2) is
+
+    Q_i(r) = Q_i + sum_{m=1..5} C_m B_m((r - r_i) / h_s),   B = (xi, zeta, xi^2, zeta^2, xi zeta)
+
+in the stencil's scaled coordinates xi = x / h_s (SPEC 3.3: keeps the systems well conditioned as
+dx -> 0). The constant is fixed to the particle's own value Q_i, as in eq. (21).
+
+Corrected SPH, reduced form (default): with the test functions psi = (W_x, W_z, W_xx, W_zz, W_xz)
+of the kernel with smoothing length h_s, for k = 1..5 (eqs. 17-19 carried to second order)
+
+    sum_j V_j psi_k(r_ij) (f_j - f_i) = sum_m C_m sum_j V_j psi_k(r_ij) B_m(r_ij),
+
+a 5x5 system per particle and stencil, solved here by Gauss-Jordan elimination with partial
+pivoting (the explicit inverse also gives the 1-norm reciprocal condition number). The full form
+adds psi_0 = W and the unknown constant C_0 (6x6); C_0 is then discarded, the constant stays f_i.
+Test functions are used in the scaled variable (h_s = 1): a constant factor per row of the system
+changes nothing in its solution.
+
+MLS: minimise sum_j w_j (f_j - f_i - sum_m C_m B_m(r_ij))^2 by the SVD of the weighted design
+matrix sqrt(w_j) B_m(r_ij) (Numerical Recipes 15.4, as the paper did), with w_j = W(r_ij, h_s)
+(default) or w_j = 1. The reciprocal condition number reported is s_min / s_max.
+
+Here r_ij = r_j - r_i.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernel import d2w_dr2, dw_dr_over_r, w
+from .neighbours import pair_vector
+
+#: number of polynomial coefficients (degree 2 in 2-D, constant excluded)
+NCOEF = 5
+
+FIT_CSPH = 0
+FIT_MLS = 1
+FIT_CODES = {"csph": FIT_CSPH, "mls": FIT_MLS}
+
+FORM_REDUCED = 0
+FORM_FULL = 1
+FORM_CODES = {"reduced": FORM_REDUCED, "full": FORM_FULL}
+
+WEIGHT_KERNEL = 0
+WEIGHT_UNIFORM = 1
+WEIGHT_CODES = {"kernel": WEIGHT_KERNEL, "uniform": WEIGHT_UNIFORM}
+
+#: a stencil needs at least twice as many particles as unknowns (SPEC 3.3)
+MIN_STENCIL = 2 * NCOEF
+#: systems with a smaller reciprocal condition number count as failed
+RCOND_MIN = 1e-12
+
+
+@njit(cache=True, inline="always")
+def basis(xi: float, zeta: float, B: np.ndarray, off: int) -> None:
+    """Write B_1..B_5 = (xi, zeta, xi^2, zeta^2, xi zeta) into B[off:off+5]."""
+    B[off] = xi
+    B[off + 1] = zeta
+    B[off + 2] = xi * xi
+    B[off + 3] = zeta * zeta
+    B[off + 4] = xi * zeta
+
+
+@njit(cache=True, inline="always")
+def evaluate(C: np.ndarray, xi: float, zeta: float) -> float:
+    """sum_m C_m B_m(xi, zeta) for one coefficient row C (length 5)."""
+    return C[0] * xi + C[1] * zeta + C[2] * xi * xi + C[3] * zeta * zeta + C[4] * xi * zeta
+
+
+@njit(cache=True, inline="always")
+def test_functions(xi: float, zeta: float, full: bool, psi: np.ndarray) -> None:
+    """Corrected-SPH test functions at the scaled pair vector (xi, zeta), h_s = 1.
+
+    Reduced: psi = (W_x, W_z, W_xx, W_zz, W_xz); full: (W, W_x, W_z, W_xx, W_zz, W_xz).
+    Derivatives are taken with respect to r_j (the sign convention is irrelevant: both sides of
+    the system carry the same psi_k).
+    """
+    r = math.sqrt(xi * xi + zeta * zeta)
+    f1 = dw_dr_over_r(r, 1.0)
+    o = 0
+    if full:
+        psi[0] = w(r, 1.0)
+        o = 1
+    psi[o] = f1 * xi
+    psi[o + 1] = f1 * zeta
+    if r == 0.0:
+        psi[o + 2] = f1
+        psi[o + 3] = f1
+        psi[o + 4] = 0.0
+    else:
+        f2 = d2w_dr2(r, 1.0)
+        ex = xi / r
+        ez = zeta / r
+        psi[o + 2] = f2 * ex * ex + f1 * (1.0 - ex * ex)
+        psi[o + 3] = f2 * ez * ez + f1 * (1.0 - ez * ez)
+        psi[o + 4] = (f2 - f1) * ex * ez
+
+
+@njit(cache=True)
+def solve_gj(
+    A: np.ndarray, b: np.ndarray, n: int, nrhs: int, inv: np.ndarray, x: np.ndarray
+) -> float:
+    """Solve A x = b (n x n, nrhs right-hand sides in b[:n, :nrhs]) by Gauss-Jordan inversion.
+
+    A is overwritten. Writes x[:n, :nrhs] and returns the 1-norm reciprocal condition number
+    1 / (|A|_1 |A^-1|_1), or 0.0 for an exactly singular pivot (x is then left undefined).
+    """
+    anorm = 0.0
+    for c in range(n):
+        s = 0.0
+        for r in range(n):
+            s += abs(A[r, c])
+        anorm = max(anorm, s)
+    for r in range(n):
+        for c in range(n):
+            inv[r, c] = 1.0 if r == c else 0.0
+    for c in range(n):
+        p = c
+        big = abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > big:
+                big = abs(A[r, c])
+                p = r
+        if big == 0.0 or anorm == 0.0:
+            return 0.0
+        if p != c:
+            for k in range(n):
+                A[c, k], A[p, k] = A[p, k], A[c, k]
+                inv[c, k], inv[p, k] = inv[p, k], inv[c, k]
+        d = 1.0 / A[c, c]
+        for k in range(n):
+            A[c, k] *= d
+            inv[c, k] *= d
+        for r in range(n):
+            if r != c:
+                f = A[r, c]
+                if f != 0.0:
+                    for k in range(n):
+                        A[r, k] -= f * A[c, k]
+                        inv[r, k] -= f * inv[c, k]
+    inorm = 0.0
+    for c in range(n):
+        s = 0.0
+        for r in range(n):
+            s += abs(inv[r, c])
+        inorm = max(inorm, s)
+    for r in range(n):
+        for q in range(nrhs):
+            s = 0.0
+            for k in range(n):
+                s += inv[r, k] * b[k, q]
+            x[r, q] = s
+    return 1.0 / (anorm * inorm)
+
+
+@njit(cache=True)
+def solve_svd(M: np.ndarray, rhs: np.ndarray, nrows: int, nrhs: int, x: np.ndarray) -> float:
+    """Least-squares solution of M[:nrows, :5] x = rhs[:nrows, :nrhs] by SVD.
+
+    Writes x[:5, :nrhs]; returns s_min / s_max (0.0 when the matrix is rank deficient).
+    """
+    U, s, Vt = np.linalg.svd(M[:nrows, :], full_matrices=False)
+    if s[0] == 0.0:
+        return 0.0
+    rc = s[NCOEF - 1] / s[0]
+    if rc == 0.0:
+        return 0.0
+    for q in range(nrhs):
+        for m in range(NCOEF):
+            x[m, q] = 0.0
+        for k in range(NCOEF):
+            t = 0.0
+            for r in range(nrows):
+                t += U[r, k] * rhs[r, q]
+            t /= s[k]
+            for m in range(NCOEF):
+                x[m, q] += Vt[k, m] * t
+    return rc
+
+
+@njit(cache=True, parallel=True)
+def fit_neighbourhood(x, z, V, f, start, idx, nquery, h, Lx, Lz, method, form, weight, C, rcond):
+    """One polynomial per query particle from all of its listed neighbours.
+
+    The reconstruction study's fit (paper 3.1): a single stencil, the whole neighbour row, with
+    kernel smoothing length ``h`` (the kernel support 2h should equal the search radius).
+
+    Parameters
+    ----------
+    x, z, V : (n,) positions and volumes; f : (n, ncomp) data.
+    start, idx : CSR neighbour rows of particles 0..nquery-1.
+    method : FIT_CSPH or FIT_MLS; form : FORM_REDUCED/FULL (csph); weight : WEIGHT_* (mls).
+    C : (nquery, ncomp, 5) output coefficients in the scaled basis xi = x / h.
+    rcond : (nquery,) output reciprocal condition number (0 where the fit failed).
+    """
+    ncomp = f.shape[1]
+    full = form == FORM_FULL
+    nsys = NCOEF + 1 if full else NCOEF
+    for i in prange(nquery):
+        A = np.zeros((nsys, nsys))
+        b = np.zeros((nsys, ncomp))
+        inv = np.empty((nsys, nsys))
+        sol = np.empty((nsys, ncomp))
+        psi = np.empty(nsys)
+        B = np.empty(nsys)
+        nrow = start[i + 1] - start[i]
+        if nrow < MIN_STENCIL:
+            rcond[i] = 0.0
+            C[i, :, :] = 0.0
+            continue
+        if method == FIT_CSPH:
+            for s in range(start[i], start[i + 1]):
+                j = idx[s]
+                dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+                xi = dx / h
+                ze = dz / h
+                test_functions(xi, ze, full, psi)
+                if full:
+                    B[0] = 1.0
+                    basis(xi, ze, B, 1)
+                else:
+                    basis(xi, ze, B, 0)
+                for k in range(nsys):
+                    vp = V[j] * psi[k]
+                    for m in range(nsys):
+                        A[k, m] += vp * B[m]
+                    for q in range(ncomp):
+                        b[k, q] += vp * (f[j, q] - f[i, q])
+            rc = solve_gj(A, b, nsys, ncomp, inv, sol)
+            o = 1 if full else 0
+            for q in range(ncomp):
+                for m in range(NCOEF):
+                    C[i, q, m] = sol[o + m, q]
+        else:
+            M = np.empty((nrow, NCOEF))
+            rhs = np.empty((nrow, ncomp))
+            for r in range(nrow):
+                j = idx[start[i] + r]
+                dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+                xi = dx / h
+                ze = dz / h
+                sw = 1.0
+                if weight == WEIGHT_KERNEL:
+                    sw = math.sqrt(w(math.sqrt(xi * xi + ze * ze), 1.0))
+                basis(xi, ze, B, 0)
+                for m in range(NCOEF):
+                    M[r, m] = sw * B[m]
+                for q in range(ncomp):
+                    rhs[r, q] = sw * (f[j, q] - f[i, q])
+            rc = solve_svd(M, rhs, nrow, ncomp, sol)
+            for q in range(ncomp):
+                for m in range(NCOEF):
+                    C[i, q, m] = sol[m, q]
+        if rc < RCOND_MIN:
+            rc = 0.0
+            C[i, :, :] = 0.0
+        rcond[i] = rc

@@ -1,0 +1,109 @@
+"""Cubic spline kernel in 2-D (Monaghan & Lattanzio 1985, as used by DualSPHysics).
+
+With q = r / h, support 2h and the 2-D normalisation aD = 10 / (7 pi h^2) (SPEC 1):
+
+    W(r)      = aD (1 - 1.5 q^2 + 0.75 q^3)        0 <= q <= 1
+              = aD / 4 (2 - q)^3                    1 <  q <= 2
+    dW/dr     = (aD/h) (-3 q + 2.25 q^2)            0 <= q <= 1
+              = -(aD/h) 0.75 (2 - q)^2              1 <  q <= 2
+    d2W/dr2   = (aD/h^2) (-3 + 4.5 q)               0 <= q <= 1
+              = (aD/h^2) 1.5 (2 - q)                1 <  q <= 2
+
+The gradient of W_ij with respect to r_i is (dW/dr) (r_i - r_j) / r and the Hessian of a radial
+kernel is W_ab = W'' e_a e_b + (W'/r) (delta_ab - e_a e_b). W'/r = (aD/h^2)(-3 + 2.25 q) is finite
+at r = 0, so the Hessian at the origin is (aD/h^2)(-3) delta_ab, the limit of both forms.
+
+All functions are scalar, ``@njit`` and inlined into the pair loops that call them.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+#: support radius in units of h
+SUPPORT = 2.0
+
+
+@njit(cache=True, inline="always")
+def alpha_d(h: float) -> float:
+    """2-D normalisation aD = 10 / (7 pi h^2)."""
+    return 10.0 / (7.0 * math.pi * h * h)
+
+
+@njit(cache=True, inline="always")
+def w(r: float, h: float) -> float:
+    """Kernel value W(r, h)."""
+    q = r / h
+    if q <= 1.0:
+        return alpha_d(h) * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+    if q <= 2.0:
+        t = 2.0 - q
+        return 0.25 * alpha_d(h) * t * t * t
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def dw_dr(r: float, h: float) -> float:
+    """Radial derivative dW/dr (<= 0)."""
+    q = r / h
+    if q <= 1.0:
+        return alpha_d(h) / h * (-3.0 * q + 2.25 * q * q)
+    if q <= 2.0:
+        t = 2.0 - q
+        return -0.75 * alpha_d(h) / h * t * t
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def dw_dr_over_r(r: float, h: float) -> float:
+    """(dW/dr) / r, finite at r = 0; the gradient is this times (r_i - r_j)."""
+    q = r / h
+    if q <= 1.0:
+        return alpha_d(h) / (h * h) * (-3.0 + 2.25 * q)
+    if q <= 2.0:
+        t = 2.0 - q
+        return -0.75 * alpha_d(h) / (h * h) * t * t / q
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def d2w_dr2(r: float, h: float) -> float:
+    """Second radial derivative d2W/dr2."""
+    q = r / h
+    if q <= 1.0:
+        return alpha_d(h) / (h * h) * (-3.0 + 4.5 * q)
+    if q <= 2.0:
+        return alpha_d(h) / (h * h) * 1.5 * (2.0 - q)
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def grad_w(dx: float, dz: float, h: float) -> tuple[float, float]:
+    """Gradient of W with respect to r_i for dx, dz = components of r_i - r_j."""
+    r = math.sqrt(dx * dx + dz * dz)
+    f = dw_dr_over_r(r, h)
+    return f * dx, f * dz
+
+
+@njit(cache=True, inline="always")
+def hessian_w(dx: float, dz: float, h: float) -> tuple[float, float, float]:
+    """Hessian (W_xx, W_zz, W_xz) of W(|d|) at d = (dx, dz).
+
+    W_ab = W'' e_a e_b + (W'/r)(delta_ab - e_a e_b); the Hessian is even in d, so the sign
+    convention of d does not matter.
+    """
+    r = math.sqrt(dx * dx + dz * dz)
+    f1 = dw_dr_over_r(r, h)
+    if r == 0.0:
+        # both terms tend to (aD/h^2)(-3) delta_ab
+        return f1, f1, 0.0
+    f2 = d2w_dr2(r, h)
+    ex = dx / r
+    ez = dz / r
+    return (
+        f2 * ex * ex + f1 * (1.0 - ex * ex),
+        f2 * ez * ez + f1 * (1.0 - ez * ez),
+        (f2 - f1) * ex * ez,
+    )

@@ -1,0 +1,291 @@
+"""Cell-linked-list neighbour search, open or periodic (SPEC 1).
+
+The result is a compressed-sparse-row list per query particle i (gather form: each row is
+written only by the thread that owns i):
+
+    start[i] : start[i + 1]   the slots of particle i's neighbours in ``idx``
+    idx[slot]                 index j of a neighbour, j != i, with |r_j - r_i| <= radius
+    ninner[i]                 the first ``ninner[i]`` slots of the row are the neighbours with
+                              |r_j - r_i| <= inner (the kernel support when the list is built at
+                              the WENO radius 4h); the rest of the row follows
+
+Only indices are stored (4 bytes a pair): pair vectors are recomputed on the fly with
+:func:`pair_vector`, which applies the minimum image in periodic directions. At R/dx = 160 with
+radius 4h this is about 65 MB for 16 million pairs.
+
+Cells are slightly larger than the radius (relative margin 1e-9) so that round-off in the cell
+index of a particle lying exactly on a cell edge can never hide a neighbour two cells away.
+A periodic direction with fewer than three cells is searched as one cell, which is exact as long
+as radius <= L/2 (checked).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+_CELL_MARGIN = 1.0 + 1e-9
+
+
+@dataclass(frozen=True)
+class Neighbours:
+    """CSR neighbour lists; see the module docstring."""
+
+    start: np.ndarray  # int64 (nquery + 1,)
+    idx: np.ndarray  # int32 (npairs,)
+    ninner: np.ndarray  # int64 (nquery,)
+    radius: float
+    inner: float
+    box: tuple[float, float]  # periodic lengths, 0 where open
+
+    @property
+    def nquery(self) -> int:
+        return self.start.shape[0] - 1
+
+    @property
+    def npairs(self) -> int:
+        return int(self.idx.shape[0])
+
+
+@njit(cache=True, inline="always")
+def pair_vector(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: float):
+    """r_j - r_i with the minimum image in each direction whose period L is > 0."""
+    dx = xj - xi
+    dz = zj - zi
+    if Lx > 0.0:
+        dx -= Lx * math.floor(dx / Lx + 0.5)
+    if Lz > 0.0:
+        dz -= Lz * math.floor(dz / Lz + 0.5)
+    return dx, dz
+
+
+@njit(cache=True)
+def _bin(x, z, x0, z0, cs_x, cs_z, ncx, ncz, periodic_x, periodic_z):
+    n = x.shape[0]
+    cell = np.empty(n, np.int64)
+    for p in range(n):
+        cx = int(math.floor((x[p] - x0) / cs_x))
+        cz = int(math.floor((z[p] - z0) / cs_z))
+        if periodic_x:
+            cx %= ncx
+        else:
+            cx = min(max(cx, 0), ncx - 1)
+        if periodic_z:
+            cz %= ncz
+        else:
+            cz = min(max(cz, 0), ncz - 1)
+        cell[p] = cx * ncz + cz
+    counts = np.zeros(ncx * ncz + 1, np.int64)
+    for p in range(n):
+        counts[cell[p] + 1] += 1
+    for c in range(ncx * ncz):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    order = np.empty(n, np.int64)
+    for p in range(n):
+        c = cell[p]
+        order[fill[c]] = p
+        fill[c] += 1
+    return cell, counts, order
+
+
+@njit(cache=True, inline="always")
+def _cell_range(c, nc, periodic):
+    """First and last neighbouring cell index (inclusive) along one direction."""
+    if nc < 3:
+        if periodic:
+            return 0, nc - 1
+        return max(c - 1, 0), min(c + 1, nc - 1)
+    if periodic:
+        return c - 1, c + 1
+    return max(c - 1, 0), min(c + 1, nc - 1)
+
+
+@njit(cache=True, parallel=True)
+def _search(
+    x,
+    z,
+    nquery,
+    cell,
+    cstart,
+    order,
+    ncx,
+    ncz,
+    periodic_x,
+    periodic_z,
+    Lx,
+    Lz,
+    radius,
+    inner,
+    count_only,
+    start,
+    idx,
+    ninner,
+):
+    r2 = radius * radius
+    in2 = inner * inner
+    counts = np.zeros(nquery, np.int64)
+    for i in prange(nquery):
+        ci = cell[i] // ncz
+        ki = cell[i] % ncz
+        xlo, xhi = _cell_range(ci, ncx, periodic_x)
+        zlo, zhi = _cell_range(ki, ncz, periodic_z)
+        front = 0
+        back = 0
+        if not count_only:
+            front = start[i]
+            back = start[i + 1]
+        nin = 0
+        nall = 0
+        for cxx in range(xlo, xhi + 1):
+            cx = cxx % ncx
+            for czz in range(zlo, zhi + 1):
+                cz = czz % ncz
+                c = cx * ncz + cz
+                for s in range(cstart[c], cstart[c + 1]):
+                    j = order[s]
+                    if j == i:
+                        continue
+                    dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+                    d2 = dx * dx + dz * dz
+                    if d2 <= r2:
+                        nall += 1
+                        if count_only:
+                            continue
+                        if d2 <= in2:
+                            idx[front] = j
+                            front += 1
+                            nin += 1
+                        else:
+                            back -= 1
+                            idx[back] = j
+        counts[i] = nall
+        if not count_only:
+            ninner[i] = nin
+    return counts
+
+
+def build_neighbours(
+    x: np.ndarray,
+    z: np.ndarray,
+    radius: float,
+    *,
+    inner: float | None = None,
+    nquery: int | None = None,
+    box: tuple[float, float] = (0.0, 0.0),
+    origin: tuple[float, float] = (0.0, 0.0),
+) -> Neighbours:
+    """Neighbours of particles ``0 .. nquery-1`` among all particles.
+
+    Parameters
+    ----------
+    x, z : (n,) float64 positions.
+    radius : search radius (pairs with |r_ij| <= radius are kept).
+    inner : radius of the leading part of each row (defaults to ``radius``).
+    nquery : number of leading particles to build rows for (default all): in the vortex only
+        fluid particles need rows, dummies only appear as neighbours.
+    box : periodic lengths (Lx, Lz); 0 for an open direction.
+    origin : lower corner of the periodic box (ignored in open directions).
+    """
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    n = x.shape[0]
+    if z.shape != (n,):
+        raise ValueError("x and z must have the same shape")
+    nquery = n if nquery is None else int(nquery)
+    if not 0 <= nquery <= n:
+        raise ValueError(f"nquery must be in [0, {n}], got {nquery}")
+    if not radius > 0.0:
+        raise ValueError(f"radius must be > 0, got {radius}")
+    inner = radius if inner is None else float(inner)
+    if not 0.0 <= inner <= radius:
+        raise ValueError(f"inner must be in [0, radius], got {inner}")
+    Lx, Lz = float(box[0]), float(box[1])
+    cs = radius * _CELL_MARGIN
+    geom = []
+    for L, o, p in ((Lx, origin[0], x), (Lz, origin[1], z)):
+        if L > 0.0:
+            if radius > 0.5 * L:
+                raise ValueError(f"radius {radius} exceeds half the period {L}")
+            nc = int(L // cs)
+            if nc < 3:
+                nc = 1
+            geom.append((float(o), L / nc, nc, True))
+        else:
+            lo = float(p.min()) if n else 0.0
+            hi = float(p.max()) if n else 0.0
+            # a sparse cloud in a wide box would make most cells empty: cap the cells per
+            # direction near 2 sqrt(n) by enlarging them (never below the radius)
+            cap = int(2.0 * math.sqrt(n)) + 2
+            cs_dir = max(cs, (hi - lo) / (cap - 1) * _CELL_MARGIN)
+            nc = int((hi - lo) // cs_dir) + 1
+            geom.append((lo, cs_dir, nc, False))
+    (x0, csx, ncx, px), (z0, csz, ncz, pz) = geom
+    cell, cstart, order = _bin(x, z, x0, z0, csx, csz, ncx, ncz, px, pz)
+    dummy_i64 = np.zeros(1, np.int64)
+    dummy_i32 = np.zeros(1, np.int32)
+    counts = _search(
+        x,
+        z,
+        nquery,
+        cell,
+        cstart,
+        order,
+        ncx,
+        ncz,
+        px,
+        pz,
+        Lx,
+        Lz,
+        radius,
+        inner,
+        True,
+        dummy_i64,
+        dummy_i32,
+        dummy_i64,
+    )
+    start = np.zeros(nquery + 1, np.int64)
+    np.cumsum(counts, out=start[1:])
+    idx = np.empty(int(start[-1]), np.int32)
+    ninner = np.zeros(nquery, np.int64)
+    _search(
+        x,
+        z,
+        nquery,
+        cell,
+        cstart,
+        order,
+        ncx,
+        ncz,
+        px,
+        pz,
+        Lx,
+        Lz,
+        radius,
+        inner,
+        False,
+        start,
+        idx,
+        ninner,
+    )
+    return Neighbours(start, idx, ninner, float(radius), inner, (Lx, Lz))
+
+
+def brute_force_neighbours(x, z, radius, *, nquery=None, box=(0.0, 0.0)) -> list[set[int]]:
+    """Oracle for tests: the set of neighbours of each query particle, O(n^2) in NumPy."""
+    n = len(x)
+    nquery = n if nquery is None else nquery
+    out = []
+    for i in range(nquery):
+        dx = x - x[i]
+        dz = z - z[i]
+        if box[0] > 0:
+            dx -= box[0] * np.floor(dx / box[0] + 0.5)
+        if box[1] > 0:
+            dz -= box[1] * np.floor(dz / box[1] + 0.5)
+        near = np.flatnonzero(dx * dx + dz * dz <= radius * radius)
+        out.append(set(int(j) for j in near if j != i))
+    return out

@@ -1,0 +1,1 @@
+"""One module per test case: its set-up, exact solution and diagnostics."""
