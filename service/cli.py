@@ -1,0 +1,67 @@
+"""The ``wenosph`` command line: run a case, reproduce the paper, serve the API, run a worker."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .local import run_case_file
+
+    return run_case_file(Path(args.case), Path(args.out) if args.out else None, quiet=args.quiet)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    return reproduce(Path(args.out), quick=args.quick, only=args.only, quiet=args.quiet)
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .app import serve
+
+    return serve(host=args.host, port=args.port)
+
+
+def _cmd_worker(args: argparse.Namespace) -> int:
+    from .worker import main as worker_main
+
+    return worker_main()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="wenosph", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a case or study file locally and write table and plots")
+    r.add_argument("case", help="case file (TOML), e.g. cases/fig2_reconstruction.toml")
+    r.add_argument("--out", help="output folder (default: out/<case name>)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_run)
+
+    q = sub.add_parser("reproduce", help="run every case of the paper's figures and tables")
+    q.add_argument("--out", default="out/reproduce", help="output folder (resumable)")
+    q.add_argument("--quick", action="store_true", help="low resolutions: a smoke check")
+    q.add_argument("--only", nargs="*", help="only these items (e.g. fig2 fig5 table1)")
+    q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser("serve", help="HTTP API plus worker(s) on the data directory")
+    s.add_argument("--host", default=None, help="bind address (default from WENOSPH_HOST)")
+    s.add_argument("--port", type=int, default=None, help="port (default from WENOSPH_PORT)")
+    s.set_defaults(func=_cmd_serve)
+
+    w = sub.add_parser("worker", help="a worker process that claims and runs queued jobs")
+    w.set_defaults(func=_cmd_worker)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
