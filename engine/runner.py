@@ -68,7 +68,7 @@ def aggregate(study: StudyCase, results: list[tuple[str, int, Result]]) -> Resul
         dxs = [r.case.dx for _, r in mine]
         for (v, r), p in zip(mine, orders(errs, dxs), strict=True):
             row = {"series": label, study.parameter: v, "dx": r.case.dx}
-            row.update({k: x for k, x in r.table[0].items() if k not in row})
+            row.update({k: x for k, x in r.table[-1].items() if k not in row})
             row["order"] = p
             row["seconds"] = r.timings.get("total")
             rows.append(row)

@@ -1,0 +1,489 @@
+"""Time integration: the two-stage symplectic scheme and the CFL rule (SPEC 6).
+
+The solvers hold preallocated arrays for one particle set (fluid particles 0..nf-1, then
+dummies) and advance it with
+
+    predictor  U^{n+1/2} = U^n + dt/2 D(U^n),        r^{n+1/2} = r^n + dt/2 v0^n
+    corrector  U^{n+1}   = U^n + dt D(U^{n+1/2}),    r^{n+1}   = r^n + dt (v0^n + v0^{n+1}) / 2
+
+with U = (V, m, P) for Riemann SPH and (rho, v) for standard SPH, whose corrector is
+v^{n+1} = v^n + dt F^{n+1/2} and rho^{n+1} = rho^n (2 - e) / (2 + e), e = -dt drho^{n+1/2} / rho^{n+1/2}.
+
+The step is dt_CFL = CFL min( sqrt(h / max|a|), h / (max(c0, 10 max|v|) + h max visc) ) from
+D(U^n), the viscous term only for standard SPH; for RSPH a = (dP/dt - v dm/dt) / m. Steps are
+equalised so that each requested output time is hit exactly: dt = (t_out - t) / ceil((t_out - t)
+/ dt_CFL).
+
+A ``boundary`` object, if any, places the dummy particles and sets their exact state at each
+stage's time (``boundary.apply(t, solver)``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from .fit import FIT_CODES, FORM_CODES, WEIGHT_CODES
+from .muscl import LIMITER_CODES, sph_gradients
+from .neighbours import build_neighbours
+from .riemann import SPEED_CODES
+from .schemes import RECON_CODES, RECON_MUSCL, RECON_WENO, rsph_rates, sph_rates
+from .weno import weno_coefficients
+
+
+class BlowUp(RuntimeError):
+    """Non-finite or exploding state; the message names the step and time."""
+
+
+@dataclass(frozen=True)
+class SchemeConfig:
+    """Everything the rates need besides the particles (integer codes for the pair loops)."""
+
+    scheme: str = "rsph"  # "rsph" | "sph"
+    reconstruction: str = "weno"
+    limiter: str = "minmod"
+    fit: str = "csph"
+    csph_form: str = "reduced"
+    mls_weight: str = "kernel"
+    transport: str = "lagrangian"
+    riemann_speed: str = "c0"
+    sigma: str = "scaled"
+    weno_lambda: float = 1e5
+    weno_eps: float = 1e-14
+    weno_power: float = 4.0
+    alpha: float = 0.05
+    tensile: bool = True
+    c0: float = 1.0
+    rho0: float = 1.0
+    cfl: float = 0.2
+
+    @property
+    def moving(self) -> bool:
+        return self.scheme == "sph" or self.transport == "lagrangian"
+
+    @property
+    def radius_factor(self) -> float:
+        """Neighbour radius in units of h: 4h for WENO's lateral stencils, else the support."""
+        return 4.0 if (self.scheme == "rsph" and self.reconstruction == "weno") else 2.0
+
+
+@dataclass
+class Timings:
+    neighbours: float = 0.0
+    reconstruction: float = 0.0
+    rates: float = 0.0
+    update: float = 0.0
+    boundary: float = 0.0
+    stages: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, float]:
+        d = {
+            "neighbours": self.neighbours,
+            "reconstruction": self.reconstruction,
+            "rates": self.rates,
+            "update": self.update,
+            "boundary": self.boundary,
+        }
+        d.update(self.extra)
+        return d
+
+
+class _Solver:
+    """Shared machinery: particle arrays, neighbour lists, landing on output times."""
+
+    def __init__(
+        self,
+        x,
+        z,
+        nf: int,
+        h: float,
+        cfg: SchemeConfig,
+        box=(0.0, 0.0),
+        origin=(0.0, 0.0),
+        boundary=None,
+        par=None,
+    ):
+        self.x = np.array(x, dtype=np.float64)
+        self.z = np.array(z, dtype=np.float64)
+        self.n = self.x.size
+        self.nf = int(nf)
+        self.h = float(h)
+        self.cfg = cfg
+        self.box = (float(box[0]), float(box[1]))
+        self.origin = origin
+        self.boundary = boundary
+        self.par = np.zeros(4) if par is None else np.asarray(par, dtype=np.float64)
+        self.nb = None
+        self.timings = Timings()
+        self.t = 0.0
+        self.step_count = 0
+        self.nchunk = max(1, 8 * numba.get_num_threads())
+
+    def neighbours(self, force: bool = False):
+        if self.nb is None or force or self.cfg.moving:
+            t0 = time.perf_counter()
+            if self.box[0] > 0.0:
+                self._wrap()
+            self.nb = build_neighbours(
+                self.x,
+                self.z,
+                self.cfg.radius_factor * self.h,
+                inner=2.0 * self.h,
+                nquery=self.nf,
+                box=self.box,
+                origin=self.origin,
+            )
+            self.timings.neighbours += time.perf_counter() - t0
+        return self.nb
+
+    def _wrap(self):
+        for arr, L, o in (
+            (self.x, self.box[0], self.origin[0]),
+            (self.z, self.box[1], self.origin[1]),
+        ):
+            if L > 0.0:
+                np.subtract(arr, o, out=arr)
+                np.mod(arr, L, out=arr)
+                np.add(arr, o, out=arr)
+
+    @staticmethod
+    def landing_dt(t: float, t_out: float, dt_cfl: float) -> tuple[float, bool]:
+        """Equal steps onto t_out: (dt, last step?)."""
+        rem = t_out - t
+        k = math.ceil(rem / dt_cfl)
+        if k <= 1:
+            return rem, True
+        return rem / k, False
+
+    def advance_to(self, t_out: float, on_step=None) -> None:
+        """Step until t == t_out exactly; ``on_step()`` is called after each step."""
+        while self.t < t_out:
+            self.step(t_out)
+            if on_step is not None:
+                on_step()
+
+
+class RSPHSolver(_Solver):
+    """ALE Riemann SPH (eqs. 5, 6, 10) with constant, MUSCL or WENO reconstruction."""
+
+    def __init__(self, x, z, V, m, Px, Pz, nf, h, cfg: SchemeConfig, **kw):
+        super().__init__(x, z, nf, h, cfg, **kw)
+        n, f = self.n, self.nf
+        self.V = np.array(V, dtype=np.float64)
+        self.m = np.array(m, dtype=np.float64)
+        self.Px = np.array(Px, dtype=np.float64)
+        self.Pz = np.array(Pz, dtype=np.float64)
+        self.Q = np.empty((n, 3))
+        self.v0x = np.zeros(n)
+        self.v0z = np.zeros(n)
+        self.C = np.zeros((f, 3, 5))
+        self.grad = np.zeros((f, 3, 2))
+        self.fallback = np.zeros(f, np.int8)
+        self.fallbacks = 0
+        self.D = [np.zeros(f) for _ in range(4)]  # dV, dm, dPx, dPz
+        self.U0 = [np.zeros(f) for _ in range(4)]
+        self.x0 = np.zeros(f)
+        self.z0 = np.zeros(f)
+        self.v0x_n = np.zeros(f)
+        self.v0z_n = np.zeros(f)
+        c = cfg
+        self._recon = RECON_CODES[c.reconstruction]
+        self._codes = (FIT_CODES[c.fit], FORM_CODES[c.csph_form], WEIGHT_CODES[c.mls_weight])
+        self._limiter = LIMITER_CODES[c.limiter]
+        self._speed = SPEED_CODES[c.riemann_speed]
+        self._lagrangian = c.transport == "lagrangian"
+
+    # state -> Q and v0 of the fluid particles
+    def _primitive(self):
+        f = self.nf
+        np.divide(self.m[:f], self.V[:f], out=self.Q[:f, 0])
+        np.divide(self.Px[:f], self.V[:f], out=self.Q[:f, 1])
+        np.divide(self.Pz[:f], self.V[:f], out=self.Q[:f, 2])
+        if self._lagrangian:
+            np.divide(self.Px[:f], self.m[:f], out=self.v0x[:f])
+            np.divide(self.Pz[:f], self.m[:f], out=self.v0z[:f])
+        else:
+            self.v0x[:f] = 0.0
+            self.v0z[:f] = 0.0
+
+    def rates(self, t: float):
+        """D(U) at time t into self.D (the dummies are placed first)."""
+        tm = self.timings
+        if self.boundary is not None:
+            t0 = time.perf_counter()
+            self.boundary.apply(t, self)
+            tm.boundary += time.perf_counter() - t0
+        self._primitive()
+        nb = self.neighbours()
+        c = self.cfg
+        Lx, Lz = self.box
+        t0 = time.perf_counter()
+        if self._recon == RECON_WENO:
+            self.fallbacks += weno_coefficients(
+                self.x,
+                self.z,
+                self.V,
+                self.Q,
+                nb.start,
+                nb.idx,
+                nb.ninner,
+                self.nf,
+                self.h,
+                Lx,
+                Lz,
+                *self._codes,
+                c.weno_lambda,
+                1.0,
+                c.weno_eps,
+                c.weno_power,
+                c.sigma == "scaled",
+                self.C,
+                self.fallback,
+                self.nchunk,
+            )
+        elif self._recon == RECON_MUSCL:
+            sph_gradients(
+                self.x,
+                self.z,
+                self.V,
+                self.Q,
+                nb.start,
+                nb.idx,
+                nb.ninner,
+                self.nf,
+                self.h,
+                Lx,
+                Lz,
+                self.grad,
+            )
+        t1 = time.perf_counter()
+        dV, dm, dPx, dPz = self.D
+        rsph_rates(
+            self.x,
+            self.z,
+            self.V,
+            self.Q,
+            self.v0x,
+            self.v0z,
+            self.nf,
+            nb.start,
+            nb.idx,
+            nb.ninner,
+            self.h,
+            Lx,
+            Lz,
+            self._recon,
+            self.C,
+            self.grad,
+            self._limiter,
+            c.c0,
+            c.rho0,
+            self._speed,
+            self.par,
+            self.boundary is not None,
+            dV,
+            dm,
+            dPx,
+            dPz,
+        )
+        tm.reconstruction += t1 - t0
+        tm.rates += time.perf_counter() - t1
+        tm.stages += 1
+
+    def dt_cfl(self) -> float:
+        f = self.nf
+        _, dm, dPx, dPz = self.D
+        vx = self.Px[:f] / self.m[:f]
+        vz = self.Pz[:f] / self.m[:f]
+        ax = (dPx - vx * dm) / self.m[:f]
+        az = (dPz - vz * dm) / self.m[:f]
+        amax = float(np.sqrt(np.max(ax * ax + az * az))) if f else 0.0
+        vmax = float(np.sqrt(np.max(vx * vx + vz * vz))) if f else 0.0
+        h, c = self.h, self.cfg
+        dt_f = math.sqrt(h / amax) if amax > 0.0 else math.inf
+        dt_cv = h / max(c.c0, 10.0 * vmax)
+        return c.cfl * min(dt_f, dt_cv)
+
+    def step(self, t_out: float) -> float:
+        f = self.nf
+        self.rates(self.t)
+        dt, last = self.landing_dt(self.t, t_out, self.dt_cfl())
+        t0 = time.perf_counter()
+        U = (self.V, self.m, self.Px, self.Pz)
+        for u, u0, d in zip(U, self.U0, self.D, strict=True):
+            u0[:] = u[:f]
+            u[:f] += 0.5 * dt * d
+        self.x0[:] = self.x[:f]
+        self.z0[:] = self.z[:f]
+        self.v0x_n[:] = self.v0x[:f]
+        self.v0z_n[:] = self.v0z[:f]
+        self.x[:f] += 0.5 * dt * self.v0x_n
+        self.z[:f] += 0.5 * dt * self.v0z_n
+        self.timings.update += time.perf_counter() - t0
+        self.rates(self.t + 0.5 * dt)
+        t0 = time.perf_counter()
+        for u, u0, d in zip(U, self.U0, self.D, strict=True):
+            np.multiply(d, dt, out=u[:f])
+            u[:f] += u0
+        self._primitive()
+        self.x[:f] = self.x0 + 0.5 * dt * (self.v0x_n + self.v0x[:f])
+        self.z[:f] = self.z0 + 0.5 * dt * (self.v0z_n + self.v0z[:f])
+        self.t = t_out if last else self.t + dt
+        self.step_count += 1
+        self.timings.update += time.perf_counter() - t0
+        self.check()
+        return dt
+
+    def check(self):
+        f = self.nf
+        rho = self.m[:f] / self.V[:f]
+        bad = not (
+            np.isfinite(rho).all()
+            and np.isfinite(self.Px[:f]).all()
+            and np.isfinite(self.Pz[:f]).all()
+            and np.isfinite(self.x[:f]).all()
+        )
+        if not bad:
+            bad = bool((self.V[:f] <= 0.0).any() or (rho <= 0.0).any())
+            vmax = np.sqrt(np.max((self.Px[:f] ** 2 + self.Pz[:f] ** 2) / self.m[:f] ** 2))
+            bad = bad or vmax > 10.0 * self.cfg.c0
+        if bad:
+            raise BlowUp(
+                f"non-finite or exploding state after step {self.step_count} at t = {self.t:.6g}"
+            )
+
+    def totals(self) -> tuple[float, float, float]:
+        f = self.nf
+        return float(self.m[:f].sum()), float(self.Px[:f].sum()), float(self.Pz[:f].sum())
+
+    def density(self) -> np.ndarray:
+        return self.m / self.V
+
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.Px / self.m, self.Pz / self.m
+
+
+class SPHSolver(_Solver):
+    """Standard weakly compressible SPH with artificial viscosity (SPEC 3.1)."""
+
+    def __init__(self, x, z, rho, vx, vz, mass, nf, h, cfg: SchemeConfig, **kw):
+        super().__init__(x, z, nf, h, cfg, **kw)
+        f = self.nf
+        self.rho = np.array(rho, dtype=np.float64)
+        self.vx = np.array(vx, dtype=np.float64)
+        self.vz = np.array(vz, dtype=np.float64)
+        self.mass = np.array(mass, dtype=np.float64)
+        self.V = self.mass / self.rho
+        self.D = [np.zeros(f) for _ in range(3)]  # drho, dvx, dvz
+        self.visc = np.zeros(f)
+        self.U0 = [np.zeros(f) for _ in range(3)]
+        self.x0 = np.zeros(f)
+        self.z0 = np.zeros(f)
+        self.fallbacks = 0
+
+    def rates(self, t: float):
+        tm = self.timings
+        if self.boundary is not None:
+            t0 = time.perf_counter()
+            self.boundary.apply(t, self)
+            tm.boundary += time.perf_counter() - t0
+        nb = self.neighbours()
+        t0 = time.perf_counter()
+        c = self.cfg
+        sph_rates(
+            self.x,
+            self.z,
+            self.rho,
+            self.vx,
+            self.vz,
+            self.mass,
+            self.nf,
+            nb.start,
+            nb.idx,
+            nb.ninner,
+            self.h,
+            self.box[0],
+            self.box[1],
+            c.c0,
+            c.rho0,
+            c.alpha,
+            c.tensile,
+            *self.D,
+            self.visc,
+        )
+        tm.rates += time.perf_counter() - t0
+        tm.stages += 1
+
+    def dt_cfl(self) -> float:
+        f = self.nf
+        _, ax, az = self.D
+        amax = float(np.sqrt(np.max(ax * ax + az * az))) if f else 0.0
+        vmax = float(np.sqrt(np.max(self.vx[:f] ** 2 + self.vz[:f] ** 2))) if f else 0.0
+        visc = max(0.0, float(self.visc.max())) if f else 0.0
+        h, c = self.h, self.cfg
+        dt_f = math.sqrt(h / amax) if amax > 0.0 else math.inf
+        dt_cv = h / (max(c.c0, 10.0 * vmax) + h * visc)
+        return c.cfl * min(dt_f, dt_cv)
+
+    def step(self, t_out: float) -> float:
+        f = self.nf
+        self.rates(self.t)
+        dt, last = self.landing_dt(self.t, t_out, self.dt_cfl())
+        t0 = time.perf_counter()
+        U = (self.rho, self.vx, self.vz)
+        for u, u0, d in zip(U, self.U0, self.D, strict=True):
+            u0[:] = u[:f]
+            u[:f] += 0.5 * dt * d
+        self.x0[:] = self.x[:f]
+        self.z0[:] = self.z[:f]
+        self.x[:f] += 0.5 * dt * self.U0[1]
+        self.z[:f] += 0.5 * dt * self.U0[2]
+        self.timings.update += time.perf_counter() - t0
+        rho_half = None
+        self.rates(self.t + 0.5 * dt)
+        t0 = time.perf_counter()
+        rho_half = self.rho[:f].copy()
+        drho, dvx, dvz = self.D
+        e = -dt * drho / rho_half
+        self.rho[:f] = self.U0[0] * (2.0 - e) / (2.0 + e)
+        self.vx[:f] = self.U0[1] + dt * dvx
+        self.vz[:f] = self.U0[2] + dt * dvz
+        self.x[:f] = self.x0 + 0.5 * dt * (self.U0[1] + self.vx[:f])
+        self.z[:f] = self.z0 + 0.5 * dt * (self.U0[2] + self.vz[:f])
+        self.V[:f] = self.mass[:f] / self.rho[:f]
+        self.t = t_out if last else self.t + dt
+        self.step_count += 1
+        self.timings.update += time.perf_counter() - t0
+        self.check()
+        return dt
+
+    def check(self):
+        f = self.nf
+        ok = (
+            np.isfinite(self.rho[:f]).all()
+            and np.isfinite(self.vx[:f]).all()
+            and np.isfinite(self.vz[:f]).all()
+            and (self.rho[:f] > 0.0).all()
+        )
+        if ok:
+            ok = float(np.max(np.hypot(self.vx[:f], self.vz[:f]))) <= 10.0 * self.cfg.c0
+        if not ok:
+            raise BlowUp(
+                f"non-finite or exploding state after step {self.step_count} at t = {self.t:.6g}"
+            )
+
+    def totals(self) -> tuple[float, float, float]:
+        f = self.nf
+        m = self.mass[:f]
+        return float(m.sum()), float((m * self.vx[:f]).sum()), float((m * self.vz[:f]).sum())
+
+    def density(self) -> np.ndarray:
+        return self.rho
+
+    def velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.vx, self.vz

@@ -1,0 +1,49 @@
+"""MUSCL reconstruction with SPH gradients and slope limiters (SPEC 3.3, after Vila 1999).
+
+    grad Q_i = sum_j V_j (Q_j - Q_i) grad_i W_ij                      (standard SPH gradient)
+    Q_L = Q_i + phi(grad Q_i . r_ij, Q_j - Q_i) / 2
+    Q_R = Q_j - phi(grad Q_j . r_ij, Q_j - Q_i) / 2                    r_ij = r_j - r_i
+
+phi is minmod (default) or van Leer; both return 0 when the two slopes differ in sign.
+"""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+from .kernel import dw_dr_over_r
+from .neighbours import pair_vector
+
+LIMITER_MINMOD = 0
+LIMITER_VANLEER = 1
+LIMITER_CODES = {"minmod": LIMITER_MINMOD, "vanleer": LIMITER_VANLEER}
+
+
+@njit(cache=True, inline="always")
+def limit(a: float, b: float, kind: int) -> float:
+    """phi(a, b): minmod or van Leer of two slope estimates."""
+    if a * b <= 0.0:
+        return 0.0
+    if kind == LIMITER_MINMOD:
+        return a if abs(a) < abs(b) else b
+    return 2.0 * a * b / (a + b)
+
+
+@njit(cache=True, parallel=True)
+def sph_gradients(x, z, V, Q, start, idx, ninner, nquery, h, Lx, Lz, grad):
+    """grad[i, q, :] = sum_j V_j (Q_j,q - Q_i,q) grad_i W_ij over the kernel support."""
+    ncomp = Q.shape[1]
+    for i in prange(nquery):
+        for q in range(ncomp):
+            grad[i, q, 0] = 0.0
+            grad[i, q, 1] = 0.0
+        for s in range(start[i], start[i] + ninner[i]):
+            j = idx[s]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            r = (dx * dx + dz * dz) ** 0.5
+            # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
+            f = -dw_dr_over_r(r, h) * V[j]
+            for q in range(ncomp):
+                dq = Q[j, q] - Q[i, q]
+                grad[i, q, 0] += f * dq * dx
+                grad[i, q, 1] += f * dq * dz
