@@ -277,7 +277,9 @@ def _allowed(model: type[BaseModel], key: str) -> str:
     left = "(" if "exclusiveMinimum" in prop else "["
     right = ")" if "exclusiveMaximum" in prop else "]"
     kind = prop.get("type", "number")
-    return f"{kind} in {left}{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}{right}"
+    lo_s = "-inf" if lo is None else lo
+    hi_s = "inf" if hi is None else hi
+    return f"{kind} in {left}{lo_s}, {hi_s}{right}"
 
 
 def _validate(data: Mapping[str, Any]):

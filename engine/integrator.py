@@ -7,7 +7,8 @@ dummies) and advance it with
     corrector  U^{n+1}   = U^n + dt D(U^{n+1/2}),    r^{n+1}   = r^n + dt (v0^n + v0^{n+1}) / 2
 
 with U = (V, m, P) for Riemann SPH and (rho, v) for standard SPH, whose corrector is
-v^{n+1} = v^n + dt F^{n+1/2} and rho^{n+1} = rho^n (2 - e) / (2 + e), e = -dt drho^{n+1/2} / rho^{n+1/2}.
+v^{n+1} = v^n + dt F^{n+1/2} and rho^{n+1} = rho^n (2 - e) / (2 + e),
+e = -dt drho^{n+1/2} / rho^{n+1/2}.
 
 The step is dt_CFL = CFL min( sqrt(h / max|a|), h / (max(c0, 10 max|v|) + h max visc) ) from
 D(U^n), the viscous term only for standard SPH; for RSPH a = (dP/dt - v dm/dt) / m. Steps are

@@ -90,7 +90,7 @@ def run_study(study: StudyCase, progress: ProgressCallback | None = None) -> Res
     for k, (label, value, case) in enumerate(runs):
         base = done
 
-        def sub(p: Progress, base=base, w=weights[k], label=label, value=value) -> bool | None:
+        def sub(p: Progress, base=base, w=weights[k], label=label, value=value, k=k) -> bool | None:
             if progress is None:
                 return None
             frac = (base + w * p.fraction) / total
