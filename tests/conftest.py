@@ -1,0 +1,22 @@
+"""Shared fixtures. Numba compiles on first use (cached on disk afterwards)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20210904)
+
+
+def perturbed_lattice(n: int, L: float, eps: float, rng: np.random.Generator, origin=0.0):
+    """n x n lattice of spacing L / n on [origin, origin + L)^2, each coordinate moved by up to
+    eps * dx, wrapped into the box."""
+    dx = L / n
+    g = origin + dx * np.arange(n)
+    X, Z = np.meshgrid(g, g, indexing="ij")
+    x = X.ravel() + rng.uniform(-eps, eps, X.size) * dx
+    z = Z.ravel() + rng.uniform(-eps, eps, X.size) * dx
+    return origin + np.mod(x - origin, L), origin + np.mod(z - origin, L), dx

@@ -1,0 +1,106 @@
+"""Polynomial coefficients: exactness on quadratics, observed order, thread independence."""
+
+import numba
+import numpy as np
+import pytest
+
+import engine
+from engine.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
+from engine.neighbours import build_neighbours
+from engine.norms import orders
+from tests.conftest import perturbed_lattice
+
+VARIANTS = [
+    ("csph", "reduced", "kernel"),
+    ("csph", "full", "kernel"),
+    ("mls", "reduced", "kernel"),
+    ("mls", "reduced", "uniform"),
+]
+A = np.array([0.7, 1.3, -0.6, 2.1, -1.7, 0.9])  # q(d) = a0 + a1 dx + a2 dz + a3 dx^2 + ...
+
+
+def _fit(x, z, V, f, nb, h, L, variant):
+    fit, form, weight = variant
+    n = x.size
+    C = np.zeros((n, f.shape[1], 5))
+    rc = np.zeros(n)
+    fit_neighbourhood(
+        x,
+        z,
+        V,
+        f,
+        nb.start,
+        nb.idx,
+        n,
+        h,
+        L,
+        L,
+        FIT_CODES[fit],
+        FORM_CODES[form],
+        WEIGHT_CODES[weight],
+        C,
+        rc,
+    )
+    return C, rc
+
+
+@pytest.mark.parametrize("variant", VARIANTS, ids=["-".join(v) for v in VARIANTS])
+def test_quadratic_reproduced_on_perturbed_periodic_lattice(rng, variant):
+    # For particle i the data are f_j = q(r_ij) with r_ij the minimum-image pair vector, so the
+    # check covers particles whose neighbours lie across the periodic boundary (corners too).
+    n, L = 24, 2.0
+    x, z, dx = perturbed_lattice(n, L, 0.3, rng, origin=-1.0)
+    h = 2 * dx
+    nb = build_neighbours(x, z, 2 * h, box=(L, L), origin=(-1.0, -1.0))
+    V = np.full(x.size, dx * dx) * rng.uniform(0.8, 1.2, x.size)  # unequal volumes on purpose
+    near_edge = np.flatnonzero((np.abs(x) > 1 - 2.5 * dx) | (np.abs(z) > 1 - 2.5 * dx))
+    picks = list(near_edge[:: max(1, near_edge.size // 12)]) + [int(np.argmin(x * x + z * z))]
+    expect = np.array([A[1] * h, A[2] * h, A[3] * h * h, A[4] * h * h, A[5] * h * h])
+    for i in picks:
+        dxj = x - x[i]
+        dzj = z - z[i]
+        dxj -= L * np.floor(dxj / L + 0.5)
+        dzj -= L * np.floor(dzj / L + 0.5)
+        f = A[0] + A[1] * dxj + A[2] * dzj + A[3] * dxj**2 + A[4] * dzj**2 + A[5] * dxj * dzj
+        C, rc = _fit(x, z, V, f[:, None].copy(), nb, h, L, variant)
+        assert rc[i] > 1e-6
+        np.testing.assert_allclose(C[i, 0], expect, rtol=0, atol=1e-12 * np.abs(expect).max())
+
+
+@pytest.mark.parametrize("layout", ["lattice", "perturbed"])
+@pytest.mark.parametrize("fit", ["csph", "mls"])
+def test_reconstruction_third_order(layout, fit):
+    # A degree-2 fit evaluated ~0.14 dx from the particle: error O(dx^3). The band [2.7, 4.0]:
+    # 2.7 allows the pre-asymptotic N = 20 (h = 0.2 against a wavelength of 2), 4.0 catches a
+    # superconvergence that would hide a wrong error measure.
+    ns = [20, 40, 80]
+    errs = [
+        engine.run(
+            engine.load_case({"problem": "reconstruction", "n": n, "fit": fit, "layout": layout})
+        ).summary["l2"]
+        for n in ns
+    ]
+    p = orders(errs, [2.0 / n for n in ns])[1:]
+    table = ", ".join(f"N={n}: {e:.3e}" for n, e in zip(ns, errs, strict=True))
+    assert all(2.7 <= q <= 4.0 for q in p), f"{fit}/{layout} orders {p} from {table}"
+
+
+@pytest.mark.parametrize("variant", VARIANTS[::2], ids=["csph", "mls"])
+def test_one_and_two_threads_identical(rng, variant):
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    n, L = 30, 2.0
+    x, z, dx = perturbed_lattice(n, L, 0.1, rng, origin=-1.0)
+    h = 2 * dx
+    nb = build_neighbours(x, z, 2 * h, box=(L, L), origin=(-1.0, -1.0))
+    f = np.stack([np.sin(np.pi * x) * np.sin(np.pi * z), np.cos(x)], axis=1)
+    V = np.full(x.size, dx * dx)
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        C1, r1 = _fit(x, z, V, f, nb, h, L, variant)
+        numba.set_num_threads(2)
+        C2, r2 = _fit(x, z, V, f, nb, h, L, variant)
+    finally:
+        numba.set_num_threads(old)
+    assert np.array_equal(C1, C2) and np.array_equal(r1, r2)

@@ -1,0 +1,95 @@
+"""Cell-linked list against brute force: periodic wrap, empty cells, cell edges, one particle."""
+
+import numpy as np
+import pytest
+
+from engine.neighbours import brute_force_neighbours, build_neighbours
+
+
+def rows(nb):
+    return [set(nb.idx[nb.start[i] : nb.start[i + 1]].tolist()) for i in range(nb.nquery)]
+
+
+def check(x, z, radius, **kw):
+    nb = build_neighbours(x, z, radius, **kw)
+    bf = brute_force_neighbours(x, z, radius, nquery=kw.get("nquery"), box=kw.get("box", (0, 0)))
+    got = rows(nb)
+    assert got == bf
+    # no duplicates in a row
+    for i in range(nb.nquery):
+        row = nb.idx[nb.start[i] : nb.start[i + 1]]
+        assert len(row) == len(set(row.tolist()))
+    return nb
+
+
+def test_random_open(rng):
+    x = rng.uniform(-1, 3, 800)
+    z = rng.uniform(0, 1, 800)
+    check(x, z, 0.13)
+
+
+def test_random_periodic(rng):
+    x = rng.uniform(0, 2, 600)
+    z = rng.uniform(-1, 1, 600)
+    nb = check(x, z, 0.2, box=(2.0, 2.0), origin=(0.0, -1.0))
+    # particles near opposite edges see each other through the wrap
+    i = int(np.argmin(x))
+    assert any(x[j] > 1.5 for j in rows(nb)[i])
+
+
+def test_periodic_few_cells(rng):
+    # a period shorter than three search radii: searched as one cell, still exact
+    x = rng.uniform(0, 1, 60)
+    z = rng.uniform(0, 1, 60)
+    check(x, z, 0.45, box=(1.0, 1.0))
+    with pytest.raises(ValueError, match="half the period"):
+        build_neighbours(x, z, 0.6, box=(1.0, 1.0))
+
+
+def test_empty_cells_and_clusters(rng):
+    # two far-apart clusters: most cells between them are empty
+    a = rng.normal(0, 0.05, (2, 100))
+    b = rng.normal(0, 0.05, (2, 100)) + 50.0
+    x = np.concatenate([a[0], b[0]])
+    z = np.concatenate([a[1], b[1]])
+    check(x, z, 0.05)
+
+
+def test_lattice_exactly_on_cell_edges():
+    # lattice spacing equal to the radius: every neighbour at distance exactly `radius` lies on a
+    # cell edge, and |r_ij| = radius must be kept (<=); dx is a power of two so that lattice
+    # distances are exact in floating point
+    dx = 0.125
+    g = dx * np.arange(12)
+    X, Z = np.meshgrid(g, g, indexing="ij")
+    x, z = X.ravel(), Z.ravel()
+    nb = check(x, z, dx)
+    inner = rows(nb)[5 * 12 + 5]
+    assert len(inner) == 4
+    nb = check(x, z, 2 * dx, box=(12 * dx, 12 * dx))
+    assert all(len(r) == 12 for r in rows(nb))  # 4 at dx, 4 at sqrt(2) dx, 4 at 2 dx
+
+
+def test_single_particle_and_inner_partition(rng):
+    nb = build_neighbours(np.array([0.3]), np.array([0.7]), 0.5)
+    assert nb.npairs == 0 and nb.start.tolist() == [0, 0]
+    x = rng.uniform(0, 1, 300)
+    z = rng.uniform(0, 1, 300)
+    nb = build_neighbours(x, z, 0.2, inner=0.1, nquery=120)
+    assert nb.nquery == 120
+    for i in range(120):
+        row = nb.idx[nb.start[i] : nb.start[i + 1]]
+        d = np.hypot(x[row] - x[i], z[row] - z[i])
+        k = nb.ninner[i]
+        assert np.all(d[:k] <= 0.1) and np.all(d[k:] > 0.1)
+    assert rows(nb) == brute_force_neighbours(x, z, 0.2, nquery=120)
+
+
+def test_bad_arguments():
+    x = np.zeros(3)
+    with pytest.raises(ValueError, match="radius"):
+        build_neighbours(x, x, 0.0)
+    with pytest.raises(ValueError, match="nquery"):
+        build_neighbours(x, x, 1.0, nquery=4)
+    with pytest.raises(ValueError, match="same shape"):
+        build_neighbours(x, np.zeros(2), 1.0)
