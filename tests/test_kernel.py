@@ -48,7 +48,10 @@ def test_lattice_sum_is_one(offset):
     g = dx * np.arange(-10, 11)
     X, Z = np.meshgrid(g, g)
     px, pz = offset[0] * dx, offset[1] * dx
-    s = sum(dx * dx * _w(math.hypot(a - px, b - pz), h) for a, b in zip(X.ravel(), Z.ravel()))
+    s = sum(
+        dx * dx * _w(math.hypot(a - px, b - pz), h)
+        for a, b in zip(X.ravel(), Z.ravel(), strict=True)
+    )
     assert abs(s - 1.0) < 1e-3
 
 
