@@ -1,0 +1,131 @@
+"""Errors as JSON problem details (RFC 9457), naming the offending field.
+
+Every error the API returns has ``type``, ``title``, ``status``, ``detail`` and ``instance``; a
+client mistake also has ``field`` (the first offending one, as a dotted path such as
+``inputs.resolution``) and ``errors`` (all of them, ``[{field, message}]``). Extension members
+carry what a client needs to react: ``limit`` for a size budget, ``jobStatus`` for results that
+are not ready. Types are OGC API - Processes exception URIs where the standard defines one.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+log = logging.getLogger("wenosph.api")
+
+OGC = "http://www.opengis.net/def/exceptions/ogcapi-processes-1/1.0/"
+NO_SUCH_PROCESS = OGC + "no-such-process"
+NO_SUCH_JOB = OGC + "no-such-job"
+RESULT_NOT_READY = OGC + "result-not-ready"
+INVALID_INPUT = "urn:wenosph:problem:invalid-input"
+SIZE_LIMIT = "urn:wenosph:problem:size-limit"
+QUEUE_FULL = "urn:wenosph:problem:queue-full"
+UNAUTHORIZED = "urn:wenosph:problem:unauthorized"
+NOT_FOUND = "urn:wenosph:problem:not-found"
+SERVER_ERROR = "urn:wenosph:problem:server-error"
+
+PROBLEM_JSON = "application/problem+json"
+
+
+class Problem(Exception):
+    """An HTTP error answered as problem details."""
+
+    def __init__(
+        self,
+        status: int,
+        title: str,
+        detail: str,
+        *,
+        type: str = "about:blank",
+        errors: Iterable[tuple[str, str]] = (),
+        headers: dict[str, str] | None = None,
+        **extra: Any,
+    ):
+        super().__init__(detail)
+        self.status = status
+        self.title = title
+        self.detail = detail
+        self.type = type
+        self.errors = list(errors)
+        self.headers = headers or {}
+        self.extra = extra
+
+    def body(self, instance: str) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "type": self.type,
+            "title": self.title,
+            "status": self.status,
+            "detail": self.detail,
+            "instance": instance,
+        }
+        if self.errors:
+            out["field"] = self.errors[0][0]
+            out["errors"] = [{"field": f, "message": m} for f, m in self.errors]
+        out.update(self.extra)
+        return out
+
+    def response(self, request: Request) -> JSONResponse:
+        return JSONResponse(
+            self.body(request.url.path),
+            status_code=self.status,
+            headers=self.headers,
+            media_type=PROBLEM_JSON,
+        )
+
+
+def invalid(errors: list[tuple[str, str]], title: str = "Invalid input") -> Problem:
+    detail = "; ".join(f"{f}: {m}" for f, m in errors)
+    return Problem(422, title, detail, type=INVALID_INPUT, errors=errors)
+
+
+def _field(loc: Iterable[Any]) -> str:
+    parts = [str(p) for p in loc]
+    if parts and parts[0] in ("query", "path", "header", "cookie"):
+        # a parameter's name is what the client typed (drop list indices: ?status=a&status=b)
+        return parts[1] if len(parts) > 1 else parts[0]
+    if parts and parts[0] == "body":
+        parts = parts[1:] or parts
+    return ".".join(parts) or "(request)"
+
+
+async def _problem(request: Request, exc: Problem) -> JSONResponse:
+    return exc.response(request)
+
+
+async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+    errors = [(_field(e.get("loc", ())), str(e.get("msg", "invalid"))) for e in exc.errors()]
+    return invalid(errors or [("(request)", "invalid request")]).response(request)
+
+
+async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    titles = {404: "Not found", 405: "Method not allowed", 413: "Request too large"}
+    p = Problem(
+        exc.status_code,
+        titles.get(exc.status_code, "HTTP error"),
+        str(exc.detail),
+        type=NOT_FOUND if exc.status_code == 404 else "about:blank",
+        headers=dict(exc.headers or {}),
+    )
+    return p.response(request)
+
+
+async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    # a fault of the server, never of the client: log it, answer without internals
+    log.exception("unhandled error on %s %s", request.method, request.url.path)
+    p = Problem(500, "Internal server error", "the server failed; see its log", type=SERVER_ERROR)
+    return p.response(request)
+
+
+def install(app: FastAPI) -> None:
+    """Answer every error of ``app`` as problem details."""
+    app.add_exception_handler(Problem, _problem)
+    app.add_exception_handler(RequestValidationError, _validation)
+    app.add_exception_handler(StarletteHTTPException, _http)
+    app.add_exception_handler(Exception, _unexpected)

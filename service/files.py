@@ -1,0 +1,170 @@
+"""Result files of a run or a study, written atomically; usable without the service.
+
+:func:`write_result` is what the worker and the ``wenosph run`` command call. Into one folder it
+writes
+
+* ``result.json`` - :meth:`engine.Result.to_dict` (error norms, table, timings, versions,
+  outputs); for a study also ``runs``: each run's case, summary, timings, outputs and file;
+* ``table.csv`` and ``table.json`` - the same rows (the error table);
+* ``<stem>.png`` - every figure of :func:`service.plots.figures_for`;
+* HDF5 in H5MD layout (:mod:`service.hdf5`): ``result.h5`` for one run, ``<run name>.h5`` for
+  each run of a study.
+
+Each file is written to a temporary name in the same folder and moved into place with
+:func:`os.replace`, so a reader never sees a half-written file.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+MEDIA_TYPES = {
+    ".json": "application/json",
+    ".csv": "text/csv",
+    ".png": "image/png",
+    ".h5": "application/x-hdf5",
+}
+
+
+@contextmanager
+def atomic_path(final: Path) -> Iterator[Path]:
+    """A temporary path beside ``final``; moved onto ``final`` if the block succeeds."""
+    final = Path(final)
+    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, final)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path: Path, data: Any) -> Path:
+    with atomic_path(path) as tmp:
+        # allow_nan=False: the data are already JSON-safe (non-finite floats are null)
+        tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    return path
+
+
+def _cell(v: Any) -> Any:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)  # round-trips exactly
+    if isinstance(v, dict | list):
+        return json.dumps(v)
+    return v
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> Path:
+    """Rows as CSV; columns in order of first appearance, empty cells for missing or null."""
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=columns, restval="", lineterminator="\n")
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: _cell(v) for k, v in r.items()})
+    return path
+
+
+def write_figures(result: Any, folder: Path) -> dict[str, Path]:
+    from .plots import figures_for
+
+    out = {}
+    for stem, fig in figures_for(result).items():
+        final = folder / f"{stem}.png"
+        with atomic_path(final) as tmp:
+            fig.savefig(tmp, format="png")
+        out[final.name] = final
+    return out
+
+
+def _run_entry(label: str, value: int, r: Any, parameter: str, file: str) -> dict[str, Any]:
+    d = r.to_dict()
+    d.pop("versions", None)
+    return {"series": label, parameter: value, "file": file, **d}
+
+
+def write_result(result: Any, folder: Path) -> dict[str, Path]:
+    """Write every file of ``result`` (an :class:`engine.Result`) into ``folder``.
+
+    Returns {file name: path}. The folder is created if needed; existing files of the same names
+    are replaced.
+    """
+    from .hdf5 import write_h5md
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    files: dict[str, Path] = {}
+    data = result.to_dict()
+
+    if result.case.problem == "study":
+        parameter = result.case.parameter
+        data["runs"] = []
+        for label, value, r in result.runs:
+            name = f"{r.case.name}.h5"
+            with atomic_path(folder / name) as tmp:
+                write_h5md(r, tmp)
+            files[name] = folder / name
+            data["runs"].append(_run_entry(label, value, r, parameter, name))
+    else:
+        with atomic_path(folder / "result.h5") as tmp:
+            write_h5md(result, tmp)
+        files["result.h5"] = folder / "result.h5"
+
+    files.update(write_figures(result, folder))
+    files["table.json"] = write_json(folder / "table.json", data["table"])
+    files["table.csv"] = write_csv(folder / "table.csv", data["table"])
+    # result.json last: its presence marks a complete folder
+    files["result.json"] = write_json(folder / "result.json", data)
+    return dict(sorted(files.items()))
+
+
+def list_files(folder: Path) -> list[Path]:
+    """The result files of a folder (regular files, no hidden or temporary ones), sorted."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    return sorted(
+        p
+        for p in folder.iterdir()
+        if p.is_file() and not p.is_symlink() and not p.name.startswith(".")
+    )
+
+
+def clone_folder(src: Path, dst: Path) -> None:
+    """Copy a finished result folder to ``dst`` (hard links where possible), atomically.
+
+    The copy is assembled in a temporary sibling of ``dst`` and renamed into place; raises
+    FileNotFoundError if ``src`` disappears meanwhile (the temporary folder is then removed).
+    """
+    src, dst = Path(src), Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dst.name}.", dir=dst.parent))
+    try:
+        names = list_files(src)
+        if not (src / "result.json").is_file():
+            raise FileNotFoundError(src / "result.json")
+        for p in names:
+            try:
+                os.link(p, tmp / p.name)
+            except OSError:
+                shutil.copy2(p, tmp / p.name)
+        os.replace(tmp, dst)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def remove_folder(folder: Path) -> None:
+    shutil.rmtree(folder, ignore_errors=True)

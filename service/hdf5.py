@@ -1,0 +1,219 @@
+"""One HDF5 file per run, in the H5MD layout (https://www.nongnu.org/h5md/h5md.html, 1.1).
+
+Layout written by :func:`write_h5md` (readable with plain h5py; nothing here needs an H5MD
+library)::
+
+    /h5md                      attrs version = [1, 1]
+    /h5md/author               attrs name
+    /h5md/creator              attrs name = "wenosph", version = engine version
+    /particles/<group>/box     attrs dimension = 2, boundary = [..]; dataset edges if periodic
+    /particles/<group>/<field>/{step, time, value}   one element per snapshot field
+    /particles/<group>/position/{step, time, value}  (frames, N, 2) from x, z
+    /particles/<group>/velocity/{step, time, value}  (frames, N, 2) from vx, vz (when present)
+    /observables/<name>/{step, time, value}           (frames,) per snapshot observable, and t_hat
+    /parameters                attrs problem, spec (JSON), versions (JSON), summary (JSON),
+                               timings (JSON); subgroups case/ and versions/ with one attribute
+                               per key
+
+``<group>`` is ``fluid`` and, when a snapshot has a ``kind`` field (0 fluid, 1 dummy), also
+``dummy``: the particles are split by kind, and ``kind`` itself is not stored. Within a group the
+``step`` and ``time`` datasets are written once and hard-linked into every element, as H5MD
+allows. Each field's ``value`` has shape (frames, N) (N the group's particle count); if a group's
+count changes between snapshots, shorter frames are padded with NaN (or -1 for integers) and a
+``count`` element records each frame's count.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+H5MD_VERSION = (1, 1)
+GROUPS = {0: "fluid", 1: "dummy"}
+# vector elements the H5MD convention names, from scalar fields of the snapshots
+VECTORS = {"position": ("x", "z"), "velocity": ("vx", "vz")}
+
+
+def _box(case: Any) -> tuple[list[str], np.ndarray | None]:
+    """Boundary conditions of the simulation box and its edges (periodic boxes only)."""
+    if getattr(case, "problem", None) == "reconstruction":
+        return ["periodic", "periodic"], np.array([2.0, 2.0])  # the periodic square [-1, 1]^2
+    return ["none", "none"], None
+
+
+def _groups(fields: Mapping[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
+    """Split one snapshot's fields by particle kind."""
+    fields = {k: np.asarray(v) for k, v in fields.items()}
+    kind = fields.pop("kind", None)
+    if kind is None:
+        return {"fluid": fields}
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for code in np.unique(kind):
+        name = GROUPS.get(int(code), f"kind{int(code)}")
+        sel = kind == code
+        out[name] = {k: v[sel] if v.shape[:1] == kind.shape else v for k, v in fields.items()}
+    return out
+
+
+def _fill(dtype: np.dtype) -> Any:
+    if np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.complexfloating):
+        return np.nan
+    if np.issubdtype(dtype, np.bool_):
+        return False
+    return -1
+
+
+def _stack(frames: list[np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
+    """Frames of one field as (frames, N, ...), padded; and each frame's count."""
+    present = [f for f in frames if f is not None]
+    dtype = np.result_type(*present)
+    if np.issubdtype(dtype, np.bool_):
+        dtype = np.dtype(np.uint8)
+    counts = np.array([0 if f is None else f.shape[0] for f in frames], dtype=np.int64)
+    trailing = present[0].shape[1:]
+    out = np.full((len(frames), int(counts.max()), *trailing), _fill(dtype), dtype=dtype)
+    for k, f in enumerate(frames):
+        if f is not None:
+            out[k, : f.shape[0]] = f
+    return out, counts
+
+
+def _element(
+    parent: h5py.Group,
+    name: str,
+    value: np.ndarray,
+    step: h5py.Dataset,
+    time: h5py.Dataset,
+) -> h5py.Group:
+    """A time-dependent H5MD element: group with step, time (hard links) and value."""
+    g = parent.create_group(name)
+    g["step"] = step
+    g["time"] = time
+    big = value.size >= 4096
+    g.create_dataset(
+        "value",
+        data=value,
+        compression="gzip" if big else None,
+        compression_opts=4 if big else None,
+        shuffle=big,
+    )
+    return g
+
+
+def _json(v: Any) -> str:
+    return json.dumps(v, sort_keys=True, default=str)
+
+
+def _attrs(g: h5py.Group, mapping: Mapping[str, Any]) -> None:
+    for k, v in mapping.items():
+        if isinstance(v, bool | int | float | str) and v is not None:
+            g.attrs[k] = v
+        else:
+            g.attrs[k] = _json(v)
+
+
+def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
+    """Write one run's snapshots, observables, spec and versions to ``path`` (H5MD 1.1).
+
+    ``result`` is an :class:`engine.Result` of one run (not a study). The file is written at
+    ``path`` directly; callers wanting atomicity write to a temporary name and rename.
+    """
+    from engine import __version__
+
+    snaps = list(result.snapshots)
+    spec = result.case.model_dump(mode="json")
+    steps = np.array([s.step for s in snaps], dtype=np.int64)
+    times = np.array([s.time for s in snaps], dtype=np.float64)
+    with h5py.File(path, "w", track_order=True) as f:
+        h5 = f.create_group("h5md")
+        h5.attrs["version"] = np.array(H5MD_VERSION, dtype=np.int32)
+        h5.create_group("author").attrs["name"] = author
+        cr = h5.create_group("creator")
+        cr.attrs["name"] = "wenosph"
+        cr.attrs["version"] = __version__
+
+        particles = f.create_group("particles")
+        per_snap = [_groups(s.fields) for s in snaps]
+        names = list(dict.fromkeys(g for gs in per_snap for g in gs))
+        boundary, edges = _box(result.case)
+        for gname in names:
+            grp = particles.create_group(gname)
+            box = grp.create_group("box")
+            box.attrs["dimension"] = np.int32(2)
+            box.attrs["boundary"] = np.array(boundary, dtype=h5py.string_dtype())
+            if edges is not None:
+                box.create_dataset("edges", data=edges)
+            # step and time of this group's frames, shared by its elements
+            hidden = grp.create_group("_time")
+            step_ds = hidden.create_dataset("step", data=steps)
+            time_ds = hidden.create_dataset("time", data=times)
+            fields = list(dict.fromkeys(k for gs in per_snap for k in gs.get(gname, {})))
+            counts = None
+            stacked: dict[str, np.ndarray] = {}
+            for k in fields:
+                stacked[k], c = _stack([gs.get(gname, {}).get(k) for gs in per_snap])
+                counts = c if counts is None else np.maximum(counts, c)
+            for k, v in stacked.items():
+                _element(grp, k, v, step_ds, time_ds)
+            for vec, (a, b) in VECTORS.items():
+                if a in stacked and b in stacked and vec not in stacked:
+                    _element(
+                        grp, vec, np.stack([stacked[a], stacked[b]], axis=-1), step_ds, time_ds
+                    )
+            if counts is not None and len(set(counts.tolist())) > 1:
+                _element(grp, "count", counts, step_ds, time_ds)
+            # the shared datasets stay reachable through the elements' hard links
+            del grp["_time"]
+
+        obs = f.create_group("observables")
+        ostep = obs.create_dataset("_step", data=steps)
+        otime = obs.create_dataset("_time", data=times)
+        _element(obs, "t_hat", np.array([s.t_hat for s in snaps], dtype=np.float64), ostep, otime)
+        onames = list(dict.fromkeys(k for s in snaps for k in s.observables))
+        for k in onames:
+            vals = np.array(
+                [
+                    np.nan if s.observables.get(k) is None else float(s.observables[k])
+                    for s in snaps
+                ],
+                dtype=np.float64,
+            )
+            _element(obs, k, vals, ostep, otime)
+        del obs["_step"], obs["_time"]
+
+        par = f.create_group("parameters")
+        par.attrs["problem"] = result.case.problem
+        par.attrs["spec"] = _json(spec)
+        par.attrs["versions"] = _json(result.versions)
+        par.attrs["summary"] = _json(result.summary)
+        par.attrs["timings"] = _json(result.timings)
+        _attrs(par.create_group("case"), spec)
+        _attrs(par.create_group("versions"), result.versions)
+
+
+def read_h5md(path: Path) -> dict[str, Any]:
+    """A plain-h5py reader for tests and users: {group: {field: (frames, N) array}}, ...
+
+    Returns ``{"particles": {...}, "observables": {...}, "step": ..., "time": ..., "spec": ...,
+    "versions": ...}``; shows that nothing beyond h5py is needed.
+    """
+    with h5py.File(path, "r") as f:
+        particles = {
+            g: {k: f["particles"][g][k]["value"][()] for k in f["particles"][g] if k != "box"}
+            for g in f["particles"]
+        }
+        observables = {k: f["observables"][k]["value"][()] for k in f["observables"]}
+        first = next(iter(f["observables"].values()))
+        return {
+            "particles": particles,
+            "observables": observables,
+            "step": first["step"][()],
+            "time": first["time"][()],
+            "spec": json.loads(f["parameters"].attrs["spec"]),
+            "versions": json.loads(f["parameters"].attrs["versions"]),
+        }

@@ -1,0 +1,204 @@
+"""What happens between an HTTP request and the job table: validation, budgets, reuse, dismissal.
+
+Kept apart from the routes (which stay thin) and from the store (which knows only rows).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from engine import PROBLEMS, CaseError, case_hash, load_case
+
+from . import files
+from .errors import QUEUE_FULL, SIZE_LIMIT, Problem, invalid
+from .settings import Settings
+from .store import Job, JobCreate, Store
+
+log = logging.getLogger("wenosph.api")
+
+MAX_BODY = 1 << 20  # bytes of an execute request
+EXECUTE_KEYS = ("inputs", "outputs", "response", "subscriber")
+
+
+@dataclass
+class Service:
+    """The data directory of one API process: settings, job store and folders."""
+
+    settings: Settings
+    store: Store = field(init=False)
+    _last_sweep: float = field(default=0.0, init=False)
+
+    def __post_init__(self) -> None:
+        self.settings.jobs_dir.mkdir(parents=True, exist_ok=True)
+        self.settings.tmp_dir.mkdir(parents=True, exist_ok=True)
+        self.store = Store(self.settings.db_path)
+
+    def job_dir(self, job_id: str) -> Path:
+        return self.settings.jobs_dir / job_id
+
+    def maybe_sweep(self) -> None:
+        """Re-queue or fail jobs of dead workers (at most once per heartbeat interval)."""
+        now = time.monotonic()
+        if now - self._last_sweep < self.settings.heartbeat_seconds:
+            return
+        self._last_sweep = now
+        requeued, failed = self.store.sweep()
+        for j in requeued:
+            log.warning("job %s re-queued: its worker stopped renewing the lease", j)
+        for j in failed:
+            log.warning("job %s failed: its worker was lost on its last attempt", j)
+
+
+def parse_execute(process: str, body: bytes) -> Any:
+    """Validate an OGC execute request ``{"inputs": {...}}`` into an engine case.
+
+    Every client mistake raises a 422 :class:`Problem` naming the field.
+    """
+    if len(body) > MAX_BODY:
+        raise Problem(413, "Request too large", f"the body exceeds {MAX_BODY} bytes")
+    if not body.strip():
+        raise invalid([("body", 'empty; send a JSON object {"inputs": {...}}')])
+    try:
+        data = json.loads(body)
+    except UnicodeDecodeError:
+        raise invalid([("body", "not UTF-8 text")], "Malformed JSON") from None
+    except json.JSONDecodeError as e:
+        msg = f"malformed JSON: {e.msg} at line {e.lineno}, column {e.colno}"
+        raise invalid([("body", msg)], "Malformed JSON") from None
+    except RecursionError:
+        raise invalid([("body", "JSON nested too deeply")], "Malformed JSON") from None
+    if not isinstance(data, dict):
+        raise invalid([("body", f'must be a JSON object {{"inputs": {{...}}}}, got {_kind(data)}')])
+    errors = [
+        (k, f"unknown key; allowed keys: {', '.join(EXECUTE_KEYS)}")
+        for k in data
+        if k not in EXECUTE_KEYS
+    ]
+    if "inputs" not in data:
+        errors.append(("inputs", 'missing required key: the case, e.g. {"inputs": {...}}'))
+    elif not isinstance(data["inputs"], dict):
+        errors.append(("inputs", f"must be an object of case keys, got {_kind(data['inputs'])}"))
+    if data.get("response", "document") != "document":
+        errors.append(("response", "only 'document' is supported (results are references)"))
+    if errors:
+        raise invalid(errors)
+    inputs = dict(data["inputs"])
+    if inputs.get("problem", process) != process:
+        raise invalid([("inputs.problem", f"must be {process!r} for this process, or omitted")])
+    inputs["problem"] = process
+    try:
+        return load_case(inputs)
+    except CaseError as e:
+        raise invalid([(f"inputs.{k}", m) for k, m in e.errors]) from None
+
+
+def _kind(v: Any) -> str:
+    return {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}.get(
+        type(v), "a number" if isinstance(v, int | float) else type(v).__name__
+    )
+
+
+def check_budget(case: Any, settings: Settings) -> None:
+    """422 with the limit if a case exceeds the service's size budget."""
+    size = case.size()
+    if case.problem == "study":
+        where = "inputs.values"
+    else:
+        where = "inputs.n" if case.problem == "reconstruction" else "inputs.resolution"
+    checks = [
+        ("particles", size["particles"], settings.max_particles, where),
+        ("steps", size["steps"], settings.max_steps, "inputs.outputs"),
+        ("runs", size.get("runs", 1), settings.max_runs, "inputs.values"),
+    ]
+    if case.problem == "study":
+        checks[1] = ("steps", size["steps"], settings.max_steps, "inputs.values")
+    for name, value, limit, fld in checks:
+        if value > limit:
+            env = f"WENOSPH_MAX_{name.upper()}"
+            raise Problem(
+                422,
+                "Case too large",
+                f"{fld}: the case needs {value} {name}; this service allows at most {limit} "
+                f"({env})",
+                type=SIZE_LIMIT,
+                errors=[(fld, f"{value} {name} exceeds the limit of {limit}")],
+                limit={"name": name, "limit": limit, "requested": value, "setting": env},
+            )
+
+
+def submit(svc: Service, process: str, body: bytes) -> Job:
+    """Validate, check the budgets, answer from an identical earlier job or queue a new one."""
+    if process not in PROBLEMS:
+        raise KeyError(process)
+    case = parse_execute(process, body)
+    check_budget(case, svc.settings)
+    spec_hash = case_hash(case)
+    new = JobCreate(
+        process=process,
+        name=case.name,
+        spec=json.dumps(case.model_dump(mode="json"), sort_keys=True),
+        spec_hash=spec_hash,
+        max_attempts=svc.settings.max_attempts,
+    )
+    if svc.settings.reuse:
+        job = _reuse(svc, new)
+        if job is not None:
+            return job
+    queued = svc.store.count("accepted")
+    if queued >= svc.settings.max_queued:
+        retry = max(1, math.ceil(svc.settings.poll_seconds * 10))
+        raise Problem(
+            503,
+            "Queue full",
+            f"{queued} jobs are waiting, the limit is {svc.settings.max_queued} "
+            "(WENOSPH_MAX_QUEUED); retry later",
+            type=QUEUE_FULL,
+            headers={"Retry-After": str(retry)},
+            limit={"name": "queued", "limit": svc.settings.max_queued, "queued": queued},
+        )
+    return svc.store.create(new)
+
+
+def _reuse(svc: Service, new: JobCreate) -> Job | None:
+    """A new successful job whose files are linked from an earlier one of the same spec hash."""
+    import uuid
+
+    for src in svc.store.find_successful(new.spec_hash):
+        job_id = uuid.uuid4().hex
+        try:
+            files.clone_folder(svc.job_dir(src.id), svc.job_dir(job_id))
+        except FileNotFoundError:
+            continue  # that job was dismissed meanwhile: try an older one
+        now = time.time()
+        try:
+            return svc.store.create(
+                new,
+                status="successful",
+                id=job_id,
+                progress=100,
+                started=now,
+                finished=now,
+                reused_from=src.id,
+                message=f"answered from job {src.id}, which ran the identical validated case",
+            )
+        except BaseException:
+            files.remove_folder(svc.job_dir(job_id))
+            raise
+    return None
+
+
+def dismiss(svc: Service, job_id: str) -> Job | None:
+    """Dismiss a job and remove its files (finished) or partial files (running)."""
+    job = svc.store.dismiss(job_id)
+    if job is None:
+        return None
+    files.remove_folder(svc.job_dir(job_id))
+    for tmp in svc.settings.tmp_dir.glob(f"{job_id}.*"):
+        files.remove_folder(tmp)
+    return job

@@ -1,0 +1,87 @@
+"""Service settings, read from ``WENOSPH_*`` environment variables (pydantic-settings).
+
+The same settings serve the API, the workers and ``wenosph serve``; every one has a default, so
+``wenosph serve`` needs none. The README's "The job service" section lists them.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, SecretStr, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Every knob of the job service (environment variable ``WENOSPH_<NAME>``)."""
+
+    model_config = SettingsConfigDict(env_prefix="WENOSPH_", extra="ignore", frozen=True)
+
+    data_dir: Path = Field(
+        Path("wenosph-data"), description="job database, results and temporary folders"
+    )
+    host: str = Field("127.0.0.1", description="bind address of `wenosph serve`")
+    port: int = Field(8000, ge=1, le=65535, description="port of `wenosph serve`")
+    workers: int = Field(1, ge=0, le=64, description="worker processes `wenosph serve` starts")
+    numba_threads: int = Field(
+        0, ge=0, le=256, description="Numba threads per worker (0: cores / workers, at least 1)"
+    )
+    token: SecretStr | None = Field(
+        None, description="if set, every route but /health requires `Authorization: Bearer`"
+    )
+    max_queued: int = Field(100, ge=1, description="accepted jobs waiting; more gives 503")
+    max_particles: int = Field(
+        1_000_000, ge=1, description="largest particle count of one run (study: of its largest)"
+    )
+    max_steps: int = Field(
+        1_000_000, ge=0, description="most time steps of one job (study: summed over its runs)"
+    )
+    max_runs: int = Field(240, ge=1, description="most runs of one study")
+    lease_seconds: float = Field(
+        60.0, gt=0.0, description="a running job whose worker was silent this long is re-queued"
+    )
+    heartbeat_seconds: float = Field(5.0, gt=0.0, description="how often a worker renews a lease")
+    max_attempts: int = Field(3, ge=1, description="claims of a job before it fails")
+    progress_seconds: float = Field(0.5, gt=0.0, description="least time between progress writes")
+    poll_seconds: float = Field(0.5, gt=0.0, description="idle worker's pause between claims")
+    reuse: bool = Field(True, description="answer an identical spec from an earlier job's files")
+    executor: Literal["local", "dask"] = Field(
+        "local", description="where a study's runs go: this worker, or a Dask cluster"
+    )
+    dask_scheduler: str | None = Field(
+        None, description="Dask scheduler address (tcp://host:port); unset: a LocalCluster"
+    )
+    dask_numba_threads: int = Field(1, ge=1, le=256, description="Numba threads per Dask task")
+
+    @model_validator(mode="after")
+    def _check(self) -> Settings:
+        if self.heartbeat_seconds >= self.lease_seconds:
+            raise ValueError("WENOSPH_HEARTBEAT_SECONDS must be below WENOSPH_LEASE_SECONDS")
+        return self
+
+    @property
+    def db_path(self) -> Path:
+        return self.data_dir / "jobs.sqlite"
+
+    @property
+    def jobs_dir(self) -> Path:
+        return self.data_dir / "jobs"
+
+    @property
+    def tmp_dir(self) -> Path:
+        return self.data_dir / "tmp"
+
+    def worker_threads(self) -> int:
+        """Numba threads for one worker: the setting, else the cores shared among the workers."""
+        if self.numba_threads:
+            return self.numba_threads
+        return max(1, (os.cpu_count() or 1) // max(1, self.workers))
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process's settings, read once from the environment."""
+    return Settings()

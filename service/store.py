@@ -1,0 +1,379 @@
+"""The job table, which is also the queue (SQLite through SQLModel).
+
+One row per job. Every change of state is one conditional SQL statement, so that any number of API
+and worker processes can share the database file:
+
+* claim: ``UPDATE ... WHERE id = (SELECT ... status = 'accepted' ORDER BY created LIMIT 1) AND
+  status = 'accepted' RETURNING id``; SQLite runs one statement under its write lock, so two
+  workers never receive the same job;
+* every later write of a worker names its (job, worker, attempt) and ``status = 'running'``: a
+  worker whose lease expired, or whose job was dismissed, changes nothing and learns it from the
+  row count;
+* the sweep re-queues running jobs whose lease expired (their worker died) and fails them with a
+  clear message after their last attempt, so no job stays ``running`` forever.
+
+Times are seconds since the epoch (REAL columns), shown as ISO 8601 by the API.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+import uuid
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Connection, event, text
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import OperationalError
+from sqlmodel import Field, Session, SQLModel, col, create_engine, func, select
+
+STATUSES = ("accepted", "running", "successful", "failed", "dismissed")
+FINAL = ("successful", "failed", "dismissed")
+
+
+class JobBase(SQLModel):
+    process: str = Field(index=True, description="process id: reconstruction, vortex or study")
+    name: str = Field(description="the case's name")
+    spec: str = Field(description="the validated case as JSON")
+    spec_hash: str = Field(index=True, description="engine.case_hash of the validated case")
+
+
+class JobCreate(JobBase):
+    """What the API hands the store for a new job."""
+
+    max_attempts: int = 3
+
+
+class Job(JobBase, table=True):
+    """A job row: the queue entry, its lease and its public status."""
+
+    id: str = Field(primary_key=True)
+    status: str = Field(default="accepted", index=True)
+    progress: int = 0
+    message: str = ""
+    created: float = Field(index=True)
+    updated: float
+    started: float | None = None
+    finished: float | None = None
+    attempts: int = 0
+    max_attempts: int = 3
+    worker: str | None = None
+    lease_expires: float | None = None
+    reused_from: str | None = None
+
+    def case_spec(self) -> dict[str, Any]:
+        return json.loads(self.spec)
+
+
+class Worker(SQLModel, table=True):
+    """A worker process seen recently (for /health)."""
+
+    id: str = Field(primary_key=True)
+    host: str
+    pid: int
+    started: float
+    seen: float = Field(index=True)
+    job: str | None = None
+
+
+def make_engine(db_path: Path) -> Engine:
+    """An SQLAlchemy engine on the database file, in WAL mode with a busy timeout."""
+    engine = create_engine(
+        f"sqlite:///{db_path}",
+        connect_args={"timeout": 30.0, "check_same_thread": False},
+    )
+
+    @event.listens_for(engine, "connect")
+    def _pragmas(dbapi_conn, _record) -> None:  # pragma: no cover - trivial
+        cur = dbapi_conn.cursor()
+        # WAL: readers never block the writer; busy_timeout: writers wait for the lock instead of
+        # failing at once (a worker's progress write and the API's insert may meet)
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA busy_timeout=30000")
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.close()
+
+    return engine
+
+
+def new_worker_id() -> str:
+    return f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+
+
+class Store:
+    """The job database of one data directory."""
+
+    def __init__(self, db_path: Path):
+        self.db_path = Path(db_path)
+        self.db_path.parent.mkdir(parents=True, exist_ok=True)
+        self.engine = make_engine(self.db_path)
+        self._init()
+
+    def _init(self) -> None:
+        # several processes may start at once on a fresh directory: create_all checks first,
+        # but two can still race to CREATE TABLE; the loser finds the tables on its retry
+        for attempt in range(5):
+            try:
+                SQLModel.metadata.create_all(self.engine)
+                return
+            except OperationalError:
+                if attempt == 4:
+                    raise
+                time.sleep(0.2 * (attempt + 1))
+
+    def close(self) -> None:
+        self.engine.dispose()
+
+    @contextmanager
+    def session(self) -> Iterator[Session]:
+        with Session(self.engine, expire_on_commit=False) as s:
+            yield s
+
+    @contextmanager
+    def write(self) -> Iterator[Connection]:
+        """A transaction for raw statements (committed on exit, rolled back on error)."""
+        with self.engine.begin() as conn:
+            yield conn
+
+    # ---- API side -------------------------------------------------------------------------
+
+    def create(self, new: JobCreate, *, status: str = "accepted", **extra: Any) -> Job:
+        now = time.time()
+        job = Job(
+            id=extra.pop("id", None) or uuid.uuid4().hex,
+            created=now,
+            updated=now,
+            status=status,
+            **new.model_dump(),
+            **extra,
+        )
+        with self.session() as s:
+            s.add(job)
+            s.commit()
+        return job
+
+    def get(self, job_id: str) -> Job | None:
+        with self.session() as s:
+            return s.get(Job, job_id)
+
+    def jobs(
+        self,
+        statuses: Sequence[str] = (),
+        processes: Sequence[str] = (),
+        limit: int = 100,
+        offset: int = 0,
+    ) -> tuple[list[Job], int]:
+        """Jobs newest first, and how many match the filters in total."""
+        q = select(Job)
+        n = select(func.count()).select_from(Job)
+        if statuses:
+            q = q.where(col(Job.status).in_(statuses))
+            n = n.where(col(Job.status).in_(statuses))
+        if processes:
+            q = q.where(col(Job.process).in_(processes))
+            n = n.where(col(Job.process).in_(processes))
+        q = q.order_by(col(Job.created).desc(), col(Job.id)).offset(offset).limit(limit)
+        with self.session() as s:
+            return list(s.exec(q).all()), int(s.exec(n).one())
+
+    def count(self, status: str) -> int:
+        with self.session() as s:
+            q = select(func.count()).select_from(Job).where(Job.status == status)
+            return int(s.exec(q).one())
+
+    def find_successful(self, spec_hash: str) -> list[Job]:
+        """Successful jobs of this spec hash, newest first."""
+        q = (
+            select(Job)
+            .where(Job.spec_hash == spec_hash, Job.status == "successful")
+            .order_by(col(Job.finished).desc())
+        )
+        with self.session() as s:
+            return list(s.exec(q).all())
+
+    def dismiss(self, job_id: str) -> Job | None:
+        """Mark a job dismissed (whatever its state). None if there is no such job.
+
+        A queued job is then never claimed; its running worker sees the row change at its next
+        progress write or heartbeat and stops; the caller removes the job's files.
+        """
+        now = time.time()
+        with self.write() as c:
+            c.execute(
+                text(
+                    "UPDATE job SET status = 'dismissed', message = :msg, updated = :now,"
+                    " finished = COALESCE(finished, :now), lease_expires = NULL"
+                    " WHERE id = :id AND status != 'dismissed'"
+                ),
+                {"id": job_id, "now": now, "msg": "dismissed by the client"},
+            )
+        return self.get(job_id)
+
+    # ---- worker side ----------------------------------------------------------------------
+
+    def claim(self, worker: str, lease_seconds: float) -> Job | None:
+        """Atomically take the oldest accepted job for ``worker``; None if the queue is empty."""
+        now = time.time()
+        with self.write() as c:
+            row = c.execute(
+                text(
+                    "UPDATE job SET status = 'running', worker = :w, attempts = attempts + 1,"
+                    " started = COALESCE(started, :now), lease_expires = :exp, updated = :now,"
+                    " progress = 0, message = 'claimed by worker ' || :w"
+                    " WHERE id = (SELECT id FROM job WHERE status = 'accepted'"
+                    "             ORDER BY created, rowid LIMIT 1)"
+                    " AND status = 'accepted' RETURNING id"
+                ),
+                {"w": worker, "now": now, "exp": now + lease_seconds},
+            ).first()
+        return self.get(row[0]) if row else None
+
+    def renew(
+        self,
+        job: Job,
+        lease_seconds: float,
+        progress: int | None = None,
+        message: str | None = None,
+    ) -> bool:
+        """Extend the lease (and write progress); False if the job is no longer this worker's."""
+        now = time.time()
+        sets = "lease_expires = :exp, updated = :now"
+        params: dict[str, Any] = {
+            "id": job.id,
+            "w": job.worker,
+            "a": job.attempts,
+            "now": now,
+            "exp": now + lease_seconds,
+        }
+        if progress is not None:
+            sets += ", progress = :p"
+            params["p"] = max(0, min(100, int(progress)))
+        if message is not None:
+            sets += ", message = :m"
+            params["m"] = message[:500]
+        with self.write() as c:
+            r = c.execute(
+                text(
+                    f"UPDATE job SET {sets} WHERE id = :id AND worker = :w AND attempts = :a"
+                    " AND status = 'running'"
+                ),
+                params,
+            )
+            return r.rowcount == 1
+
+    @contextmanager
+    def finishing(self, job: Job, message: str) -> Iterator[bool]:
+        """Mark ``job`` successful inside a write transaction; yields whether it is still ours.
+
+        While the block runs the database's write lock is held, so a dismissal cannot come
+        between the block's work (moving the result folder into place) and the commit. An
+        exception in the block rolls the status change back.
+        """
+        now = time.time()
+        with self.write() as c:
+            r = c.execute(
+                text(
+                    "UPDATE job SET status = 'successful', progress = 100, message = :m,"
+                    " finished = :now, updated = :now, lease_expires = NULL"
+                    " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
+                ),
+                {"id": job.id, "w": job.worker, "a": job.attempts, "now": now, "m": message},
+            )
+            yield r.rowcount == 1
+
+    def fail(self, job: Job, message: str) -> bool:
+        now = time.time()
+        with self.write() as c:
+            r = c.execute(
+                text(
+                    "UPDATE job SET status = 'failed', message = :m, finished = :now,"
+                    " updated = :now, lease_expires = NULL"
+                    " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
+                ),
+                {"id": job.id, "w": job.worker, "a": job.attempts, "now": now, "m": message[:2000]},
+            )
+            return r.rowcount == 1
+
+    def release(self, job: Job, message: str) -> bool:
+        """Put a running job back in the queue (its worker is shutting down); not an attempt."""
+        now = time.time()
+        with self.write() as c:
+            r = c.execute(
+                text(
+                    "UPDATE job SET status = 'accepted', worker = NULL, lease_expires = NULL,"
+                    " attempts = attempts - 1, progress = 0, message = :m, updated = :now"
+                    " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
+                ),
+                {"id": job.id, "w": job.worker, "a": job.attempts, "now": now, "m": message},
+            )
+            return r.rowcount == 1
+
+    def sweep(self) -> tuple[list[str], list[str]]:
+        """Re-queue or fail running jobs whose lease expired: (re-queued ids, failed ids)."""
+        now = time.time()
+        with self.write() as c:
+            requeued = c.execute(
+                text(
+                    "UPDATE job SET status = 'accepted', lease_expires = NULL, progress = 0,"
+                    " updated = :now, message = 're-queued: worker ' || COALESCE(worker, '?')"
+                    " || ' was lost (no heartbeat) during attempt ' || attempts || ' of '"
+                    " || max_attempts, worker = NULL"
+                    " WHERE status = 'running' AND lease_expires < :now"
+                    " AND attempts < max_attempts RETURNING id"
+                ),
+                {"now": now},
+            ).all()
+            failed = c.execute(
+                text(
+                    "UPDATE job SET status = 'failed', lease_expires = NULL, finished = :now,"
+                    " updated = :now, message = 'failed: its worker was lost (no heartbeat)'"
+                    " || ' in each of ' || attempts || ' attempts; last worker '"
+                    " || COALESCE(worker, '?')"
+                    " WHERE status = 'running' AND lease_expires < :now"
+                    " AND attempts >= max_attempts RETURNING id"
+                ),
+                {"now": now},
+            ).all()
+        return [r[0] for r in requeued], [r[0] for r in failed]
+
+    def running_attempts(self) -> set[tuple[str, int]]:
+        """(job id, attempt) of every running job."""
+        with self.session() as s:
+            rows = s.exec(select(Job.id, Job.attempts).where(Job.status == "running")).all()
+        return {(i, a) for i, a in rows}
+
+    # ---- workers (for /health) ------------------------------------------------------------
+
+    def worker_seen(self, worker: str, started: float, job: str | None = None) -> None:
+        now = time.time()
+        host, pid = socket.gethostname(), os.getpid()
+        with self.write() as c:
+            c.execute(
+                text(
+                    "INSERT INTO worker (id, host, pid, started, seen, job)"
+                    " VALUES (:id, :host, :pid, :started, :now, :job)"
+                    " ON CONFLICT(id) DO UPDATE SET seen = :now, job = :job"
+                ),
+                {
+                    "id": worker,
+                    "host": host,
+                    "pid": pid,
+                    "started": started,
+                    "now": now,
+                    "job": job,
+                },
+            )
+
+    def worker_gone(self, worker: str) -> None:
+        with self.write() as c:
+            c.execute(text("DELETE FROM worker WHERE id = :id"), {"id": worker})
+
+    def workers_alive(self, within: float) -> list[Worker]:
+        with self.session() as s:
+            q = select(Worker).where(Worker.seen >= time.time() - within)
+            return list(s.exec(q).all())

@@ -1,0 +1,348 @@
+"""``wenosph worker``: a process that claims queued jobs, runs the engine and writes results.
+
+Loop: sweep expired leases, claim the oldest accepted job (atomically, see :mod:`service.store`),
+run it, write its files to ``tmp/<job>.<attempt>/`` and, holding the database's write lock, move
+the folder to ``jobs/<job>/`` and mark the job successful. Meanwhile
+
+* a heartbeat thread renews the job's lease every WENOSPH_HEARTBEAT_SECONDS; if the renewal finds
+  the job no longer this worker's (dismissed, or re-queued after a lost lease) the run is asked
+  to stop;
+* the engine's progress callback writes progress and message to the row, at most every
+  WENOSPH_PROGRESS_SECONDS, and returns True (stop) once the job was dismissed or the worker is
+  shutting down;
+* SIGTERM or SIGINT stops the worker after the current step: its running job goes back to the
+  queue without using up an attempt.
+
+A worker killed outright (kill -9, lost machine) stops renewing its lease; the next sweep (by
+any worker or the API) re-queues the job, or fails it after its last attempt.
+
+Numba threads: ``NUMBA_NUM_THREADS`` if set, else WENOSPH_NUMBA_THREADS, else the cores divided
+among WENOSPH_WORKERS worker processes (at least one each), so workers do not oversubscribe.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from . import files
+from .settings import Settings, get_settings
+from .store import Job, Store, new_worker_id
+
+log = logging.getLogger("wenosph.worker")
+
+
+def set_numba_threads(settings: Settings) -> int:
+    """Size this process's Numba pool (never above the pool numba was started with)."""
+    import numba
+
+    if "NUMBA_NUM_THREADS" in os.environ and not settings.numba_threads:
+        n = numba.config.NUMBA_NUM_THREADS
+    else:
+        n = min(settings.worker_threads(), numba.config.NUMBA_NUM_THREADS)
+    numba.set_num_threads(n)
+    return n
+
+
+class Heartbeat(threading.Thread):
+    """Renews a job's lease; sets ``lost`` when the job stopped being this worker's."""
+
+    def __init__(
+        self, store: Store, job: Job, settings: Settings, lost: threading.Event, started: float
+    ):
+        super().__init__(name=f"heartbeat-{job.id[:8]}", daemon=True)
+        self.store, self.job, self.settings, self.lost = store, job, settings, lost
+        self.started = started
+        self.done = threading.Event()
+
+    def run(self) -> None:
+        while not self.done.wait(self.settings.heartbeat_seconds):
+            try:
+                if not self.store.renew(self.job, self.settings.lease_seconds):
+                    self.lost.set()
+                    return
+                self.store.worker_seen(self.job.worker or "?", self.started, self.job.id)
+            except Exception:  # a locked or busy database: try again at the next beat
+                log.exception("heartbeat of job %s failed", self.job.id)
+
+    def stop(self) -> None:
+        self.done.set()
+        self.join()
+
+
+def _dask_run(spec: dict[str, Any], numba_threads: int) -> Any:
+    """One run of a study on a Dask worker (threads set explicitly: no oversubscription)."""
+    import numba
+
+    from engine import load_case, run
+
+    numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
+    t0 = time.perf_counter()
+    r = run(load_case(spec))
+    r.timings.setdefault("total", time.perf_counter() - t0)
+    return r
+
+
+class JobWorker:
+    """The claim-run-write loop of one worker process."""
+
+    def __init__(
+        self,
+        settings: Settings,
+        store: Store | None = None,
+        worker_id: str | None = None,
+    ):
+        self.settings = settings
+        self.store = store or Store(settings.db_path)
+        self.id = worker_id or new_worker_id()
+        self.stop = threading.Event()
+        self.started = time.time()
+        self._last_housekeeping = 0.0
+        self._dask_client: Any = None
+        self._dask_cluster: Any = None
+        settings.jobs_dir.mkdir(parents=True, exist_ok=True)
+        settings.tmp_dir.mkdir(parents=True, exist_ok=True)
+
+    # ---- loop ---------------------------------------------------------------------------
+
+    def loop(self, max_jobs: int | None = None) -> int:
+        """Claim and run jobs until stopped (or ``max_jobs`` are done); returns jobs run."""
+        done = 0
+        log.info("worker %s on %s", self.id, Path(self.settings.data_dir).resolve())
+        try:
+            while not self.stop.is_set() and (max_jobs is None or done < max_jobs):
+                self.housekeeping()
+                job = self.store.claim(self.id, self.settings.lease_seconds)
+                if job is None:
+                    self.stop.wait(self.settings.poll_seconds)
+                    continue
+                self.run_job(job)
+                done += 1
+        finally:
+            self.store.worker_gone(self.id)
+            self.close()
+        return done
+
+    def housekeeping(self, force: bool = False) -> None:
+        """Sweep expired leases, remove orphaned temporary folders, report this worker alive."""
+        now = time.monotonic()
+        if not force and now - self._last_housekeeping < self.settings.heartbeat_seconds:
+            return
+        self._last_housekeeping = now
+        self.store.worker_seen(self.id, self.started)
+        requeued, failed = self.store.sweep()
+        for j in requeued:
+            log.warning("job %s re-queued: its worker stopped renewing its lease", j)
+        for j in failed:
+            log.warning("job %s failed: its worker was lost on its last attempt", j)
+        running = self.store.running_attempts()
+        for p in self.settings.tmp_dir.iterdir():
+            job_id, _, attempt = p.name.partition(".")
+            if (job_id, int(attempt) if attempt.isdigit() else -1) not in running:
+                files.remove_folder(p) if p.is_dir() else p.unlink(missing_ok=True)
+
+    # ---- one job ------------------------------------------------------------------------
+
+    def run_job(self, job: Job) -> str:
+        """Run one claimed job to its end; returns the job's resulting status for this worker."""
+        log.info(
+            "worker %s claimed job %s attempt %d (%s)", self.id, job.id, job.attempts, job.name
+        )
+        lost = threading.Event()
+        beat = Heartbeat(self.store, job, self.settings, lost, self.started)
+        beat.start()
+        tmp = self.settings.tmp_dir / f"{job.id}.{job.attempts}"
+        try:
+            return self._run(job, lost, tmp)
+        finally:
+            beat.stop()
+            files.remove_folder(tmp)
+            self.store.worker_seen(self.id, self.started, None)
+
+    def _run(self, job: Job, lost: threading.Event, tmp: Path) -> str:
+        from engine import CaseError, RunCancelled, RunFailed, load_case
+
+        t0 = time.perf_counter()
+        cancelled = self._cancel_check(lost)
+        progress = self._progress_writer(job, lost, cancelled)
+        try:
+            case = load_case(job.case_spec())
+            result = self.execute(job, case, progress, cancelled)
+        except RunCancelled:
+            return self._stopped(job, lost)
+        except RunFailed as e:
+            self.store.fail(job, f"run failed: {e}")
+            log.warning("job %s failed: %s", job.id, e)
+            return "failed"
+        except CaseError as e:  # stored specs were valid when accepted; an engine update may not
+            self.store.fail(job, f"the case is no longer valid for this engine: {e}")
+            return "failed"
+        except Exception as e:
+            log.error("job %s: %s", job.id, traceback.format_exc())
+            self.store.fail(job, f"internal error while running: {type(e).__name__}: {e}")
+            return "failed"
+        if cancelled():
+            return self._stopped(job, lost)
+
+        seconds = time.perf_counter() - t0
+        try:
+            self.store.renew(job, self.settings.lease_seconds, 99, "writing result files")
+            files.remove_folder(tmp)
+            files.write_result(result, tmp)
+        except Exception as e:
+            log.error("job %s: %s", job.id, traceback.format_exc())
+            self.store.fail(job, f"internal error while writing results: {type(e).__name__}: {e}")
+            return "failed"
+        final = self.settings.jobs_dir / job.id
+        message = f"done in {seconds:.1f} s"
+        with self.store.finishing(job, message) as ours:
+            if ours:
+                files.remove_folder(final)  # a stale folder of an earlier, abandoned attempt
+                os.replace(tmp, final)
+        if not ours:
+            log.info("job %s was dismissed or taken over; its results are discarded", job.id)
+            return "discarded"
+        log.info("job %s successful in %.1f s", job.id, seconds)
+        return "successful"
+
+    def _stopped(self, job: Job, lost: threading.Event) -> str:
+        if lost.is_set():
+            log.info("job %s stopped: dismissed, or no longer this worker's", job.id)
+            return "dismissed"
+        self.store.release(job, f"re-queued: worker {self.id} shut down")
+        log.info("job %s put back in the queue (worker shutting down)", job.id)
+        return "released"
+
+    def _cancel_check(self, lost: threading.Event) -> Callable[[], bool]:
+        return lambda: lost.is_set() or self.stop.is_set()
+
+    def _progress_writer(
+        self, job: Job, lost: threading.Event, cancelled: Callable[[], bool]
+    ) -> Callable[[Any], bool]:
+        last = [0.0]
+
+        def progress(p: Any) -> bool:
+            now = time.monotonic()
+            if now - last[0] >= self.settings.progress_seconds or p.fraction >= 1.0:
+                last[0] = now
+                pct = int(min(99.0, max(0.0, 100.0 * p.fraction)))
+                try:
+                    ok = self.store.renew(job, self.settings.lease_seconds, pct, describe(p))
+                except Exception:  # busy database: the heartbeat keeps the lease meanwhile
+                    log.exception("progress write of job %s failed", job.id)
+                    ok = True
+                if not ok:
+                    lost.set()
+            return cancelled()
+
+        return progress
+
+    # ---- executors ----------------------------------------------------------------------
+
+    def execute(self, job: Job, case: Any, progress: Callable, cancelled: Callable) -> Any:
+        """Run a case here, or a study's runs on Dask (WENOSPH_EXECUTOR=dask)."""
+        import engine
+
+        if case.problem == "study" and self.settings.executor == "dask":
+            return self._run_study_dask(job, case, progress, cancelled)
+        return engine.run(case, progress=progress)
+
+    def _dask(self) -> Any:
+        if self._dask_client is None:
+            from distributed import Client, LocalCluster
+
+            if self.settings.dask_scheduler:
+                self._dask_client = Client(self.settings.dask_scheduler, timeout="30s")
+            else:
+                # no cluster named: one in this process, one thread (Numba threads set per task)
+                self._dask_cluster = LocalCluster(
+                    n_workers=1,
+                    threads_per_worker=1,
+                    processes=False,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                )
+                self._dask_client = Client(self._dask_cluster)
+        return self._dask_client
+
+    def _run_study_dask(self, job: Job, study: Any, progress: Callable, cancelled: Callable):
+        from distributed import wait
+
+        from engine import Progress, RunCancelled, aggregate
+
+        client = self._dask()
+        runs = study.expand()
+        threads = self.settings.dask_numba_threads
+        futures = [
+            client.submit(
+                _dask_run,
+                case.model_dump(mode="json"),
+                threads,
+                key=f"wenosph-{job.id}-{job.attempts}-{k}",
+                pure=False,
+            )
+            for k, (_, _, case) in enumerate(runs)
+        ]
+        try:
+            pending = set(futures)
+            while pending:
+                done, pending = wait(list(pending), timeout=0.5, return_when="FIRST_COMPLETED")
+                n = len(futures) - len(pending)
+                msg = f"{n} of {len(futures)} runs done on Dask"
+                if progress(Progress(n, 0.0, 0.0, n / len(futures), msg)) or cancelled():
+                    raise RunCancelled(msg)
+            results = client.gather(futures)  # raises a run's own error (RunFailed ...)
+        except BaseException:
+            client.cancel(futures)
+            raise
+        return aggregate(study, [(lab, v, r) for (lab, v, _), r in zip(runs, results, strict=True)])
+
+    def close(self) -> None:
+        if self._dask_client is not None:
+            self._dask_client.close()
+            self._dask_client = None
+        if self._dask_cluster is not None:
+            self._dask_cluster.close()
+            self._dask_cluster = None
+
+
+def describe(p: Any) -> str:
+    """A progress message naming the step and t_hat (vortex runs) or the run (studies)."""
+    msg = p.message or ""
+    if p.step and "step" not in msg:
+        msg = f"{msg}; step {p.step}" if msg else f"step {p.step}"
+    if p.t_hat and "t_hat" not in msg:
+        msg += f", t_hat {p.t_hat:.4f}"
+    return msg
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``wenosph worker`` and ``python -m service.worker``."""
+    logging.basicConfig(
+        level=logging.INFO, format="%(asctime)s %(name)s[%(process)d] %(message)s", force=True
+    )
+    settings = get_settings()
+    threads = set_numba_threads(settings)
+    w = JobWorker(settings)
+    log.info("numba threads %d", threads)
+
+    def _stop(signum: int, _frame: Any) -> None:
+        log.info("signal %d: stopping after the current step", signum)
+        w.stop.set()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    w.loop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
