@@ -249,7 +249,11 @@ class StudyCase(_Spec):
 
 
 def _safe_name(s: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "._-" else "_" for ch in s)[:80]
+    """A file-name-safe label: runs of other characters become one '-'."""
+    out = "".join(ch if ch.isalnum() or ch in "._-" else "-" for ch in s)
+    while "--" in out:
+        out = out.replace("--", "-")
+    return out.strip("-")[:80] or "unnamed"
 
 
 Case = Annotated[ReconstructionCase | VortexCase | StudyCase, Field(discriminator="problem")]

@@ -36,21 +36,10 @@ def convergence(result: Any) -> Figure:
         rows = [r for r in result.table if r["series"] == label]
         xs = np.array([r[study.parameter] if vortex else r["dx"] for r in rows], float)
         es = np.array([r[key] for r in rows], float)
-        (line,) = ax.loglog(xs, es, marker=_MARKERS[k % len(_MARKERS)], label=label)
-        for a in range(1, len(rows)):
-            p = rows[a]["order"]
-            if p is None or not math.isfinite(p):
-                continue
-            xm = math.sqrt(xs[a - 1] * xs[a])
-            em = math.sqrt(es[a - 1] * es[a])
-            ax.annotate(
-                f"{p:.2f}",
-                (xm, em),
-                textcoords="offset points",
-                xytext=(4, 4),
-                fontsize=8,
-                color=line.get_color(),
-            )
+        ps = [r["order"] for r in rows[1:]]
+        txt = ", ".join("-" if p is None or not math.isfinite(p) else f"{p:.2f}" for p in ps)
+        ax.loglog(xs, es, marker=_MARKERS[k % len(_MARKERS)], label=f"{label}  (orders {txt})")
+    _reference_slope(ax, result, study, key, vortex)
     if vortex:
         ax.set_xlabel(r"$R/\Delta x$")
         ax.set_ylabel(r"$\|err\ \hat p\|_2$" + (" (RMS)" if key.endswith("rms") else ""))
@@ -87,6 +76,25 @@ def reconstruction_error(result: Any) -> Figure:
         fontsize=9,
     )
     return fig
+
+
+def _reference_slope(ax, result, study, key, vortex: bool) -> None:
+    """A dashed third-order reference line through the first point of the best series."""
+    rows = result.table
+    if not rows:
+        return
+    xs = sorted({r[study.parameter] if vortex else r["dx"] for r in rows})
+    e0 = min(
+        r[key]
+        for r in rows
+        if (r[study.parameter] if vortex else r["dx"]) == xs[0 if vortex else -1]
+    )
+    x = np.array([xs[0], xs[-1]], float)
+    if vortex:
+        y = e0 * (x / x[0]) ** -3.0
+    else:
+        y = e0 * (x / x[-1]) ** 3.0
+    ax.loglog(x, 0.5 * y, "k--", lw=0.8, label="order 3")
 
 
 def figures_for(result: Any) -> dict[str, Figure]:
