@@ -152,6 +152,14 @@ class _Solver:
                 np.mod(arr, L, out=arr)
                 np.add(arr, o, out=arr)
 
+    def _blowup_message(self, stage: str) -> str:
+        if stage:
+            return (
+                f"non-finite or exploding state in the {stage}step {self.step_count + 1} "
+                f"from t = {self.t:.6g}"
+            )
+        return f"non-finite or exploding state after step {self.step_count} at t = {self.t:.6g}"
+
     @staticmethod
     def landing_dt(t: float, t_out: float, dt_cfl: float) -> tuple[float, bool]:
         """Equal steps onto t_out: (dt, last step?)."""
@@ -326,6 +334,7 @@ class RSPHSolver(_Solver):
         self.x[:f] += 0.5 * dt * self.v0x_n
         self.z[:f] += 0.5 * dt * self.v0z_n
         self.timings.update += time.perf_counter() - t0
+        self.check(stage="predictor of ")
         self.rates(self.t + 0.5 * dt)
         t0 = time.perf_counter()
         for u, u0, d in zip(U, self.U0, self.D, strict=True):
@@ -340,7 +349,7 @@ class RSPHSolver(_Solver):
         self.check()
         return dt
 
-    def check(self):
+    def check(self, stage: str = ""):
         f = self.nf
         rho = self.m[:f] / self.V[:f]
         bad = not (
@@ -354,9 +363,7 @@ class RSPHSolver(_Solver):
             vmax = np.sqrt(np.max((self.Px[:f] ** 2 + self.Pz[:f] ** 2) / self.m[:f] ** 2))
             bad = bad or vmax > 10.0 * self.cfg.c0
         if bad:
-            raise BlowUp(
-                f"non-finite or exploding state after step {self.step_count} at t = {self.t:.6g}"
-            )
+            raise BlowUp(self._blowup_message(stage))
 
     def totals(self) -> tuple[float, float, float]:
         f = self.nf
@@ -445,7 +452,7 @@ class SPHSolver(_Solver):
         self.x[:f] += 0.5 * dt * self.U0[1]
         self.z[:f] += 0.5 * dt * self.U0[2]
         self.timings.update += time.perf_counter() - t0
-        rho_half = None
+        self.check(stage="predictor of ")
         self.rates(self.t + 0.5 * dt)
         t0 = time.perf_counter()
         rho_half = self.rho[:f].copy()
@@ -463,7 +470,7 @@ class SPHSolver(_Solver):
         self.check()
         return dt
 
-    def check(self):
+    def check(self, stage: str = ""):
         f = self.nf
         ok = (
             np.isfinite(self.rho[:f]).all()
@@ -474,9 +481,7 @@ class SPHSolver(_Solver):
         if ok:
             ok = float(np.max(np.hypot(self.vx[:f], self.vz[:f]))) <= 10.0 * self.cfg.c0
         if not ok:
-            raise BlowUp(
-                f"non-finite or exploding state after step {self.step_count} at t = {self.t:.6g}"
-            )
+            raise BlowUp(self._blowup_message(stage))
 
     def totals(self) -> tuple[float, float, float]:
         f = self.nf

@@ -200,6 +200,8 @@ def build_neighbours(
         raise ValueError(f"nquery must be in [0, {n}], got {nquery}")
     if not radius > 0.0:
         raise ValueError(f"radius must be > 0, got {radius}")
+    if not (np.isfinite(x).all() and np.isfinite(z).all()):
+        raise ValueError("particle positions must be finite")
     inner = radius if inner is None else float(inner)
     if not 0.0 <= inner <= radius:
         raise ValueError(f"inner must be in [0, radius], got {inner}")

@@ -1,0 +1,148 @@
+"""The 2-D vortex: transport, ordering of the schemes, convergence, control of a run."""
+
+import numba
+import numpy as np
+import pytest
+
+import engine
+from engine.integrator import BlowUp
+from engine.norms import observed_order
+from engine.problems.vortex import build_solver, count_lattice, lattice, time_scale
+
+
+def vortex(**kw):
+    return engine.load_case({"problem": "vortex", **kw})
+
+
+def p_err(**kw):
+    return engine.run(vortex(**kw)).summary["p_l2_rms"]
+
+
+def test_lattice_membership_in_integers():
+    I, K, nf = lattice(39, 8)
+    r2 = I * I + K * K
+    assert nf == count_lattice(39)
+    assert np.all(r2[:nf] <= 39**2) and np.all(r2[nf:] > 39**2) and np.all(r2[nf:] <= 47**2)
+    assert count_lattice(20) == 1257 and count_lattice(40) == 5025  # ARCHITECTURE's table
+
+
+def test_eulerian_positions_and_volumes_stay_fixed():
+    case = vortex(resolution=10, transport="eulerian", outputs=[0.0, 0.1])
+    r = engine.run(case)
+    first, last = r.snapshots
+    assert last.step >= 5
+    for k in ("x", "z", "V"):
+        assert np.array_equal(first.fields[k], last.fields[k]), k
+    assert np.all(last.fields["V"] == case.dx**2)
+    assert not np.array_equal(first.fields["rho"], last.fields["rho"])
+
+
+def test_outputs_are_hit_exactly_and_lagrangian_particles_move():
+    case = vortex(resolution=10, outputs=[0.05, 0.1])
+    r = engine.run(case)
+    ts = time_scale(case)
+    assert [s.time for s in r.snapshots] == [0.05 * ts, 0.1 * ts]
+    f = r.snapshots[-1].fields
+    nf = r.summary["particles_fluid"]
+    I, K, _ = lattice(10, 8)
+    assert np.abs(f["x"][:nf] - I[:nf] * case.dx).max() > 1e-6
+    # dummies sit exactly on their rotated circles
+    rr = np.hypot(f["x"][nf:], f["z"][nf:])
+    np.testing.assert_allclose(rr, np.hypot(I[nf:], K[nf:]) * case.dx, rtol=1e-13)
+
+
+def test_schemes_ordered_constant_muscl_weno():
+    # at R/dx = 20 and t_hat = 0.37 (measured 0.186 > 0.124 > 0.076)
+    e = {rec: p_err(resolution=20, reconstruction=rec) for rec in ("constant", "muscl", "weno")}
+    assert e["constant"] > e["muscl"] > e["weno"], e
+
+
+def test_eulerian_weno_converges_faster_than_lagrangian():
+    # Default-suite check of the Fig. 5 finding at small sizes (the slow test below does the
+    # finest pair). Measured 20 -> 40: Eulerian 1.54, Lagrangian 1.40. The Eulerian order keeps
+    # rising with resolution (not asymptotic here), hence the low floor of 1.5.
+    p = {}
+    for tr in ("eulerian", "lagrangian"):
+        e20, e40 = (p_err(resolution=n, transport=tr) for n in (20, 40))
+        p[tr] = observed_order(e20, e40, 1 / 20, 1 / 40)
+    assert p["eulerian"] >= 1.5 and p["eulerian"] > p["lagrangian"], p
+
+
+def test_standard_sph_error_falls_with_resolution():
+    e = [p_err(resolution=n, scheme="sph") for n in (16, 32)]
+    assert e[1] < 0.5 * e[0], e
+
+
+def test_run_asked_to_stop_stops_within_one_step():
+    calls = []
+
+    def progress(p: engine.Progress):
+        calls.append(p.step)
+        return p.step >= 3
+
+    with pytest.raises(engine.RunCancelled, match="step 3"):
+        engine.run(vortex(resolution=10, outputs=[1.0]), progress)
+    assert calls == [1, 2, 3]
+
+
+def test_blow_up_names_step_and_time():
+    s = build_solver(vortex(resolution=10))
+    s.step(1.0)
+    s.m[5] = np.nan
+    with pytest.raises(BlowUp, match=r"predictor of step 2 from t = "):
+        s.step(1.0)
+    s = build_solver(vortex(resolution=10))
+    s.step(1.0)
+    s.Px[3] = 1e3  # an exploding velocity, detected after the step that carries it
+    with pytest.raises(BlowUp, match=r"step 2"):
+        s.step(1.0)
+
+
+def test_progress_reports_fraction_and_time():
+    seen = []
+    engine.run(vortex(resolution=8, outputs=[0.05]), lambda p: seen.append(p) and None)
+    assert seen and seen[-1].fraction == pytest.approx(1.0)
+    assert all(0 < p.fraction <= 1 for p in seen)
+    assert "t_hat" in seen[-1].message
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        dict(reconstruction="weno"),
+        dict(scheme="sph"),
+        dict(reconstruction="muscl", transport="eulerian"),
+    ],
+)
+def test_one_and_two_threads_identical(spec):
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 Numba threads")
+    case = vortex(resolution=10, outputs=[0.03], **spec)
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = engine.run(case).snapshots[-1].fields
+        numba.set_num_threads(2)
+        b = engine.run(case).snapshots[-1].fields
+    finally:
+        numba.set_num_threads(old)
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+
+
+def test_diagnostics_at_t0_are_exact():
+    r = engine.run(vortex(resolution=12, outputs=[0.0]))
+    s = r.summary
+    assert s["p_l2_rms"] == 0.0 and s["v_l2_rms"] < 1e-15
+    assert s["dvol_maxabs"] == 0.0
+    # partition of unity on the undisturbed lattice: grad C vanishes by symmetry
+    assert s["gradc_max"] < 1e-12
+    assert s["p_l2_integral"] == 0.0
+
+
+@pytest.mark.slow
+def test_eulerian_weno_order_at_fine_resolutions():
+    # SPEC: between the two finest resolutions, both at R/dx >= 80, at least 2.2 (paper ~2.7)
+    e80, e160 = (p_err(resolution=n, transport="eulerian") for n in (80, 160))
+    p = observed_order(e80, e160, 1 / 80, 1 / 160)
+    assert p >= 2.2, (e80, e160, p)
