@@ -488,10 +488,15 @@ class Workers:
         env["WENOSPH_WORKERS"] = str(self.count)
         # size each worker's Numba pool before numba is imported there: cores / workers
         env.setdefault("NUMBA_NUM_THREADS", str(self.settings.worker_threads()))
+        # a worker whose supervisor is gone (even by kill -9) stops after its current job
+        env["WENOSPH_SUPERVISOR_PID"] = str(os.getpid())
         return env
 
     def _spawn(self) -> subprocess.Popen:
-        p = subprocess.Popen([sys.executable, "-m", "service.worker"], env=self._env())
+        # own session: a terminal's Ctrl-C reaches `serve` only, which then stops the workers
+        p = subprocess.Popen(
+            [sys.executable, "-m", "service.worker"], env=self._env(), start_new_session=True
+        )
         log.info("started worker process %d", p.pid)
         return p
 
@@ -543,8 +548,18 @@ def serve(host: str | None = None, port: int | None = None) -> int:
         host,
         port,
     )
+    # uvicorn re-raises the signal that stopped it once it has shut down; with the default
+    # handlers that would end this process before the workers are stopped, so note it instead
+    caught: list[int] = []
+    previous = {
+        sig: signal.signal(sig, lambda signum, _frame: caught.append(signum))
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         uvicorn.run(app, host=host, port=port, log_level="info")
     finally:
         workers.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    log.info("stopped (signal %s)", caught[0] if caught else "none")
     return 0

@@ -137,6 +137,11 @@ class JobWorker:
         if not force and now - self._last_housekeeping < self.settings.heartbeat_seconds:
             return
         self._last_housekeeping = now
+        supervisor = os.environ.get("WENOSPH_SUPERVISOR_PID")
+        if supervisor and os.getppid() != int(supervisor):
+            log.warning("supervisor %s is gone: stopping", supervisor)
+            self.stop.set()
+            return
         self.store.worker_seen(self.id, self.started)
         requeued, failed = self.store.sweep()
         for j in requeued:
@@ -227,9 +232,16 @@ class JobWorker:
     def _progress_writer(
         self, job: Job, lost: threading.Event, cancelled: Callable[[], bool]
     ) -> Callable[[Any], bool]:
+        from engine import RunCancelled
+
         last = [0.0]
+        asked = [False]
 
         def progress(p: Any) -> bool:
+            if asked[0]:
+                # the stop was asked for and the run went on (a study between its runs, or a
+                # problem that does not check the answer): stop it from here
+                raise RunCancelled("dismissed, or the worker is shutting down")
             now = time.monotonic()
             if now - last[0] >= self.settings.progress_seconds or p.fraction >= 1.0:
                 last[0] = now
@@ -241,7 +253,8 @@ class JobWorker:
                     ok = True
                 if not ok:
                     lost.set()
-            return cancelled()
+            asked[0] = cancelled()
+            return asked[0]
 
         return progress
 
@@ -262,13 +275,10 @@ class JobWorker:
             if self.settings.dask_scheduler:
                 self._dask_client = Client(self.settings.dask_scheduler, timeout="30s")
             else:
-                # no cluster named: one in this process, one thread (Numba threads set per task)
+                # no cluster named: one in this process (in-process transport, no ports), one
+                # thread; Numba threads are set per task
                 self._dask_cluster = LocalCluster(
-                    n_workers=1,
-                    threads_per_worker=1,
-                    processes=False,
-                    host="127.0.0.1",
-                    dashboard_address=None,
+                    n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
                 )
                 self._dask_client = Client(self._dask_cluster)
         return self._dask_client
@@ -280,6 +290,8 @@ class JobWorker:
 
         client = self._dask()
         runs = study.expand()
+        where = self.settings.dask_scheduler or "an in-process LocalCluster"
+        log.info("job %s: %d runs sent to Dask (%s)", job.id, len(runs), where)
         threads = self.settings.dask_numba_threads
         futures = [
             client.submit(

@@ -1,0 +1,120 @@
+"""Helpers of the job-service tests: fast settings, worker subprocesses, polling."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from service.settings import Settings
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# short leases so that a killed worker's job is re-queued within seconds
+FAST = {
+    "heartbeat_seconds": 0.3,
+    "lease_seconds": 2.0,
+    "poll_seconds": 0.1,
+    "progress_seconds": 0.1,
+}
+# wait long enough for a first Numba compilation in a fresh checkout (no cache yet)
+TIMEOUT = 240.0
+
+
+def fast_settings(data_dir: Path, **over: Any) -> Settings:
+    return Settings(data_dir=data_dir, **{**FAST, **over})
+
+
+def worker_env(settings: Settings, **extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("WENOSPH_")}
+    for name, value in settings.model_dump().items():
+        if value is None:
+            continue
+        if name == "token":
+            value = value.get_secret_value()
+        env[f"WENOSPH_{name.upper()}"] = str(value)
+    env["NUMBA_NUM_THREADS"] = "1"  # two cores: tests run workers side by side
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(extra)
+    return env
+
+
+class Workers:
+    """Worker subprocesses of one test, each logging to a file; all killed at teardown."""
+
+    def __init__(self, log_dir: Path):
+        self.log_dir = log_dir
+        self.procs: list[tuple[subprocess.Popen, Path]] = []
+
+    def start(self, settings: Settings, **env: str) -> subprocess.Popen:
+        log = self.log_dir / f"worker-{len(self.procs)}.log"
+        fh = open(log, "w")  # noqa: SIM115 - closed with the process at teardown
+        p = subprocess.Popen(
+            [sys.executable, "-m", "service.worker"],
+            env=worker_env(settings, **env),
+            cwd=ROOT,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+        )
+        fh.close()
+        self.procs.append((p, log))
+        return p
+
+    def log(self, p: subprocess.Popen) -> str:
+        return next(path for q, path in self.procs if q is p).read_text()
+
+    def logs(self) -> str:
+        return "\n".join(path.read_text() for _, path in self.procs)
+
+    def stop(self, p: subprocess.Popen, timeout: float = 30.0) -> int:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+        return p.wait(timeout)
+
+    def close(self) -> None:
+        for p, _ in self.procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait(10)
+
+
+def wait_status(
+    client: Any,
+    job_id: str,
+    statuses: tuple[str, ...] = ("successful", "failed", "dismissed"),
+    timeout: float = TIMEOUT,
+    until: Any = None,
+    headers: dict[str, str] | None = None,
+) -> dict[str, Any]:
+    """Poll a job until its status is one of ``statuses`` (or ``until(info)`` is true)."""
+    deadline = time.monotonic() + timeout
+    info: dict[str, Any] = {}
+    while time.monotonic() < deadline:
+        info = client.get(f"/jobs/{job_id}", headers=headers or {}).json()
+        if until(info) if until else info["status"] in statuses:
+            return info
+        time.sleep(0.05)
+    raise AssertionError(f"job {job_id} still {info.get('status')} after {timeout} s: {info}")
+
+
+def submit(client: Any, process: str, inputs: dict[str, Any], **kw: Any) -> dict[str, Any]:
+    r = client.post(f"/processes/{process}/execution", json={"inputs": inputs}, **kw)
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def long_study(name: str = "long", values: int = 12, series: int = 2) -> dict[str, Any]:
+    """A reconstruction study of a few seconds, with progress between its runs."""
+    fits = ["csph", "mls"]
+    return {
+        "name": name,
+        "base": {"problem": "reconstruction", "layout": "perturbed"},
+        "values": [150 + 10 * k for k in range(values)],
+        "series": [
+            {"label": f"s{k}", "overrides": {"fit": fits[k % 2], "seed": k}} for k in range(series)
+        ],
+    }

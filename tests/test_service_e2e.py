@@ -1,0 +1,272 @@
+"""End to end: the API (TestClient) with real worker processes on a temporary data directory.
+
+Covers a run from submission to downloaded files, dismissal of a running job, a worker killed
+with SIGKILL mid-run, two workers sharing a queue, ``wenosph serve`` itself and the Dask executor.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import h5py
+import httpx
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # starlette's deprecation note about httpx2
+    from fastapi.testclient import TestClient
+
+from service_helpers import (
+    ROOT,
+    TIMEOUT,
+    Workers,
+    fast_settings,
+    long_study,
+    submit,
+    wait_status,
+    worker_env,
+)
+
+import engine
+from service.app import create_app
+from service.store import Store
+
+
+@pytest.fixture(scope="module", autouse=True)
+def warm_engine() -> None:
+    """Compile (or load from Numba's cache) the kernels once here, not in every worker."""
+    engine.run(engine.load_case({"problem": "reconstruction", "n": 16}))
+    engine.run(engine.load_case({"problem": "reconstruction", "n": 16, "fit": "mls"}))
+
+
+@pytest.fixture
+def workers(tmp_path: Path):
+    """Worker subprocesses of one test; every one is killed at teardown."""
+    w = Workers(tmp_path)
+    try:
+        yield w
+    finally:
+        w.close()
+
+
+def get(c, url: str) -> httpx.Response:
+    r = c.get(url)
+    assert r.status_code == 200, r.text
+    return r
+
+
+def running_with_progress(info: dict) -> bool:
+    return info["status"] == "running" and info["progress"] > 0
+
+
+def test_run_end_to_end(tmp_path: Path, workers) -> None:
+    s = fast_settings(tmp_path / "data", reuse=False)
+    w = workers.start(s)
+    with TestClient(create_app(s)) as c:
+        job = submit(c, "reconstruction", {"n": 16, "name": "e2e", "layout": "perturbed"})
+        info = wait_status(c, job["jobID"])
+        assert info["status"] == "successful", info
+        assert info["progress"] == 100 and info["attempts"] == 1
+        res = get(c, f"/jobs/{job['jobID']}/results").json()
+        assert res["case"]["name"] == "e2e"
+        files = {f["name"]: f for f in res["files"]}
+        assert {"result.json", "table.csv", "table.json", "result.h5", "error_map.png"} <= set(
+            files
+        )
+        # JSON, CSV and table agree
+        table = get(c, files["table.json"]["href"]).json()
+        assert table == res["table"]
+        rows = list(csv.DictReader(io.StringIO(get(c, files["table.csv"]["href"]).text)))
+        assert len(rows) == len(table)
+        for row, ref in zip(rows, table, strict=True):
+            assert set(row) == set(ref)
+            for k, v in ref.items():
+                assert (float(row[k]) == v) if isinstance(v, int | float) else row[k] == str(v)
+        # the PNG decodes
+        png = get(c, files["error_map.png"]["href"])
+        assert png.headers["content-type"] == "image/png"
+        img = imread(io.BytesIO(png.content), format="png")
+        assert img.ndim == 3 and min(img.shape[:2]) > 100
+        # the HDF5 file's fields give the JSON norms
+        h5 = tmp_path / "result.h5"
+        h5.write_bytes(get(c, files["result.h5"]["href"]).content)
+        with h5py.File(h5, "r") as f:
+            err = f["particles/fluid/error/value"][0]
+            assert f["particles/fluid/position/value"].shape == (1, 256, 2)
+            assert json.loads(f["parameters"].attrs["spec"])["name"] == "e2e"
+            assert json.loads(f["parameters"].attrs["versions"]) == res["versions"]
+        assert math.sqrt(np.mean(err**2)) == pytest.approx(res["summary"]["l2"], rel=1e-12)
+        assert np.max(np.abs(err)) == pytest.approx(res["summary"]["linf"], rel=1e-12)
+    assert f"claimed job {job['jobID']}" in workers.log(w)
+    assert list(s.tmp_dir.iterdir()) == []
+
+
+def test_dismiss_running_job(tmp_path: Path, workers) -> None:
+    s = fast_settings(tmp_path / "data", reuse=False)
+    w = workers.start(s)
+    with TestClient(create_app(s)) as c:
+        job = submit(c, "study", long_study(values=16, series=4))["jobID"]
+        info = wait_status(c, job, until=running_with_progress)
+        assert "run " in info["message"]
+        t0 = time.monotonic()
+        r = c.delete(f"/jobs/{job}")
+        assert r.status_code == 200 and r.json()["status"] == "dismissed"
+        # the worker notices at its next progress write and stops within a run or two
+        deadline = time.monotonic() + 30
+        while f"job {job} stopped" not in workers.log(w):
+            assert time.monotonic() < deadline, workers.log(w)
+            time.sleep(0.05)
+        stopped_after = time.monotonic() - t0
+        assert stopped_after < 10, stopped_after
+        assert c.get(f"/jobs/{job}").json()["status"] == "dismissed"
+        assert not (s.jobs_dir / job).exists()
+        assert list(s.tmp_dir.iterdir()) == []
+        # the worker is free again
+        nxt = submit(c, "reconstruction", {"n": 16})["jobID"]
+        assert wait_status(c, nxt)["status"] == "successful"
+        problem = c.get(f"/jobs/{job}/results").json()
+        assert problem["status"] == 404 and problem["jobStatus"] == "dismissed"
+
+
+def test_killed_worker_job_finishes_on_another(tmp_path: Path, workers) -> None:
+    s = fast_settings(tmp_path / "data", reuse=False)
+    a = workers.start(s)
+    with TestClient(create_app(s)) as c:
+        study = long_study("killed", values=6, series=2)
+        job = submit(c, "study", study)["jobID"]
+        later = submit(c, "reconstruction", {"n": 16})["jobID"]
+        wait_status(c, job, until=running_with_progress)
+        os.kill(a.pid, signal.SIGKILL)
+        a.wait(10)
+        assert c.get(f"/jobs/{job}").json()["status"] == "running"  # until its lease expires
+        b = workers.start(s)
+        info = wait_status(c, job)
+        assert info["status"] == "successful", info
+        assert info["attempts"] == 2
+        assert f"claimed job {job} attempt 2" in workers.log(b)
+        # nothing lost: every run's row and file, and the job queued behind it
+        res = get(c, f"/jobs/{job}/results").json()
+        assert len(res["table"]) == 12 and len(res["runs"]) == 12
+        names = {f["name"] for f in res["files"]}
+        assert {r["file"] for r in res["runs"]} <= names
+        assert wait_status(c, later)["status"] == "successful"
+    assert list(s.tmp_dir.iterdir()) == []
+
+
+def test_two_workers_never_run_the_same_job(tmp_path: Path, workers) -> None:
+    s = fast_settings(tmp_path / "data", reuse=False, workers=2)
+    with TestClient(create_app(s)) as c:
+        ids = [submit(c, "reconstruction", {"n": 16 + k})["jobID"] for k in range(8)]
+        procs = [workers.start(s), workers.start(s)]
+        for j in ids:
+            info = wait_status(c, j)
+            assert info["status"] == "successful" and info["attempts"] == 1, info
+        health = c.get("/health").json()
+        assert health["workers"] == 2
+    logs = [workers.log(p) for p in procs]
+    for j in ids:
+        assert sum(log.count(f"claimed job {j} ") for log in logs) == 1
+    for p in procs:
+        assert workers.stop(p) == 0  # SIGTERM: a clean exit
+
+
+def _free_port() -> int:
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        return sk.getsockname()[1]
+
+
+def test_serve_runs_api_and_worker_and_stops_both(tmp_path: Path) -> None:
+    port = _free_port()
+    s = fast_settings(tmp_path / "data", workers=1)
+    env = worker_env(s, WENOSPH_PORT=str(port))
+    log = open(tmp_path / "serve.log", "w")  # noqa: SIM115
+    p = subprocess.Popen(
+        [sys.executable, "-m", "service.cli", "serve"],
+        env=env,
+        cwd=ROOT,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        base = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 60
+        with httpx.Client(base_url=base, timeout=10) as c:
+            while True:
+                try:
+                    if c.get("/health").json()["workers"] == 1:
+                        break
+                except httpx.TransportError:
+                    pass
+                assert time.monotonic() < deadline, (tmp_path / "serve.log").read_text()
+                time.sleep(0.1)
+            r = c.post("/processes/reconstruction/execution", json={"inputs": {"n": 16}})
+            assert r.status_code == 201
+            assert r.headers["location"] == f"{base}/jobs/{r.json()['jobID']}"
+            assert wait_status(c, r.json()["jobID"], timeout=TIMEOUT)["status"] == "successful"
+        pids = [w.pid for w in Store(s.db_path).workers_alive(60)]
+        assert len(pids) == 1
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(30) == 0
+        for pid in pids:
+            with pytest.raises(ProcessLookupError):
+                os.kill(pid, 0)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+        log.close()
+
+
+def test_dask_executor_runs_a_study(tmp_path: Path, workers) -> None:
+    from distributed import LocalCluster
+
+    # one in-process Dask worker with one thread on 127.0.0.1: the service's worker process is
+    # a client of this scheduler, and the runs execute here
+    with LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp://",
+        host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:
+        s = fast_settings(
+            tmp_path / "data",
+            reuse=False,
+            executor="dask",
+            dask_scheduler=cluster.scheduler_address,
+        )
+        workers.start(s)
+        study = {
+            "name": "dask",
+            "base": {"problem": "reconstruction"},
+            "values": [16, 24],
+            "series": [
+                {"label": "csph", "overrides": {"fit": "csph"}},
+                {"label": "mls", "overrides": {"fit": "mls"}},
+            ],
+        }
+        with TestClient(create_app(s)) as c:
+            job = submit(c, "study", study)["jobID"]
+            info = wait_status(c, job)
+            assert info["status"] == "successful", info
+            res = get(c, f"/jobs/{job}/results").json()
+    local = engine.run(engine.load_case({"problem": "study", **study}))
+    assert [r["l2"] for r in res["table"]] == [r["l2"] for r in local.table]
+    assert res["summary"]["series"].keys() == local.summary["series"].keys()
+    assert len(res["runs"]) == 4
+    assert f"job {job}: 4 runs sent to Dask ({cluster.scheduler_address})" in workers.logs()

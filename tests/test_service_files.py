@@ -1,0 +1,161 @@
+"""Result files without the service: JSON, CSV, PNG and H5MD written by service.files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+import engine
+from service.files import atomic_path, clone_folder, list_files, write_result
+from service.hdf5 import read_h5md
+
+
+def csv_rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def same_rows(csv_path: Path, rows: list[dict]) -> None:
+    """Every CSV cell equals the JSON row's value (numbers exactly, null as empty)."""
+    got = csv_rows(csv_path)
+    assert len(got) == len(rows)
+    for g, r in zip(got, rows, strict=True):
+        for k, v in r.items():
+            if v is None:
+                assert g[k] == ""
+            elif isinstance(v, bool):
+                assert g[k] == str(v)
+            elif isinstance(v, int | float):
+                assert float(g[k]) == v, (k, g[k], v)
+            else:
+                assert g[k] == str(v)
+
+
+@pytest.fixture(scope="module")
+def recon_result():
+    return engine.run(engine.load_case({"problem": "reconstruction", "n": 16, "name": "r16"}))
+
+
+def test_run_files(tmp_path: Path, recon_result) -> None:
+    out = write_result(recon_result, tmp_path / "r")
+    assert set(out) == {"result.json", "table.csv", "table.json", "result.h5", "error_map.png"}
+    data = json.loads((tmp_path / "r/result.json").read_text())
+    assert data["summary"]["l2"] == pytest.approx(recon_result.summary["l2"], rel=0, abs=0)
+    assert data["versions"]["wenosph"] == engine.__version__
+    table = json.loads((tmp_path / "r/table.json").read_text())
+    assert table == data["table"]
+    same_rows(tmp_path / "r/table.csv", table)
+    img = imread(tmp_path / "r/error_map.png")
+    assert img.ndim == 3 and img.shape[0] > 100
+    # no temporary files left behind
+    assert [p.name for p in list_files(tmp_path / "r")] == sorted(out)
+    assert not [p for p in (tmp_path / "r").iterdir() if p.name.startswith(".")]
+
+
+def test_h5md_layout(tmp_path: Path, recon_result) -> None:
+    write_result(recon_result, tmp_path)
+    with h5py.File(tmp_path / "result.h5", "r") as f:
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["h5md/creator"].attrs["name"] == "wenosph"
+        assert f["h5md/creator"].attrs["version"] == engine.__version__
+        assert "name" in f["h5md/author"].attrs
+        fluid = f["particles/fluid"]
+        assert list(fluid["box"].attrs["boundary"]) == ["periodic", "periodic"]
+        assert fluid["box"].attrs["dimension"] == 2
+        for name in ("x", "z", "error", "rcond", "position"):
+            el = fluid[name]
+            assert set(el) == {"step", "time", "value"}
+            assert el["value"].shape[:2] == (1, 256)
+        assert fluid["position"]["value"].shape == (1, 256, 2)
+        err = fluid["error"]["value"][0]
+        # the HDF5 field gives the JSON norms
+        assert math.sqrt(np.mean(err**2)) == pytest.approx(recon_result.summary["l2"], rel=1e-12)
+        assert np.max(np.abs(err)) == pytest.approx(recon_result.summary["linf"], rel=1e-12)
+        assert f["observables/l2/value"][0] == recon_result.summary["l2"]
+        spec = json.loads(f["parameters"].attrs["spec"])
+        assert spec == recon_result.case.model_dump(mode="json")
+        assert json.loads(f["parameters"].attrs["versions"]) == recon_result.versions
+        assert f["parameters/case"].attrs["n"] == 16
+
+
+def test_h5md_splits_kinds_and_pads(tmp_path: Path, recon_result) -> None:
+    """Generic over fields: a ``kind`` field splits fluid and dummy groups."""
+    from service.hdf5 import write_h5md
+
+    r = recon_result
+    snaps = []
+    for k, n in enumerate((5, 5)):
+        kind = np.array([0] * n + [1] * 3)
+        x = np.arange(n + 3, dtype=float) + k
+        fields = {"x": x, "z": -x, "vx": x * 0, "vz": x * 0 + 1, "kind": kind, "rho": x + 1}
+        snaps.append(
+            engine.Snapshot(
+                step=10 * k, time=0.1 * k, t_hat=k, fields=fields, observables={"mass": 1.0 + k}
+            )
+        )
+    fake = engine.Result(case=r.case, summary={}, table=[], snapshots=snaps)
+    write_h5md(fake, tmp_path / "v.h5")
+    d = read_h5md(tmp_path / "v.h5")
+    assert set(d["particles"]) == {"fluid", "dummy"}
+    assert "kind" not in d["particles"]["fluid"]
+    assert d["particles"]["fluid"]["rho"].shape == (2, 5)
+    assert d["particles"]["dummy"]["x"].shape == (2, 3)
+    np.testing.assert_array_equal(d["particles"]["fluid"]["velocity"][1, :, 1], np.ones(5))
+    np.testing.assert_array_equal(d["step"], [0, 10])
+    np.testing.assert_array_equal(d["observables"]["mass"], [1.0, 2.0])
+
+
+def test_study_files(tmp_path: Path) -> None:
+    study = engine.load_case(
+        {
+            "problem": "study",
+            "name": "s",
+            "base": {"problem": "reconstruction"},
+            "values": [16, 24],
+            "series": [
+                {"label": "csph", "overrides": {"fit": "csph"}},
+                {"label": "mls", "overrides": {"fit": "mls"}},
+            ],
+        }
+    )
+    result = engine.run(study)
+    out = write_result(result, tmp_path)
+    h5 = sorted(n for n in out if n.endswith(".h5"))
+    assert h5 == ["s-csph-16.h5", "s-csph-24.h5", "s-mls-16.h5", "s-mls-24.h5"]
+    assert "convergence.png" in out
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert [r["file"] for r in data["runs"]] == h5
+    same_rows(tmp_path / "table.csv", data["table"])
+    for run in data["runs"]:
+        d = read_h5md(tmp_path / run["file"])
+        err = d["particles"]["fluid"]["error"][0]
+        assert math.sqrt(np.mean(err**2)) == pytest.approx(run["summary"]["l2"], rel=1e-12)
+
+
+def test_atomic_path_leaves_nothing_on_error(tmp_path: Path) -> None:
+    final = tmp_path / "a.txt"
+    final.write_text("old")
+    with pytest.raises(RuntimeError), atomic_path(final) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError
+    assert final.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_clone_folder(tmp_path: Path, recon_result) -> None:
+    write_result(recon_result, tmp_path / "a")
+    clone_folder(tmp_path / "a", tmp_path / "b")
+    assert [p.name for p in list_files(tmp_path / "b")] == [
+        p.name for p in list_files(tmp_path / "a")
+    ]
+    with pytest.raises(FileNotFoundError):
+        clone_folder(tmp_path / "missing", tmp_path / "c")
+    assert not (tmp_path / "c").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
