@@ -11,7 +11,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, SecretStr, model_validator
+from pydantic import Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -55,6 +55,12 @@ class Settings(BaseSettings):
         None, description="Dask scheduler address (tcp://host:port); unset: a LocalCluster"
     )
     dask_numba_threads: int = Field(1, ge=1, le=256, description="Numba threads per Dask task")
+
+    @field_validator("token", "dask_scheduler", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, v: object) -> object:
+        # WENOSPH_TOKEN= (empty, as docker compose passes an unset variable) means no token
+        return None if isinstance(v, str) and not v.strip() else v
 
     @model_validator(mode="after")
     def _check(self) -> Settings:

@@ -42,7 +42,7 @@ from service_helpers import (
 
 import engine
 from service.app import create_app
-from service.store import Store
+from service.store import FINAL, Store
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -112,6 +112,71 @@ def test_run_end_to_end(tmp_path: Path, workers) -> None:
         assert np.max(np.abs(err)) == pytest.approx(res["summary"]["linf"], rel=1e-12)
     assert f"claimed job {job['jobID']}" in workers.log(w)
     assert list(s.tmp_dir.iterdir()) == []
+
+
+def test_vortex_end_to_end(tmp_path: Path, workers) -> None:
+    """A small vortex run: submit, poll, fetch JSON, CSV, every PNG and the HDF5 file."""
+    pytest.importorskip("service.vortex_plots", reason="vortex plots not written yet")
+    from engine import exact
+    from engine.problems.vortex import pressure_scale
+
+    s = fast_settings(tmp_path / "data", reuse=False)
+    workers.start(s)
+    inputs = {"name": "v10", "resolution": 10, "outputs": [0.05, 0.1]}
+    with TestClient(create_app(s)) as c:
+        job = submit(c, "vortex", inputs)["jobID"]
+        seen = []
+        info = wait_status(c, job, until=lambda i: seen.append(i) or i["status"] in FINAL)
+        assert info["status"] == "successful", info
+        # progress messages name the step and t_hat
+        assert all("t_hat" in i["message"] for i in seen if i["progress"] not in (0, 99, 100))
+        res = get(c, f"/jobs/{job}/results").json()
+        files = {f["name"]: f["href"] for f in res["files"]}
+        table = get(c, files["table.json"]).json()
+        assert table == res["table"] and [r["t_hat"] for r in table] == [0.05, 0.1]
+        rows = list(csv.DictReader(io.StringIO(get(c, files["table.csv"]).text)))
+        assert [float(r["p_l2_rms"]) for r in rows] == [r["p_l2_rms"] for r in table]
+        pngs = [n for n in files if n.endswith(".png")]
+        assert pngs
+        for name in pngs:
+            img = imread(io.BytesIO(get(c, files[name]).content), format="png")
+            assert img.ndim == 3
+        h5 = tmp_path / "v.h5"
+        h5.write_bytes(get(c, files["result.h5"]).content)
+    case = engine.load_case({"problem": "vortex", **inputs})
+    with h5py.File(h5, "r") as f:
+        fluid = f["particles/fluid"]
+        assert fluid["p_hat"]["value"].shape == (2, res["summary"]["particles_fluid"])
+        assert f["particles/dummy/x/value"].shape[1] == res["summary"]["particles_dummy"]
+        for k, row in enumerate(table):
+            x, z = fluid["x"]["value"][k], fluid["z"]["value"][k]
+            V, p_hat = fluid["V"]["value"][k], fluid["p_hat"]["value"][k]
+            p_ex = exact.pressure_np(np.hypot(x, z), case.c0, case.rho0, case.rho_max, case.r0)
+            e = p_hat - p_ex / pressure_scale(case)
+            assert math.sqrt(np.sum(V * e**2) / np.sum(V)) == pytest.approx(
+                row["p_l2_rms"], rel=1e-10
+            )
+            assert f["observables/p_l2_rms/value"][k] == row["p_l2_rms"]
+        assert json.loads(f["parameters"].attrs["spec"])["resolution"] == 10
+
+
+def test_dismiss_running_vortex_within_a_few_steps(tmp_path: Path, workers) -> None:
+    s = fast_settings(tmp_path / "data", reuse=False)
+    w = workers.start(s)
+    with TestClient(create_app(s)) as c:
+        job = submit(c, "vortex", {"resolution": 16, "outputs": [5.0]})["jobID"]
+        info = wait_status(c, job, until=running_with_progress)
+        assert info["message"].startswith("step ") and "t_hat" in info["message"]
+        t0 = time.monotonic()
+        assert c.delete(f"/jobs/{job}").json()["status"] == "dismissed"
+        deadline = time.monotonic() + 30
+        while f"job {job} stopped" not in workers.log(w):
+            assert time.monotonic() < deadline, workers.log(w)
+            time.sleep(0.02)
+        # progress is written every 0.1 s here, and a step takes milliseconds
+        assert time.monotonic() - t0 < 3.0
+        assert c.get(f"/jobs/{job}").json()["status"] == "dismissed"
+        assert not (s.jobs_dir / job).exists() and list(s.tmp_dir.iterdir()) == []
 
 
 def test_dismiss_running_job(tmp_path: Path, workers) -> None:

@@ -159,3 +159,41 @@ def test_clone_folder(tmp_path: Path, recon_result) -> None:
         clone_folder(tmp_path / "missing", tmp_path / "c")
     assert not (tmp_path / "c").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
+
+
+@pytest.fixture(scope="module")
+def vortex_result():
+    case = {"problem": "vortex", "resolution": 8, "outputs": [0.0, 0.05], "name": "v8"}
+    return engine.run(engine.load_case(case))
+
+
+def test_vortex_h5md(tmp_path: Path, vortex_result) -> None:
+    from engine import exact
+    from engine.problems.vortex import pressure_scale
+    from service.hdf5 import write_h5md
+
+    r = vortex_result
+    case = r.case
+    write_h5md(r, tmp_path / "v.h5")
+    nf, nd = r.summary["particles_fluid"], r.summary["particles_dummy"]
+    with h5py.File(tmp_path / "v.h5", "r") as f:
+        fluid, dummy = f["particles/fluid"], f["particles/dummy"]
+        assert list(fluid["box"].attrs["boundary"]) == ["none", "none"]
+        fields = {"x", "z", "V", "rho", "vx", "vz", "p_hat", "grad_c", "dvol"}
+        assert fields | {"position", "velocity", "box"} == set(fluid)
+        assert fluid["p_hat"]["value"].shape == (2, nf)
+        assert dummy["p_hat"]["value"].shape == (2, nd)
+        assert fluid["velocity"]["value"].shape == (2, nf, 2)
+        np.testing.assert_array_equal(fluid["rho"]["step"][()], [s.step for s in r.snapshots])
+        np.testing.assert_array_equal(fluid["rho"]["time"][()], [s.time for s in r.snapshots])
+        np.testing.assert_array_equal(f["observables/t_hat/value"][()], [0.0, 0.05])
+        assert f["observables/p_l2_rms/value"][-1] == r.summary["p_l2_rms"]
+        assert f["observables/mass/value"][-1] == r.summary["mass"]
+        # the norm recomputed from the stored fields (fluid only, volume-weighted RMS)
+        x, z = fluid["x"]["value"][-1], fluid["z"]["value"][-1]
+        V, p_hat = fluid["V"]["value"][-1], fluid["p_hat"]["value"][-1]
+    p_exact = exact.pressure_np(np.hypot(x, z), case.c0, case.rho0, case.rho_max, case.r0)
+    e = p_hat - p_exact / pressure_scale(case)
+    assert math.sqrt(np.sum(V * e**2) / np.sum(V)) == pytest.approx(
+        r.summary["p_l2_rms"], rel=1e-10
+    )
