@@ -180,6 +180,13 @@ class JobWorker:
         progress = self._progress_writer(job, lost, cancelled)
         try:
             case = load_case(job.case_spec())
+            self.store.renew(
+                job,
+                self.settings.lease_seconds,
+                0,
+                f"setting up on worker {self.id} (a worker's first run loads or compiles the "
+                "Numba kernels)",
+            )
             result = self.execute(job, case, progress, cancelled)
         except RunCancelled:
             return self._stopped(job, lost)
