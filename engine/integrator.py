@@ -30,10 +30,24 @@ import numpy as np
 
 from .fit import FIT_CODES, FORM_CODES, WEIGHT_CODES
 from .muscl import LIMITER_CODES, sph_gradients
-from .neighbours import build_neighbours
+from .neighbours import build_neighbours, pair_vector
 from .riemann import SPEED_CODES
 from .schemes import RECON_CODES, RECON_MUSCL, RECON_WENO, rsph_rates, sph_rates
 from .weno import weno_coefficients
+
+
+#: Verlet skin in units of h
+SKIN = 0.1
+
+
+@numba.njit(cache=True)
+def max_displacement(x, z, xref, zref, Lx, Lz):
+    """max_k |r_k - r_k^ref| with the minimum image in periodic directions."""
+    m = 0.0
+    for k in range(x.shape[0]):
+        dx, dz = pair_vector(xref[k], zref[k], x[k], z[k], Lx, Lz)
+        m = max(m, dx * dx + dz * dz)
+    return math.sqrt(m)
 
 
 class BlowUp(RuntimeError):
@@ -124,21 +138,46 @@ class _Solver:
         self.t = 0.0
         self.step_count = 0
         self.nchunk = max(1, 8 * numba.get_num_threads())
+        # Verlet skin of the neighbour lists (SPEC 6 asks for lists valid at every stage; see
+        # neighbours()); 0.1 h costs ~10 % more pair visits and saves most rebuilds
+        self.skin = SKIN * self.h if cfg.moving else 0.0
+        self.rebuilds = 0
+        self._xref = self.x
+        self._zref = self.z
 
     def neighbours(self, force: bool = False):
-        if self.nb is None or force or self.cfg.moving:
+        """Neighbour rows at (radius + skin), rebuilt only when a particle may have crossed it.
+
+        A Verlet skin: the lists hold every pair within radius + skin at build time, so they
+        hold every pair within the radius for as long as no particle has moved more than
+        skin / 2. The compiled loops apply the exact criteria (|r_ij| <= 2h for the kernel and
+        the central stencil, <= 4h for the lateral ones), so the pairs used are exactly those
+        of a list rebuilt at every stage; only the summation order can differ (round-off).
+        """
+        rebuild = self.nb is None or force
+        if not rebuild and self.cfg.moving:
             t0 = time.perf_counter()
-            if self.box[0] > 0.0:
+            if self.box[0] > 0.0 or self.box[1] > 0.0:
+                self._wrap()
+            moved = max_displacement(self.x, self.z, self._xref, self._zref, *self.box)
+            rebuild = 2.0 * moved > self.skin
+            self.timings.neighbours += time.perf_counter() - t0
+        if rebuild:
+            t0 = time.perf_counter()
+            if self.box[0] > 0.0 or self.box[1] > 0.0:
                 self._wrap()
             self.nb = build_neighbours(
                 self.x,
                 self.z,
-                self.cfg.radius_factor * self.h,
-                inner=2.0 * self.h,
+                self.cfg.radius_factor * self.h + self.skin,
+                inner=2.0 * self.h + self.skin,
                 nquery=self.nf,
                 box=self.box,
                 origin=self.origin,
             )
+            self._xref = self.x.copy()
+            self._zref = self.z.copy()
+            self.rebuilds += 1
             self.timings.neighbours += time.perf_counter() - t0
         return self.nb
 

@@ -72,6 +72,7 @@ def rsph_rates(
         (|r_ij| <= 2h, the kernel support) enter.
     Writes dV, dm, dPx, dPz (nf,).
     """
+    supp2 = 4.0 * h * h
     for i in prange(nf):
         aV = 0.0
         am = 0.0
@@ -82,9 +83,10 @@ def rsph_rates(
         for s in range(start[i], start[i] + ninner[i]):
             j = idx[s]
             dx, dz = pair_vector(xi_, zi_, x[j], z[j], Lx, Lz)
-            r = math.sqrt(dx * dx + dz * dz)
-            if r == 0.0:
-                continue
+            d2 = dx * dx + dz * dz
+            if d2 > supp2 or d2 == 0.0:
+                continue  # outside the kernel support (Verlet skin) or coincident
+            r = math.sqrt(d2)
             f1 = dw_dr_over_r(r, h)
             gx = -f1 * dx  # grad_i W_ij = W'/r (r_i - r_j)
             gz = -f1 * dz
@@ -176,6 +178,7 @@ def sph_rates(
     the time-step rule.
     """
     eta2 = 0.01 * h * h
+    supp2 = 4.0 * h * h
     wdp = w(h / 1.5, h)
     for a in prange(nf):
         pa = c0 * c0 * (rho[a] - rho0)
@@ -192,9 +195,9 @@ def sph_rates(
             rx = -dx  # r_ab = r_a - r_b
             rz = -dz
             r2 = rx * rx + rz * rz
+            if r2 > supp2 or r2 == 0.0:
+                continue  # outside the support (Verlet skin) or coincident
             r = math.sqrt(r2)
-            if r == 0.0:
-                continue
             f1 = dw_dr_over_r(r, h)
             gx = f1 * rx
             gz = f1 * rz

@@ -46,30 +46,43 @@ from .fit import (
     solve_svd,
     test_functions,
 )
-from .kernel import w
+from .kernel import d2w_dr2, dw_dr_over_r, w
 from .neighbours import pair_vector
 
 NSTENCIL = 9
 SNAP = 1e-9
-_QUARTER = 0.25 * math.pi
+_SQRT2 = math.sqrt(2.0)
 #: degree of each basis function B_1..B_5
 _DEG = (1, 1, 2, 2, 2)
 
 
 @njit(cache=True, inline="always")
 def sector(dx: float, dz: float) -> int:
-    """Lateral stencil index 0..7 (the paper's s - 1) of the pair vector (dx, dz)."""
-    theta = math.atan2(dz, dx)
-    if theta < 0.0:
-        theta += 2.0 * math.pi
-    k = math.floor(theta / _QUARTER + 0.5)
-    if abs(theta - k * _QUARTER) < SNAP:
-        s = int(k)
-    else:
-        s = int(math.floor(theta / _QUARTER))
-    if s >= 8:
-        s -= 8
-    return s
+    """Lateral stencil index 0..7 (the paper's s - 1) of the pair vector (dx, dz).
+
+    Equivalent to theta = atan2(dz, dx) in [0, 2 pi), snapped to k pi/4 within 1e-9 rad, then
+    floor(theta / (pi/4)), but decided by comparisons (no atan2 in the pair loop): a vector
+    within 1e-9 rad of an axis or a diagonal has a perpendicular offset below 1e-9 |r| from it.
+    """
+    ax = abs(dx)
+    az = abs(dz)
+    tol = SNAP * math.sqrt(dx * dx + dz * dz)
+    # on an axis or a diagonal (within the snap tolerance): the sector that starts there
+    if az <= tol:
+        return 0 if dx > 0.0 else 4
+    if ax <= tol:
+        return 2 if dz > 0.0 else 6
+    if abs(ax - az) <= _SQRT2 * tol:
+        if dz > 0.0:
+            return 1 if dx > 0.0 else 3
+        return 5 if dx < 0.0 else 7
+    if dz > 0.0:
+        if dx > 0.0:
+            return 0 if az < ax else 1
+        return 2 if ax < az else 3
+    if dx < 0.0:
+        return 4 if az < ax else 5
+    return 6 if ax < az else 7
 
 
 @njit(cache=True)
@@ -79,6 +92,77 @@ def sectors_py(dx: np.ndarray, dz: np.ndarray) -> np.ndarray:
     for k in range(dx.shape[0]):
         out[k] = sector(dx[k], dz[k])
     return out
+
+
+@njit(cache=True, inline="always")
+def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2):
+    """Add one neighbour to stencil t's reduced corrected-SPH system (unrolled 5x5 + 5x3).
+
+    Same sums as the generic loop over :func:`engine.fit.test_functions` and
+    :func:`engine.fit.basis` (that loop still serves the full form and the tests).
+    """
+    f1 = dw_dr_over_r(q, 1.0)
+    if q == 0.0:
+        hxx = f1
+        hzz = f1
+        hxz = 0.0
+    else:
+        f2 = d2w_dr2(q, 1.0)
+        hxx = f2 * ex * ex + f1 * (1.0 - ex * ex)
+        hzz = f2 * ez * ez + f1 * (1.0 - ez * ez)
+        hxz = (f2 - f1) * ex * ez
+    p0 = Vj * f1 * xi
+    p1 = Vj * f1 * ze
+    p2 = Vj * hxx
+    p3 = Vj * hzz
+    p4 = Vj * hxz
+    b0 = xi
+    b1 = ze
+    b2 = xi * xi
+    b3 = ze * ze
+    b4 = xi * ze
+    a = A[t]
+    a[0, 0] += p0 * b0
+    a[0, 1] += p0 * b1
+    a[0, 2] += p0 * b2
+    a[0, 3] += p0 * b3
+    a[0, 4] += p0 * b4
+    a[1, 0] += p1 * b0
+    a[1, 1] += p1 * b1
+    a[1, 2] += p1 * b2
+    a[1, 3] += p1 * b3
+    a[1, 4] += p1 * b4
+    a[2, 0] += p2 * b0
+    a[2, 1] += p2 * b1
+    a[2, 2] += p2 * b2
+    a[2, 3] += p2 * b3
+    a[2, 4] += p2 * b4
+    a[3, 0] += p3 * b0
+    a[3, 1] += p3 * b1
+    a[3, 2] += p3 * b2
+    a[3, 3] += p3 * b3
+    a[3, 4] += p3 * b4
+    a[4, 0] += p4 * b0
+    a[4, 1] += p4 * b1
+    a[4, 2] += p4 * b2
+    a[4, 3] += p4 * b3
+    a[4, 4] += p4 * b4
+    c = b[t]
+    c[0, 0] += p0 * dq0
+    c[0, 1] += p0 * dq1
+    c[0, 2] += p0 * dq2
+    c[1, 0] += p1 * dq0
+    c[1, 1] += p1 * dq1
+    c[1, 2] += p1 * dq2
+    c[2, 0] += p2 * dq0
+    c[2, 1] += p2 * dq1
+    c[2, 2] += p2 * dq2
+    c[3, 0] += p3 * dq0
+    c[3, 1] += p3 * dq1
+    c[3, 2] += p3 * dq2
+    c[4, 0] += p4 * dq0
+    c[4, 1] += p4 * dq1
+    c[4, 2] += p4 * dq2
 
 
 @njit(cache=True)
@@ -124,24 +208,51 @@ def _weno_one(
     # offset of C_1 in the solution vector: the full corrected-SPH system solves for C_0 too
     osol = o if method == FIT_CSPH else 0
     ncomp = Q.shape[1]
+    # unrolled accumulation for the default (reduced corrected SPH, three components)
+    fast = method == FIT_CSPH and not full and ncomp == 3
     A[:] = 0.0
     b[:] = 0.0
     cnt[:] = 0
     row0 = start[i]
     nrow = start[i + 1] - row0
+    c2 = 4.0 * h * h  # central stencil: |r_ij| <= 2h
+    l2 = 16.0 * h * h  # lateral stencils: |r_ij| <= 4h
     for r in range(nrow):
         j = idx[row0 + r]
         dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+        d2 = dx * dx + dz * dz
+        if d2 > l2:
+            # beyond the widest stencil (the row holds a Verlet skin)
+            sect[r] = -1
+            continue
         s = 1 + sector(dx, dz)
         sect[r] = s
         cnt[s] += 1
-        if r < ninner[i]:
+        central = d2 <= c2
+        if central:
             cnt[0] += 1
         if method != FIT_CSPH:
+            if not central:
+                continue
+            sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
+            continue
+        if fast:
+            rr = math.sqrt(d2)
+            ex = dx / rr
+            ez = dz / rr
+            dq0 = Q[j, 0] - Q[i, 0]
+            dq1 = Q[j, 1] - Q[i, 1]
+            dq2 = Q[j, 2] - Q[i, 2]
+            xi = dx / h
+            ze = dz / h
+            q = rr / h
+            if central:
+                _acc_reduced(A, b, 0, V[j], xi, ze, q, ex, ez, dq0, dq1, dq2)
+            _acc_reduced(A, b, s, V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, dq0, dq1, dq2)
             continue
         for st in range(2):
             if st == 0:
-                if r >= ninner[i]:
+                if not central:
                     continue
                 t = 0
                 hs = h
@@ -170,7 +281,8 @@ def _weno_one(
         else:
             nr = 0
             for r in range(nrow):
-                if (t == 0 and r < ninner[i]) or (t > 0 and sect[r] == t):
+                sr = sect[r]
+                if (t == 0 and sr > NSTENCIL) or (t > 0 and (sr == t or sr == t + NSTENCIL)):
                     j = idx[row0 + r]
                     dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
                     xi = dx / hs
