@@ -35,7 +35,6 @@ from .riemann import SPEED_CODES
 from .schemes import RECON_CODES, RECON_MUSCL, RECON_WENO, rsph_rates, sph_rates
 from .weno import weno_coefficients
 
-
 #: Verlet skin in units of h
 SKIN = 0.1
 

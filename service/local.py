@@ -35,17 +35,16 @@ def run_case_file(path: Path, out: Path | None = None, quiet: bool = False) -> i
     ) as bar:
 
         def progress(p: engine.Progress) -> None:
-            bar.n = int(1000 * p.fraction)
+            # tqdm throttles the redraw (mininterval), so this is cheap at every step
             bar.set_postfix_str(p.message[-70:], refresh=False)
-            bar.refresh()
+            bar.update(int(1000 * p.fraction) - bar.n)
 
         try:
             result = engine.run(case, progress)
         except engine.RunFailed as e:
             print(f"wenosph: run failed: {e}", file=sys.stderr)
             return 1
-        bar.n = 1000
-        bar.refresh()
+        bar.update(1000 - bar.n)
     files = write_result(result, folder)
     if not quiet:
         print(format_table(result))
