@@ -294,6 +294,21 @@ def get_process(request: Request, process_id: str) -> Process:
     )
 
 
+async def _read_body(request: Request) -> bytes:
+    """The request body, refused with 413 once it exceeds jobs.MAX_BODY (never read whole)."""
+    too_large = Problem(413, "Request too large", f"the body exceeds {jobs.MAX_BODY} bytes")
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > jobs.MAX_BODY:
+        raise too_large
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > jobs.MAX_BODY:
+            raise too_large
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
 def _execute_route(problem: str):
     def execute(request: Request, svc: ServiceDep, body: bytes) -> JSONResponse:
         job = jobs.submit(svc, problem, body)
@@ -305,7 +320,7 @@ def _execute_route(problem: str):
         )
 
     async def route(request: Request, svc: ServiceDep) -> JSONResponse:
-        body = await request.body()
+        body = await _read_body(request)
         # validation, the budget and the insert are blocking work: keep them off the event loop
         from starlette.concurrency import run_in_threadpool
 

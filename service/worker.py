@@ -33,6 +33,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from sqlalchemy.exc import OperationalError
+
 from . import files
 from .settings import Settings, get_settings
 from .store import Job, Store, new_worker_id
@@ -119,8 +121,13 @@ class JobWorker:
         log.info("worker %s on %s", self.id, Path(self.settings.data_dir).resolve())
         try:
             while not self.stop.is_set() and (max_jobs is None or done < max_jobs):
-                self.housekeeping()
-                job = self.store.claim(self.id, self.settings.lease_seconds)
+                try:
+                    self.housekeeping()
+                    job = self.store.claim(self.id, self.settings.lease_seconds)
+                except OperationalError:  # locked beyond the busy timeout, or a full disk
+                    log.exception("worker %s: the job database is unavailable", self.id)
+                    self.stop.wait(max(1.0, self.settings.poll_seconds))
+                    continue
                 if job is None:
                     self.stop.wait(self.settings.poll_seconds)
                     continue
@@ -215,10 +222,15 @@ class JobWorker:
             return "failed"
         final = self.settings.jobs_dir / job.id
         message = f"done in {seconds:.1f} s"
-        with self.store.finishing(job, message) as ours:
-            if ours:
-                files.remove_folder(final)  # a stale folder of an earlier, abandoned attempt
-                os.replace(tmp, final)
+        try:
+            with self.store.finishing(job, message) as ours:
+                if ours:
+                    files.remove_folder(final)  # a stale folder of an abandoned attempt
+                    os.replace(tmp, final)
+        except Exception as e:  # the status change was rolled back
+            log.error("job %s: %s", job.id, traceback.format_exc())
+            self.store.fail(job, f"internal error while storing results: {type(e).__name__}: {e}")
+            return "failed"
         if not ours:
             log.info("job %s was dismissed or taken over; its results are discarded", job.id)
             return "discarded"

@@ -102,6 +102,11 @@ def test_bad_execute_bodies_are_422_naming_the_field(client, body: bytes, field:
     assert p["errors"][0]["field"] == field
 
 
+def test_oversized_body_is_413(client) -> None:
+    body = b'{"inputs": {"name": "' + b"x" * (2 << 20) + b'"}}'
+    problem(client.post(RECON, content=body), 413)
+
+
 def test_bad_vortex_and_study_inputs(client) -> None:
     r = client.post("/processes/vortex/execution", json={"inputs": {"resolution": 2}})
     problem(r, 422, "inputs.resolution")

@@ -254,46 +254,74 @@ def _free_port() -> int:
         return sk.getsockname()[1]
 
 
-def test_serve_runs_api_and_worker_and_stops_both(tmp_path: Path) -> None:
-    port = _free_port()
-    s = fast_settings(tmp_path / "data", workers=1)
-    env = worker_env(s, WENOSPH_PORT=str(port))
-    log = open(tmp_path / "serve.log", "w")  # noqa: SIM115
+def _serve(tmp_path: Path, s, port: int, k: int) -> subprocess.Popen:
+    log = open(tmp_path / f"serve-{k}.log", "w")  # noqa: SIM115 - the process holds it
     p = subprocess.Popen(
         [sys.executable, "-m", "service.cli", "serve"],
-        env=env,
+        env=worker_env(s, WENOSPH_PORT=str(port)),
         cwd=ROOT,
         stdout=log,
         stderr=subprocess.STDOUT,
     )
+    log.close()
+    return p
+
+
+def _wait_healthy(c: httpx.Client, log: Path, workers: int = 1) -> None:
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            if c.get("/health").json()["workers"] == workers:
+                return
+        except httpx.TransportError:
+            pass
+        assert time.monotonic() < deadline, log.read_text()
+        time.sleep(0.1)
+
+
+def _stop_serve(p: subprocess.Popen, s) -> None:
+    """SIGTERM `wenosph serve`: it exits 0 and its worker processes are gone."""
+    pids = [w.pid for w in Store(s.db_path).workers_alive(60)]
+    assert len(pids) == 1
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(30) == 0
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_serve_runs_api_and_worker_and_a_restart_keeps_jobs(tmp_path: Path) -> None:
+    port = _free_port()
+    base = f"http://127.0.0.1:{port}"
+    s = fast_settings(tmp_path / "data", workers=1, reuse=False)
+    procs = [_serve(tmp_path, s, port, 0)]
     try:
-        base = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 60
         with httpx.Client(base_url=base, timeout=10) as c:
-            while True:
-                try:
-                    if c.get("/health").json()["workers"] == 1:
-                        break
-                except httpx.TransportError:
-                    pass
-                assert time.monotonic() < deadline, (tmp_path / "serve.log").read_text()
-                time.sleep(0.1)
+            _wait_healthy(c, tmp_path / "serve-0.log")
             r = c.post("/processes/reconstruction/execution", json={"inputs": {"n": 16}})
             assert r.status_code == 201
-            assert r.headers["location"] == f"{base}/jobs/{r.json()['jobID']}"
-            assert wait_status(c, r.json()["jobID"], timeout=TIMEOUT)["status"] == "successful"
-        pids = [w.pid for w in Store(s.db_path).workers_alive(60)]
-        assert len(pids) == 1
-        p.send_signal(signal.SIGTERM)
-        assert p.wait(30) == 0
-        for pid in pids:
-            with pytest.raises(ProcessLookupError):
-                os.kill(pid, 0)
+            done = r.json()["jobID"]
+            assert r.headers["location"] == f"{base}/jobs/{done}"
+            assert wait_status(c, done, timeout=TIMEOUT)["status"] == "successful"
+            job = submit(c, "study", long_study("restart", values=6, series=2))["jobID"]
+            wait_status(c, job, until=running_with_progress)
+            # stopped mid-run: the worker puts the job back in the queue, no attempt used
+            _stop_serve(procs[0], s)
+            row = Store(s.db_path).get(job)
+            assert row.status == "accepted" and row.attempts == 0, row
+            assert "shut down" in row.message
+            procs.append(_serve(tmp_path, s, port, 1))
+            _wait_healthy(c, tmp_path / "serve-1.log")
+            info = wait_status(c, job, timeout=TIMEOUT)
+            assert info["status"] == "successful" and info["attempts"] == 1, info
+            assert c.get(f"/jobs/{done}").json()["status"] == "successful"
+            assert c.get("/jobs").json()["numberMatched"] == 2
+            _stop_serve(procs[1], s)
     finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait(10)
-        log.close()
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
 
 
 def test_dask_executor_runs_a_study(tmp_path: Path, workers) -> None:
