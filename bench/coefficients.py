@@ -12,31 +12,14 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
-import time
 
 import numba
 import numpy as np
 
 import engine
-from engine.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
-from engine.problems.reconstruction import L, setup
+from engine.problems.reconstruction import coefficient_timings, setup
 
 PAPER_RATIO = 3.5
-
-
-def _timer(case, s):
-    n = s.x.size
-    C = np.zeros((n, 1, 5))
-    rc = np.zeros(n)
-    args = (FIT_CODES[case.fit], FORM_CODES[case.csph_form], WEIGHT_CODES[case.mls_weight])
-
-    def once() -> float:
-        t0 = time.perf_counter()
-        fit_neighbourhood(s.x, s.y, s.V, s.f, s.nb.start, s.nb.idx, n, s.h, L, L, *args, C, rc)
-        return time.perf_counter() - t0
-
-    once()  # compile / warm up
-    return once
 
 
 def main(argv=None) -> None:
@@ -55,12 +38,8 @@ def main(argv=None) -> None:
     }
     base = {"problem": "reconstruction", "n": a.n, "layout": a.layout}
     cases = {k: engine.load_case({**base, **v}) for k, v in variants.items()}
-    s = setup(cases["csph (reduced 5x5)"])  # one particle set and neighbour list for all
-    timers = {k: _timer(c, s) for k, c in cases.items()}
-    times: dict[str, list[float]] = {k: [] for k in cases}
-    for _ in range(a.rounds):
-        for k, t in timers.items():
-            times[k].append(t())
+    s = setup(cases["csph (reduced 5x5)"])  # for the description line only
+    times = coefficient_timings(cases, a.rounds)
     ref = "csph (reduced 5x5)"
     print(
         f"coefficients of {s.x.size} particles ({a.layout}, {np.mean(np.diff(s.nb.start)):.1f} "

@@ -164,3 +164,37 @@ def run_reconstruction(case: ReconstructionCase, progress=None) -> Result:
 
         progress(Progress(step=1, time=0.0, t_hat=0.0, fraction=1.0, message="coefficients done"))
     return Result(case=case, summary=summary, table=[row], snapshots=[snap], timings=timings)
+
+
+def coefficient_timings(
+    cases: dict[str, ReconstructionCase], rounds: int = 5
+) -> dict[str, list[float]]:
+    """Seconds to compute all coefficients, per variant, interleaved round by round.
+
+    Every variant runs on the particles and neighbour rows of the first case (same lists for
+    all, as the paper's 3.1 comparison requires); a warm-up call per variant excludes Numba
+    compilation. Returns the list of per-round times of each variant.
+    """
+    first = next(iter(cases.values()))
+    s = setup(first)
+    n = s.x.size
+    C = np.zeros((n, 1, NCOEF))
+    rc = np.zeros(n)
+
+    def timer(case: ReconstructionCase):
+        codes = (FIT_CODES[case.fit], FORM_CODES[case.csph_form], WEIGHT_CODES[case.mls_weight])
+
+        def once() -> float:
+            t0 = time.perf_counter()
+            fit_neighbourhood(s.x, s.y, s.V, s.f, s.nb.start, s.nb.idx, n, s.h, L, L, *codes, C, rc)
+            return time.perf_counter() - t0
+
+        once()
+        return once
+
+    timers = {k: timer(c) for k, c in cases.items()}
+    out: dict[str, list[float]] = {k: [] for k in cases}
+    for _ in range(rounds):
+        for k, t in timers.items():
+            out[k].append(t())
+    return out

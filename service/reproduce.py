@@ -1,0 +1,437 @@
+"""``wenosph reproduce``: every case of the paper's Figs. 2-6 and Tables 1-2 into one folder.
+
+Writes PNG figures, CSV tables and ``report.md`` (our numbers beside the paper's). Resumable:
+each run is stored under ``runs/<hash>.pkl`` (hash of the validated spec and engine version) and
+is not computed again. ``--quick`` runs the same items at low resolution (a smoke check, minutes)
+into its own folder. Table 1 is a timing and is always measured afresh, its three schemes
+interleaved in this process.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import pickle
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+import engine
+from engine.problems.reconstruction import coefficient_timings
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
+
+PAPER = {
+    "fig2_order": 3.0,
+    "timing_ratio": 3.5,
+    "fig5_eulerian_order": 2.7,
+    "fig6_dvol_percent": 3.0,
+    "table1": {"MUSCL": 2.5, "WENO": 10.9},
+    "table2": {"sph_error": 0.020532, "weno_error": 0.020878, "time_ratio": 0.75},
+}
+
+
+@dataclass
+class Item:
+    key: str
+    title: str
+    files: list[str]
+    quick: dict[str, Any]
+    make: Callable[..., str]
+
+
+class Cache:
+    """Finished runs by case hash (pickled :class:`engine.Result`), written atomically."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder / "runs"
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def path(self, case) -> Path:
+        return self.folder / f"{engine.case_hash(case)[:24]}.pkl"
+
+    def get(self, case):
+        p = self.path(case)
+        if p.exists():
+            try:
+                with p.open("rb") as fh:
+                    return pickle.load(fh)
+            except Exception:  # a damaged entry is recomputed
+                p.unlink(missing_ok=True)
+        return None
+
+    def put(self, case, result) -> None:
+        p = self.path(case)
+        fd, tmp = tempfile.mkstemp(dir=p.parent, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            pickle.dump(result, fh)
+        os.replace(tmp, p)
+
+
+class Runner:
+    def __init__(self, out: Path, quick: bool, quiet: bool):
+        self.out = out
+        self.quick = quick
+        self.cache = Cache(out)
+        self.quiet = quiet
+
+    def load(self, name: str, quick: dict[str, Any]):
+        spec = dict(_toml(CASES / name))
+        spec.setdefault("name", Path(name).stem)
+        if self.quick:
+            spec.update(quick)
+        return engine.load_case(spec)
+
+    def run(self, case, cache: bool = True):
+        """One case (a study goes run by run through the cache), with a progress bar."""
+        if case.problem == "study":
+            results = [(lab, v, self.run(c, cache)) for lab, v, c in case.expand()]
+            return engine.aggregate(case, results)
+        if cache:
+            hit = self.cache.get(case)
+            if hit is not None:
+                return hit
+        with tqdm(
+            total=1000, desc=case.name[:40], disable=self.quiet, mininterval=1.0, leave=False
+        ) as bar:
+
+            def progress(p):
+                bar.set_postfix_str(p.message[-40:], refresh=False)
+                bar.update(int(1000 * p.fraction) - bar.n)
+
+            r = engine.run(case, progress)
+        if cache:
+            self.cache.put(case, r)
+        return r
+
+
+def _toml(path: Path) -> dict[str, Any]:
+    import tomllib
+
+    return tomllib.loads(path.read_text())
+
+
+def _save_fig(fig, path: Path) -> None:
+    from .files import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+
+
+def _csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    from .files import write_csv
+
+    write_csv(path, rows)
+
+
+def _fmt(v: Any, spec: str = ".4g") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return format(v, spec) if isinstance(v, float) else str(v)
+
+
+def _md_table(rows: list[dict[str, Any]], keys: list[str], spec: str = ".4g") -> str:
+    head = "| " + " | ".join(keys) + " |\n|" + "---|" * len(keys) + "\n"
+    return head + "\n".join(
+        "| " + " | ".join(_fmt(r.get(k), spec) for k in keys) + " |" for r in rows
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# items
+
+
+def fig2(rn: Runner, item: Item) -> str:
+    from .plots import convergence
+
+    study = rn.load(item.files[0], item.quick)
+    res = rn.run(study)
+    _save_fig(convergence(res), rn.out / "fig2.png")
+    _csv(rn.out / "fig2.csv", res.table)
+    n_time = 80 if rn.quick else 320
+    base = {"problem": "reconstruction", "n": n_time, "layout": "perturbed"}
+    variants = {
+        "csph": engine.load_case({**base, "fit": "csph"}),
+        "mls_w": engine.load_case({**base, "fit": "mls", "mls_weight": "kernel"}),
+        "mls_1": engine.load_case({**base, "fit": "mls", "mls_weight": "uniform"}),
+    }
+    t = coefficient_timings(variants, rounds=5)
+    ratio_w = statistics.median(a / b for a, b in zip(t["mls_w"], t["csph"], strict=True))
+    ratio_1 = statistics.median(a / b for a, b in zip(t["mls_1"], t["csph"], strict=True))
+    timing = [
+        {
+            "method": k,
+            "median_s": statistics.median(v),
+            "ratio_to_csph": statistics.median(a / b for a, b in zip(v, t["csph"], strict=True)),
+        }
+        for k, v in t.items()
+    ]
+    _csv(rn.out / "timing31.csv", timing)
+    by = {}
+    for r in res.table:
+        by.setdefault(r["series"], []).append(r)
+    lines = [
+        "![Fig. 2](fig2.png)\n",
+        _md_table(res.table, ["series", "n", "dx", "l2", "order"]),
+        "",
+    ]
+    last = {s: rows[-1]["l2"] for s, rows in by.items()}
+    orders = [r["order"] for r in res.table if r["order"] is not None and math.isfinite(r["order"])]
+    lines.append(
+        f"- Third order (paper: ~3): observed orders {min(orders):.2f} to {max(orders):.2f}."
+    )
+    for lay in ("lattice", "perturbed"):
+        c = last.get(f"corrected SPH, {lay}")
+        mw = last.get(f"MLS (w = W), {lay}")
+        m1 = last.get(f"MLS (w = 1), {lay}")
+        if c and mw and m1:
+            lines.append(
+                f"- Finest {lay}: error(csph) / error(MLS, w = W) = {c / mw:.3f}; "
+                f"error(csph) / error(MLS, w = 1) = {c / m1:.3f} "
+                "(< 1 means corrected SPH is more accurate)."
+            )
+    lines.append(
+        f"- Coefficient time (n = {n_time}, perturbed, compiled, 5 interleaved rounds): "
+        f"MLS (w = W) / csph = {ratio_w:.2f}, MLS (w = 1) / csph = {ratio_1:.2f} "
+        f"(paper: {PAPER['timing_ratio']})."
+    )
+    return "\n".join(lines)
+
+
+def fig3(rn: Runner, item: Item) -> str:
+    from .vortex_plots import _label, pressure_profile, profile_points
+
+    runs = []
+    rows = []
+    for f in item.files:
+        case = rn.load(f, item.quick)
+        r = rn.run(case)
+        runs.append((_label(case), case, r.snapshots[-1]))
+        s = r.summary
+        x, p = profile_points(case, r.snapshots[-1])
+        centre = float(p[abs(x).argmin()]) if len(p) else float("nan")
+        rows.append(
+            {
+                "scheme": _label(case),
+                "R/dx": case.resolution,
+                "p_l2_rms": s["p_l2_rms"],
+                "p_linf": s["p_linf"],
+                "p_hat_at_centre": centre,
+            }
+        )
+    _save_fig(pressure_profile(runs), rn.out / "fig3.png")
+    _csv(rn.out / "fig3.csv", rows)
+    return "![Fig. 3](fig3.png)\n\n" + _md_table(rows, list(rows[0]))
+
+
+def fig4_fig6(rn: Runner, item: Item) -> str:
+    from .vortex_plots import gradc_map, volume_map
+
+    case = rn.load(item.files[0], item.quick)
+    r = rn.run(case)
+    snap = r.snapshots[-1]
+    _save_fig(gradc_map(case, snap), rn.out / "fig4.png")
+    _save_fig(volume_map(case, snap), rn.out / "fig6.png")
+    rows = [
+        {
+            "t_hat": s.t_hat,
+            "step": s.step,
+            **{k: s.observables[k] for k in ("p_l2_rms", "gradc_mean", "gradc_max", "dvol_maxabs")},
+        }
+        for s in r.snapshots
+    ]
+    _csv(rn.out / "fig4_fig6.csv", rows)
+    dv = 100 * snap.observables["dvol_maxabs"]
+    return (
+        "![Fig. 4](fig4.png) ![Fig. 6](fig6.png)\n\n"
+        + _md_table(rows, list(rows[0]))
+        + f"\n\n- Largest |volume variation| at t_hat = {snap.t_hat:g}: {dv:.2f} % "
+        f"(paper: below {PAPER['fig6_dvol_percent']:g} %). "
+        f"{r.summary['steps']} steps, {r.timings['total']:.0f} s."
+    )
+
+
+def fig5(rn: Runner, item: Item) -> str:
+    from .plots import convergence
+
+    study = rn.load(item.files[0], item.quick)
+    res = rn.run(study)
+    _save_fig(convergence(res), rn.out / "fig5.png")
+    _csv(rn.out / "fig5.csv", res.table)
+    keys = ["series", "resolution", "p_l2_rms", "p_l2_integral", "order", "gradc_mean", "seconds"]
+    eul = [r["order"] for r in res.table if r["series"] == "RSPH WENO Eulerian"][1:]
+    best = max((p for p in eul if p is not None and math.isfinite(p)), default=float("nan"))
+    return (
+        "![Fig. 5](fig5.png)\n\n"
+        + _md_table(res.table, keys)
+        + f"\n\n- Highest observed order of Eulerian WENO: {best:.2f} "
+        f"(paper: ~{PAPER['fig5_eulerian_order']})."
+    )
+
+
+def table1(rn: Runner, item: Item) -> str:
+    cases = [rn.load(f, item.quick) for f in item.files]
+    per_step: dict[str, list[float]] = {c.name: [] for c in cases}
+    for _ in range(2):  # interleaved; the minimum per scheme drops first-call effects
+        for c in cases:
+            r = rn.run(c, cache=False)
+            per_step[c.name].append(r.timings["loop"] / max(1, r.summary["steps"]))
+    ref = min(per_step[cases[0].name])
+    rows = []
+    for c, label in zip(cases, ["standard SPH", "MUSCL", "WENO"], strict=True):
+        t = min(per_step[c.name])
+        rows.append(
+            {
+                "scheme": label,
+                "R/dx": c.resolution,
+                "s_per_step": t,
+                "ratio_to_sph": t / ref,
+                "paper": PAPER["table1"].get(label, 1.0),
+            }
+        )
+    _csv(rn.out / "table1.csv", rows)
+    return _md_table(rows, list(rows[0]), ".3g")
+
+
+def table2(rn: Runner, item: Item) -> str:
+    sph = rn.load(item.files[0], item.quick.get("sph", {}))
+    weno = rn.load(item.files[1], item.quick.get("weno", {}))
+    rs, rw = rn.run(sph), rn.run(weno)
+    t_ref = rs.timings["loop"]
+    rows = [
+        {
+            "scheme": "standard SPH (alpha 0.6)",
+            "R/dx": sph.resolution,
+            "p_l2_rms": rs.summary["p_l2_rms"],
+            "p_l2_integral": rs.summary["p_l2_integral"],
+            "time_ratio": 1.0,
+            "paper_error": PAPER["table2"]["sph_error"],
+            "paper_time": 1.0,
+        },
+        {
+            "scheme": "WENO-RSPH",
+            "R/dx": weno.resolution,
+            "p_l2_rms": rw.summary["p_l2_rms"],
+            "p_l2_integral": rw.summary["p_l2_integral"],
+            "time_ratio": rw.timings["loop"] / t_ref,
+            "paper_error": PAPER["table2"]["weno_error"],
+            "paper_time": PAPER["table2"]["time_ratio"],
+        },
+    ]
+    _csv(rn.out / "table2.csv", rows)
+    return _md_table(rows, list(rows[0]), ".4g")
+
+
+def items() -> list[Item]:
+    q20 = {"resolution": 20}
+    return [
+        Item(
+            "fig2",
+            "Fig. 2 and the 3.1 timing: reconstruction of sin(pi x) sin(pi y)",
+            ["fig2_reconstruction.toml"],
+            {"values": [16, 32, 64]},
+            fig2,
+        ),
+        Item(
+            "fig3",
+            "Fig. 3: pressure on z_hat = 0 at t_hat = 0.37",
+            ["fig3_sph_alpha005.toml", "fig3_rsph_constant.toml", "fig3_rsph_weno.toml"],
+            q20,
+            fig3,
+        ),
+        Item(
+            "fig5",
+            "Fig. 5: convergence of the pressure error",
+            ["fig5_convergence.toml"],
+            {"values": [16, 24, 32]},
+            fig5,
+        ),
+        Item(
+            "table1",
+            "Table 1: CPU time relative to standard SPH",
+            ["table1_sph.toml", "table1_muscl.toml", "table1_weno.toml"],
+            {"resolution": 24},
+            table1,
+        ),
+        Item(
+            "table2",
+            "Table 2: standard SPH at R/dx 160 vs WENO-RSPH at R/dx 52",
+            ["table2_sph_alpha06_r160.toml", "table2_weno_r52.toml"],
+            {"sph": {"resolution": 48}, "weno": {"resolution": 16}},
+            table2,
+        ),
+        Item(
+            "fig4_fig6",
+            "Figs. 4 and 6: particles at t_hat = 3.7 (R/dx 92)",
+            ["fig4_fig6_weno_r92.toml"],
+            {"resolution": 24},
+            fig4_fig6,
+        ),
+    ]
+
+
+def reproduce(
+    out: Path, quick: bool = False, only: list[str] | None = None, quiet: bool = False
+) -> int:
+    """Run the items (all, or ``only``), write figures, tables and report.md into ``out``."""
+    if not CASES.is_dir():
+        print(f"wenosph: case files not found at {CASES}", file=sys.stderr)
+        return 2
+    if quick and out == Path("out/reproduce"):
+        out = Path("out/reproduce-quick")
+    out.mkdir(parents=True, exist_ok=True)
+    rn = Runner(out, quick, quiet)
+    chosen = [i for i in items() if not only or i.key in only]
+    unknown = set(only or []) - {i.key for i in items()}
+    if unknown:
+        print(
+            f"wenosph: unknown items {sorted(unknown)}; choose from {[i.key for i in items()]}",
+            file=sys.stderr,
+        )
+        return 2
+    sections = {}
+    report = out / "report.md"
+    for it in chosen:
+        t0 = time.perf_counter()
+        if not quiet:
+            print(f"== {it.title}", flush=True)
+        sections[it.key] = (it.title, it.make(rn, it), time.perf_counter() - t0)
+        _write_report(report, sections, quick)
+        if not quiet:
+            print(f"   done in {sections[it.key][2]:.0f} s", flush=True)
+    if not quiet:
+        print(f"report: {report}")
+    return 0
+
+
+QUICK_NOTE = "QUICK MODE (low-resolution smoke check): not the paper's resolutions."
+
+
+def _write_report(path: Path, sections: dict, quick: bool) -> None:
+    from .files import atomic_path
+
+    v = engine.result.versions()
+    head = [
+        "# wenosph reproduction of Antona et al. (Water 2021)",
+        "",
+        QUICK_NOTE if quick else "Full resolutions (the paper's).",
+        "",
+        "Software: " + ", ".join(f"{k} {x}" for k, x in v.items()),
+        "",
+    ]
+    body = []
+    for title, text, secs in sections.values():
+        body += [f"## {title}", "", text, "", f"_({secs:.0f} s in this invocation)_", ""]
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(head + body))
+
+
+__all__ = ["reproduce", "items", "csv"]
