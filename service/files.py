@@ -8,7 +8,7 @@ writes
 * ``table.csv`` and ``table.json`` - the same rows (the error table);
 * ``<stem>.png`` - every figure of :func:`service.plots.figures_for`;
 * HDF5 in H5MD layout (:mod:`service.hdf5`): ``result.h5`` for one run, ``<run name>.h5`` for
-  each run of a study.
+  each run of a study; beside each an XDMF view (``.xdmf``) that ParaView opens.
 
 Each file is written to a temporary name in the same folder and moved into place with
 :func:`os.replace`, so a reader never sees a half-written file.
@@ -31,6 +31,7 @@ MEDIA_TYPES = {
     ".csv": "text/csv",
     ".png": "image/png",
     ".h5": "application/x-hdf5",
+    ".xdmf": "application/xml",
 }
 
 
@@ -89,6 +90,20 @@ def write_figures(result: Any, folder: Path) -> dict[str, Path]:
     return out
 
 
+def write_hdf5(result: Any, path: Path) -> dict[str, Path]:
+    """One run's H5MD file and its XDMF view beside it (``<stem>.h5``, ``<stem>.xdmf``)."""
+    from .hdf5 import write_h5md, write_xdmf
+
+    path = Path(path)
+    xdmf = path.with_suffix(".xdmf")
+    with atomic_path(path) as tmp:
+        write_h5md(result, tmp)
+    with atomic_path(xdmf) as tmp:
+        # the view names the HDF5 file it reads: the final name, written once that file exists
+        write_xdmf(path, tmp, h5_name=path.name)
+    return {path.name: path, xdmf.name: xdmf}
+
+
 def _run_entry(label: str, value: int, r: Any, parameter: str, file: str) -> dict[str, Any]:
     d = r.to_dict()
     d.pop("versions", None)
@@ -101,8 +116,6 @@ def write_result(result: Any, folder: Path) -> dict[str, Path]:
     Returns {file name: path}. The folder is created if needed; existing files of the same names
     are replaced.
     """
-    from .hdf5 import write_h5md
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     files: dict[str, Path] = {}
@@ -113,14 +126,10 @@ def write_result(result: Any, folder: Path) -> dict[str, Path]:
         data["runs"] = []
         for label, value, r in result.runs:
             name = f"{r.case.name}.h5"
-            with atomic_path(folder / name) as tmp:
-                write_h5md(r, tmp)
-            files[name] = folder / name
+            files.update(write_hdf5(r, folder / name))
             data["runs"].append(_run_entry(label, value, r, parameter, name))
     else:
-        with atomic_path(folder / "result.h5") as tmp:
-            write_h5md(result, tmp)
-        files["result.h5"] = folder / "result.h5"
+        files.update(write_hdf5(result, folder / "result.h5"))
 
     files.update(write_figures(result, folder))
     files["table.json"] = write_json(folder / "table.json", data["table"])

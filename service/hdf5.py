@@ -15,6 +15,9 @@ library)::
                                timings (JSON); subgroups case/ and versions/ with one attribute
                                per key
 
+:func:`write_xdmf` adds an XDMF view of the same file for ParaView (checked with VTK's
+vtkXdmfReader, ParaView's "Xdmf Reader").
+
 ``<group>`` is ``fluid`` and, when a snapshot has a ``kind`` field (0 fluid, 1 dummy), also
 ``dummy``: the particles are split by kind, and ``kind`` itself is not stored. Within a group the
 ``step`` and ``time`` datasets are written once and hard-linked into every element, as H5MD
@@ -137,12 +140,12 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
         cr.attrs["name"] = "wenosph"
         cr.attrs["version"] = __version__
 
-        particles = f.create_group("particles")
+        particles = f.create_group("particles", track_order=True)
         per_snap = [_groups(s.fields) for s in snaps]
         names = list(dict.fromkeys(g for gs in per_snap for g in gs))
         boundary, edges = _box(result.case)
         for gname in names:
-            grp = particles.create_group(gname)
+            grp = particles.create_group(gname, track_order=True)
             box = grp.create_group("box")
             box.attrs["dimension"] = np.int32(2)
             box.attrs["boundary"] = np.array(boundary, dtype=h5py.string_dtype())
@@ -170,7 +173,7 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
             # the shared datasets stay reachable through the elements' hard links
             del grp["_time"]
 
-        obs = f.create_group("observables")
+        obs = f.create_group("observables", track_order=True)
         ostep = obs.create_dataset("_step", data=steps)
         otime = obs.create_dataset("_time", data=times)
         _element(obs, "t_hat", np.array([s.t_hat for s in snaps], dtype=np.float64), ostep, otime)
@@ -217,3 +220,81 @@ def read_h5md(path: Path) -> dict[str, Any]:
             "spec": json.loads(f["parameters"].attrs["spec"]),
             "versions": json.loads(f["parameters"].attrs["versions"]),
         }
+
+
+def _number_type(dtype: np.dtype) -> tuple[str, int]:
+    if np.issubdtype(dtype, np.floating):
+        return "Float", dtype.itemsize
+    if np.issubdtype(dtype, np.unsignedinteger):
+        return ("UChar" if dtype.itemsize == 1 else "UInt"), dtype.itemsize
+    return ("Char" if dtype.itemsize == 1 else "Int"), dtype.itemsize
+
+
+def write_xdmf(h5_path: Path, xdmf_path: Path, *, h5_name: str | None = None) -> None:
+    """An XDMF 3 view of an H5MD file written by :func:`write_h5md`, for ParaView or VisIt.
+
+    A temporal collection with one spatial collection per output time, one polyvertex grid per
+    particle group; geometry from ``position`` and a scalar attribute per (frames, N) field,
+    each a hyperslab of the HDF5 datasets (nothing is copied). The HDF5 file is referenced by
+    its name (``h5_name``, default the file's own), so keep both files in one folder.
+    """
+    from xml.sax.saxutils import quoteattr
+
+    h5_name = h5_name or Path(h5_path).name
+    lines = [
+        '<?xml version="1.0" ?>',
+        '<Xdmf Version="3.0">',
+        "<Domain>",
+        '<Grid Name="particles" GridType="Collection" CollectionType="Temporal">',
+    ]
+    with h5py.File(h5_path, "r") as f:
+        groups = {g: f["particles"][g] for g in f["particles"] if "position" in f["particles"][g]}
+        first = next(iter(groups.values()), None)
+        times = first["position"]["time"][()] if first is not None else np.zeros(0)
+        for k, t in enumerate(times):
+            lines.append(f'<Grid Name="frame{k}" GridType="Collection" CollectionType="Spatial">')
+            lines.append(f'<Time Value="{float(t)!r}"/>')
+            for gname, g in groups.items():
+                _, n, _ = g["position"]["value"].shape
+                lines.append(f'<Grid Name="{gname}" GridType="Uniform">')
+                lines.append(f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>')
+                lines.append('<Geometry GeometryType="XY">')
+                lines.append(_slab(h5_name, g["position"]["value"], k))
+                lines.append("</Geometry>")
+                for name in g:
+                    el = g[name]
+                    if name in ("box", "position") or not isinstance(el, h5py.Group):
+                        continue
+                    v = el.get("value")
+                    if v is None or v.ndim != 2 or v.shape[1] != n:
+                        continue
+                    lines.append(
+                        f'<Attribute Name={quoteattr(name)} AttributeType="Scalar" Center="Node">'
+                    )
+                    lines.append(_slab(h5_name, v, k))
+                    lines.append("</Attribute>")
+                lines.append("</Grid>")
+            lines.append("</Grid>")
+    lines += ["</Grid>", "</Domain>", "</Xdmf>", ""]
+    Path(xdmf_path).write_text("\n".join(lines))
+
+
+def _slab(h5_name: str, ds: h5py.Dataset, k: int) -> str:
+    """A hyperslab DataItem selecting frame ``k`` of a (frames, N[, d]) dataset."""
+    shape = ds.shape
+    count = (1, *shape[1:])
+    start = (k,) + (0,) * (len(shape) - 1)
+    stride = (1,) * len(shape)
+    kind, precision = _number_type(ds.dtype)
+
+    def dims(s: tuple[int, ...]) -> str:
+        return " ".join(str(x) for x in s)
+
+    return (
+        f'<DataItem ItemType="HyperSlab" Dimensions="{dims(count)}" Type="HyperSlab">'
+        f'<DataItem Dimensions="3 {len(shape)}" Format="XML">'
+        f"{dims(start)} {dims(stride)} {dims(count)}</DataItem>"
+        f'<DataItem Dimensions="{dims(shape)}" NumberType="{kind}" Precision="{precision}" '
+        f'Format="HDF">{h5_name}:{ds.name}</DataItem>'
+        "</DataItem>"
+    )

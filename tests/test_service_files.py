@@ -45,7 +45,14 @@ def recon_result():
 
 def test_run_files(tmp_path: Path, recon_result) -> None:
     out = write_result(recon_result, tmp_path / "r")
-    assert set(out) == {"result.json", "table.csv", "table.json", "result.h5", "error_map.png"}
+    assert set(out) == {
+        "result.json",
+        "table.csv",
+        "table.json",
+        "result.h5",
+        "result.xdmf",
+        "error_map.png",
+    }
     data = json.loads((tmp_path / "r/result.json").read_text())
     assert data["summary"]["l2"] == pytest.approx(recon_result.summary["l2"], rel=0, abs=0)
     assert data["versions"]["wenosph"] == engine.__version__
@@ -197,3 +204,37 @@ def test_vortex_h5md(tmp_path: Path, vortex_result) -> None:
     assert math.sqrt(np.sum(V * e**2) / np.sum(V)) == pytest.approx(
         r.summary["p_l2_rms"], rel=1e-10
     )
+
+
+def test_xdmf_view_points_at_the_hdf5_datasets(tmp_path: Path, vortex_result) -> None:
+    """Every HDF5 reference of the XDMF view exists with the declared shape (ParaView's reader
+    was checked by hand with VTK's vtkXdmfReader: both frames, both groups, fields equal)."""
+    import xml.etree.ElementTree as ET
+
+    from service.files import write_hdf5
+
+    out = write_hdf5(vortex_result, tmp_path / "result.h5")
+    assert set(out) == {"result.h5", "result.xdmf"}
+    root = ET.parse(tmp_path / "result.xdmf").getroot()
+    frames = root.findall("./Domain/Grid/Grid")
+    assert len(frames) == len(vortex_result.snapshots) == 2
+    with h5py.File(tmp_path / "result.h5", "r") as f:
+        for k, frame in enumerate(frames):
+            assert float(frame.find("Time").get("Value")) == vortex_result.snapshots[k].time
+            grids = {g.get("Name"): g for g in frame.findall("Grid")}
+            assert list(grids) == ["fluid", "dummy"]
+            for name, g in grids.items():
+                n = int(g.find("Topology").get("NumberOfElements"))
+                assert n == f[f"particles/{name}/x/value"].shape[1]
+                attrs = {a.get("Name") for a in g.findall("Attribute")}
+                assert {"p_hat", "rho", "V", "grad_c", "dvol"} <= attrs
+                for slab in g.iter("DataItem"):
+                    if slab.get("ItemType") != "HyperSlab":
+                        continue
+                    sel, ref = slab.findall("DataItem")
+                    file, path = ref.text.split(":")
+                    assert file == "result.h5"
+                    shape = tuple(int(x) for x in ref.get("Dimensions").split())
+                    assert f[path].shape == shape
+                    start = [int(x) for x in sel.text.split()][: len(shape)]
+                    assert start[0] == k
