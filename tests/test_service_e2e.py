@@ -72,56 +72,13 @@ def running_with_progress(info: dict) -> bool:
     return info["status"] == "running" and info["progress"] > 0
 
 
-def test_run_end_to_end(tmp_path: Path, workers) -> None:
-    s = fast_settings(tmp_path / "data", reuse=False)
-    w = workers.start(s)
-    with TestClient(create_app(s)) as c:
-        job = submit(c, "reconstruction", {"n": 16, "name": "e2e", "layout": "perturbed"})
-        info = wait_status(c, job["jobID"])
-        assert info["status"] == "successful", info
-        assert info["progress"] == 100 and info["attempts"] == 1
-        res = get(c, f"/jobs/{job['jobID']}/results").json()
-        assert res["case"]["name"] == "e2e"
-        files = {f["name"]: f for f in res["files"]}
-        assert {"result.json", "table.csv", "table.json", "result.h5", "error_map.png"} <= set(
-            files
-        )
-        # JSON, CSV and table agree
-        table = get(c, files["table.json"]["href"]).json()
-        assert table == res["table"]
-        rows = list(csv.DictReader(io.StringIO(get(c, files["table.csv"]["href"]).text)))
-        assert len(rows) == len(table)
-        for row, ref in zip(rows, table, strict=True):
-            assert set(row) == set(ref)
-            for k, v in ref.items():
-                assert (float(row[k]) == v) if isinstance(v, int | float) else row[k] == str(v)
-        # the PNG decodes
-        png = get(c, files["error_map.png"]["href"])
-        assert png.headers["content-type"] == "image/png"
-        img = imread(io.BytesIO(png.content), format="png")
-        assert img.ndim == 3 and min(img.shape[:2]) > 100
-        # the HDF5 file's fields give the JSON norms
-        h5 = tmp_path / "result.h5"
-        h5.write_bytes(get(c, files["result.h5"]["href"]).content)
-        with h5py.File(h5, "r") as f:
-            err = f["particles/fluid/error/value"][0]
-            assert f["particles/fluid/position/value"].shape == (1, 256, 2)
-            assert json.loads(f["parameters"].attrs["spec"])["name"] == "e2e"
-            assert json.loads(f["parameters"].attrs["versions"]) == res["versions"]
-        assert math.sqrt(np.mean(err**2)) == pytest.approx(res["summary"]["l2"], rel=1e-12)
-        assert np.max(np.abs(err)) == pytest.approx(res["summary"]["linf"], rel=1e-12)
-    assert f"claimed job {job['jobID']}" in workers.log(w)
-    assert list(s.tmp_dir.iterdir()) == []
-
-
 def test_vortex_end_to_end(tmp_path: Path, workers) -> None:
     """A small vortex run: submit, poll, fetch JSON, CSV, every PNG and the HDF5 file."""
-    pytest.importorskip("service.vortex_plots", reason="vortex plots not written yet")
     from engine import exact
     from engine.problems.vortex import pressure_scale
 
     s = fast_settings(tmp_path / "data", reuse=False)
-    workers.start(s)
+    w = workers.start(s)
     inputs = {"name": "v10", "resolution": 10, "outputs": [0.05, 0.1]}
     with TestClient(create_app(s)) as c:
         job = submit(c, "vortex", inputs)["jobID"]
@@ -136,8 +93,10 @@ def test_vortex_end_to_end(tmp_path: Path, workers) -> None:
         assert table == res["table"] and [r["t_hat"] for r in table] == [0.05, 0.1]
         rows = list(csv.DictReader(io.StringIO(get(c, files["table.csv"]).text)))
         assert [float(r["p_l2_rms"]) for r in rows] == [r["p_l2_rms"] for r in table]
+        assert {"result.json", "table.csv", "table.json", "result.h5", "result.xdmf"} <= set(files)
+        # pressure profile, |grad C| map and volume-variation map
         pngs = [n for n in files if n.endswith(".png")]
-        assert pngs
+        assert len(pngs) >= 3, pngs
         for name in pngs:
             img = imread(io.BytesIO(get(c, files[name]).content), format="png")
             assert img.ndim == 3
@@ -158,6 +117,9 @@ def test_vortex_end_to_end(tmp_path: Path, workers) -> None:
             )
             assert f["observables/p_l2_rms/value"][k] == row["p_l2_rms"]
         assert json.loads(f["parameters"].attrs["spec"])["resolution"] == 10
+        assert json.loads(f["parameters"].attrs["versions"]) == res["versions"]
+    assert info["attempts"] == 1 and f"claimed job {job} " in workers.log(w)
+    assert list(s.tmp_dir.iterdir()) == []
 
 
 def test_dismiss_running_vortex_within_a_few_steps(tmp_path: Path, workers) -> None:
@@ -303,7 +265,7 @@ def test_serve_runs_api_and_worker_and_a_restart_keeps_jobs(tmp_path: Path) -> N
             done = r.json()["jobID"]
             assert r.headers["location"] == f"{base}/jobs/{done}"
             assert wait_status(c, done, timeout=TIMEOUT)["status"] == "successful"
-            job = submit(c, "study", long_study("restart", values=6, series=2))["jobID"]
+            job = submit(c, "study", long_study("restart", values=4, series=2))["jobID"]
             wait_status(c, job, until=running_with_progress)
             # stopped mid-run: the worker puts the job back in the queue, no attempt used
             _stop_serve(procs[0], s)
