@@ -10,6 +10,7 @@ services:
     build: .
     image: wenosph:latest
     command: ["wenosph", "serve"]
+    init: true                        # a minimal init as PID 1 reaps and forwards signals
     environment:
       WENOSPH_WORKERS: "0"            # jobs run in the worker service, not in the API container
       WENOSPH_TOKEN: ${WENOSPH_TOKEN:-}
@@ -32,13 +33,15 @@ services:
   worker:
     image: wenosph:latest
     command: ["wenosph", "worker"]
+    init: true
     depends_on:
       api:
         condition: service_healthy   # the API creates the database before workers start
     environment:
       WENOSPH_EXECUTOR: ${WENOSPH_EXECUTOR:-local}
       WENOSPH_DASK_SCHEDULER: ${WENOSPH_DASK_SCHEDULER:-}
-      # Numba threads per worker container (empty: all cores the container sees)
+      # Numba threads per worker container (0: every core the container sees); with
+      # --scale worker=N set it to cores / N, or the workers oversubscribe the cores
       WENOSPH_NUMBA_THREADS: ${WENOSPH_NUMBA_THREADS:-0}
     volumes:
       - wenosph-data:/data
