@@ -41,6 +41,7 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.concurrency import run_in_threadpool
 
 import engine
 from engine import PROBLEMS, case_schema
@@ -322,8 +323,6 @@ def _execute_route(problem: str):
     async def route(request: Request, svc: ServiceDep) -> JSONResponse:
         body = await _read_body(request)
         # validation, the budget and the insert are blocking work: keep them off the event loop
-        from starlette.concurrency import run_in_threadpool
-
         return await run_in_threadpool(execute, request, svc, body)
 
     route.__name__ = f"execute_{problem}"

@@ -187,16 +187,18 @@ class JobWorker:
         progress = self._progress_writer(job, lost, cancelled)
         try:
             case = load_case(job.case_spec())
-            self.store.renew(
+            if not self.store.renew(
                 job,
                 self.settings.lease_seconds,
                 0,
                 f"setting up on worker {self.id} (a worker's first run loads or compiles the "
                 "Numba kernels)",
-            )
+            ):
+                lost.set()
+                return self._stopped(job, lost, "before it started")
             result = self.execute(job, case, progress, cancelled)
-        except RunCancelled:
-            return self._stopped(job, lost)
+        except RunCancelled as e:
+            return self._stopped(job, lost, str(e))
         except RunFailed as e:
             self.store.fail(job, f"run failed: {e}")
             log.warning("job %s failed: %s", job.id, e)
@@ -208,12 +210,14 @@ class JobWorker:
             log.error("job %s: %s", job.id, traceback.format_exc())
             self.store.fail(job, f"internal error while running: {type(e).__name__}: {e}")
             return "failed"
-        if cancelled():
-            return self._stopped(job, lost)
-
         seconds = time.perf_counter() - t0
+        # a shutdown asked for now still writes the finished run; a dismissal does not
+        if lost.is_set() or not self.store.renew(
+            job, self.settings.lease_seconds, 99, "writing result files"
+        ):
+            lost.set()
+            return self._stopped(job, lost, "after its run")
         try:
-            self.store.renew(job, self.settings.lease_seconds, 99, "writing result files")
             files.remove_folder(tmp)
             files.write_result(result, tmp)
         except Exception as e:
@@ -237,9 +241,9 @@ class JobWorker:
         log.info("job %s successful in %.1f s", job.id, seconds)
         return "successful"
 
-    def _stopped(self, job: Job, lost: threading.Event) -> str:
+    def _stopped(self, job: Job, lost: threading.Event, where: str) -> str:
         if lost.is_set():
-            log.info("job %s stopped: dismissed, or no longer this worker's", job.id)
+            log.info("job %s stopped (%s): dismissed, or no longer this worker's", job.id, where)
             return "dismissed"
         self.store.release(job, f"re-queued: worker {self.id} shut down")
         log.info("job %s put back in the queue (worker shutting down)", job.id)
