@@ -51,7 +51,6 @@ from .neighbours import pair_vector
 
 NSTENCIL = 9
 SNAP = 1e-9
-_SQRT2 = math.sqrt(2.0)
 #: degree of each basis function B_1..B_5
 _DEG = (1, 1, 2, 2, 2)
 
@@ -61,18 +60,19 @@ def sector(dx: float, dz: float) -> int:
     """Lateral stencil index 0..7 (the paper's s - 1) of the pair vector (dx, dz).
 
     Equivalent to theta = atan2(dz, dx) in [0, 2 pi), snapped to k pi/4 within 1e-9 rad, then
-    floor(theta / (pi/4)), but decided by comparisons (no atan2 in the pair loop): a vector
-    within 1e-9 rad of an axis or a diagonal has a perpendicular offset below 1e-9 |r| from it.
+    floor(theta / (pi/4)), but decided by comparisons (no atan2 or sqrt in the pair loop): a
+    vector within 1e-9 rad of an axis or a diagonal has a perpendicular offset below 1e-9 |r|
+    from it, compared here in squares.
     """
     ax = abs(dx)
     az = abs(dz)
-    tol = SNAP * math.sqrt(dx * dx + dz * dz)
+    tol2 = SNAP * SNAP * (dx * dx + dz * dz)
     # on an axis or a diagonal (within the snap tolerance): the sector that starts there
-    if az <= tol:
+    if az * az <= tol2:
         return 0 if dx > 0.0 else 4
-    if ax <= tol:
+    if ax * ax <= tol2:
         return 2 if dz > 0.0 else 6
-    if abs(ax - az) <= _SQRT2 * tol:
+    if (ax - az) * (ax - az) <= 2.0 * tol2:
         if dz > 0.0:
             return 1 if dx > 0.0 else 3
         return 5 if dx < 0.0 else 7
@@ -238,14 +238,16 @@ def _weno_one(
             continue
         if fast:
             rr = math.sqrt(d2)
-            ex = dx / rr
-            ez = dz / rr
+            inv_r = 1.0 / rr
+            ex = dx * inv_r
+            ez = dz * inv_r
             dq0 = Q[j, 0] - Q[i, 0]
             dq1 = Q[j, 1] - Q[i, 1]
             dq2 = Q[j, 2] - Q[i, 2]
-            xi = dx / h
-            ze = dz / h
-            q = rr / h
+            inv_h = 1.0 / h
+            xi = dx * inv_h
+            ze = dz * inv_h
+            q = rr * inv_h
             if central:
                 _acc_reduced(A, b, 0, V[j], xi, ze, q, ex, ez, dq0, dq1, dq2)
             _acc_reduced(A, b, s, V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, dq0, dq1, dq2)
@@ -326,7 +328,13 @@ def _weno_one(
         for t in range(NSTENCIL):
             if ok[t]:
                 lam = lam_c if t == 0 else lam_l
-                wts[t] = (lam / lam_c) * ((eps + sig[0]) / (eps + sig[t])) ** power
+                ratio = (eps + sig[0]) / (eps + sig[t])
+                if power == 4.0:  # the paper's power: two multiplications instead of pow()
+                    ratio *= ratio
+                    ratio *= ratio
+                else:
+                    ratio = ratio**power
+                wts[t] = (lam / lam_c) * ratio
                 tot += wts[t]
         for m in range(NCOEF):
             acc = 0.0
