@@ -299,3 +299,20 @@ def test_restarted_service_keeps_every_job(tmp_path: Path) -> None:
 def test_health(client) -> None:
     h = client.get("/health").json()
     assert h["status"] == "ok" and h["workers"] == 0 and h["queued"] == 0
+
+
+def test_failed_run_is_failed_with_its_message(client, settings) -> None:
+    import engine
+
+    class Failing(JobWorker):
+        def execute(self, job, case, progress, cancelled):
+            raise engine.RunFailed("v: NaN in the corrector of step 7 (t_hat = 0.0700)")
+
+    job = submit(client, "reconstruction", {"n": 16})["jobID"]
+    Failing(settings).loop(max_jobs=1)
+    info = client.get(f"/jobs/{job}").json()
+    assert info["status"] == "failed" and info["finished"] is not None
+    assert info["message"].startswith("run failed: ") and "step 7" in info["message"]
+    body = problem(client.get(f"/jobs/{job}/results"), 404)
+    assert body["jobStatus"] == "failed" and "step 7" in body["detail"]
+    assert list(settings.tmp_dir.iterdir()) == [] and not (settings.jobs_dir / job).exists()
