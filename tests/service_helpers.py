@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # short leases so that a killed worker's job is re-queued within seconds
 FAST = {
     "heartbeat_seconds": 0.3,
-    "lease_seconds": 2.0,
+    "lease_seconds": 3.0,  # ten heartbeats: a loaded machine does not lose leases
     "poll_seconds": 0.1,
     "progress_seconds": 0.1,
 }

@@ -11,6 +11,7 @@ import io
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -129,14 +130,18 @@ def test_dismiss_running_vortex_within_a_few_steps(tmp_path: Path, workers) -> N
         job = submit(c, "vortex", {"resolution": 16, "outputs": [5.0]})["jobID"]
         info = wait_status(c, job, until=running_with_progress)
         assert info["message"].startswith("step ") and "t_hat" in info["message"]
-        t0 = time.monotonic()
         assert c.delete(f"/jobs/{job}").json()["status"] == "dismissed"
+        step_then = int(re.match(r"step (\d+)", info["message"]).group(1))
         deadline = time.monotonic() + 30
-        while f"job {job} stopped" not in workers.log(w):
+        while (
+            m := re.search(rf"job {job} stopped \(stopped at step (\d+)", workers.log(w))
+        ) is None:
             assert time.monotonic() < deadline, workers.log(w)
             time.sleep(0.02)
-        # progress is written every 0.1 s here, and a step takes milliseconds
-        assert time.monotonic() - t0 < 3.0
+        # counted in steps, not seconds, so that a loaded machine does not matter: the worker
+        # learns of the dismissal at its next progress write (every 0.1 s here), a step takes
+        # a few milliseconds, and the message read above may itself be 0.1 s old
+        assert int(m.group(1)) - step_then <= 60, (step_then, m.group(0))
         assert c.get(f"/jobs/{job}").json()["status"] == "dismissed"
         assert not (s.jobs_dir / job).exists() and list(s.tmp_dir.iterdir()) == []
 
