@@ -70,7 +70,9 @@ def test_radial_derivatives_fd(r):
     fd1 = (_w(r + e, h) - _w(r - e, h)) / (2 * e)
     fd2 = (_dw(r + e, h) - _dw(r - e, h)) / (2 * e)
     assert _dw(r, h) == pytest.approx(fd1, rel=1e-7, abs=1e-9)
-    assert _d2w(r, h) == pytest.approx(fd2, rel=1e-6, abs=1e-8)
+    # W'' is continuous at q = 1 but W''' jumps there, so the central difference of W' is
+    # only first order at that point: error ~ e |jump W'''| / 4 ~ 1e-6 relative
+    assert _d2w(r, h) == pytest.approx(fd2, rel=1e-5 if r == 1.0 else 1e-7, abs=1e-8)
     assert _dwr(r, h) == pytest.approx(_dw(r, h) / r, rel=1e-13)
 
 
