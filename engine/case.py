@@ -158,14 +158,18 @@ class VortexCase(_Spec):
         return self.radius / self.resolution
 
     def size(self) -> dict[str, int]:
-        """Fluid particle count and an estimate of the number of time steps."""
+        """Particles (fluid and dummies), fluid particles, and the expected number of steps."""
         from .problems.vortex import count_lattice, time_scale
 
         n = self.resolution
         h = 2.0 * self.dx
         t_end = self.outputs[-1] * time_scale(self)
-        dt = self.cfl * h / self.c0
-        return {"particles": count_lattice(n), "steps": int(math.ceil(t_end / dt))}
+        dt = self.cfl * h / self.c0  # the vortex's CFL step in practice (SPEC 6)
+        return {
+            "particles": count_lattice(n + self.dummy_layers),
+            "fluid": count_lattice(n),
+            "steps": int(math.ceil(t_end / dt)),
+        }
 
 
 class Series(BaseModel):

@@ -95,7 +95,14 @@ def run_study(study: StudyCase, progress: ProgressCallback | None = None) -> Res
                 return None
             frac = (base + w * p.fraction) / total
             msg = f"run {k + 1}/{len(runs)} ({label}, {study.parameter}={value}): {p.message}"
-            return progress(Progress(p.step, p.time, p.t_hat, frac, msg))
+            if progress(Progress(p.step, p.time, p.t_hat, frac, msg)):
+                raise RunCancelled(f"study stopped during run {k + 1}/{len(runs)}")
+            return None
+
+        if progress is not None and progress(
+            Progress(0, 0.0, 0.0, base / total, f"run {k + 1}/{len(runs)} starting")
+        ):
+            raise RunCancelled(f"study stopped before run {k + 1}/{len(runs)}")
 
         t0 = time.perf_counter()
         r = run(case, sub)

@@ -146,3 +146,19 @@ def test_eulerian_weno_order_at_fine_resolutions():
     e80, e160 = (p_err(resolution=n, transport="eulerian") for n in (80, 160))
     p = observed_order(e80, e160, 1 / 80, 1 / 160)
     assert p >= 2.2, (e80, e160, p)
+
+
+def test_study_and_reconstruction_honour_a_stop_request():
+    study = engine.load_case(
+        {"problem": "study", "base": {"problem": "reconstruction"}, "values": [16, 24, 32]}
+    )
+    seen = []
+
+    def stop_after_first_run(p: engine.Progress):
+        seen.append(p.message)
+        return len(seen) >= 3  # start of run 1, end of run 1, start of run 2
+
+    with pytest.raises(engine.RunCancelled, match="before run 2/3"):
+        engine.run(study, stop_after_first_run)
+    with pytest.raises(engine.RunCancelled):
+        engine.run(engine.load_case({"problem": "reconstruction", "n": 16}), lambda p: True)

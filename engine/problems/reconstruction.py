@@ -160,9 +160,12 @@ def run_reconstruction(case: ReconstructionCase, progress=None) -> Result:
         observables={"l2": row["l2"], "linf": row["linf"]},
     )
     if progress is not None:
-        from ..runner import Progress
+        from ..runner import Progress, RunCancelled
 
-        progress(Progress(step=1, time=0.0, t_hat=0.0, fraction=1.0, message="coefficients done"))
+        if progress(
+            Progress(step=1, time=0.0, t_hat=0.0, fraction=1.0, message="coefficients done")
+        ):
+            raise RunCancelled("reconstruction stopped after its coefficients")
     return Result(case=case, summary=summary, table=[row], snapshots=[snap], timings=timings)
 
 
