@@ -201,62 +201,128 @@ def fit_neighbourhood(x, z, V, f, start, idx, nquery, h, Lx, Lz, method, form, w
     ncomp = f.shape[1]
     full = form == FORM_FULL
     nsys = NCOEF + 1 if full else NCOEF
-    for i in prange(nquery):
-        A = np.zeros((nsys, nsys))
-        b = np.zeros((nsys, ncomp))
+    maxrow = 1
+    for i in range(nquery):
+        maxrow = max(maxrow, start[i + 1] - start[i])
+    # scratch is allocated once per chunk, not per particle, for both methods alike (the
+    # timing comparison of paper 3.1 then measures the fits, not the allocator)
+    nchunk = min(nquery, 64) if nquery > 0 else 1
+    per = (nquery + nchunk - 1) // nchunk
+    for c in prange(nchunk):
+        A = np.empty((nsys, nsys))
+        b = np.empty((nsys, ncomp))
         inv = np.empty((nsys, nsys))
         sol = np.empty((nsys, ncomp))
         psi = np.empty(nsys)
         B = np.empty(nsys)
-        nrow = start[i + 1] - start[i]
-        if nrow < MIN_STENCIL:
-            rcond[i] = 0.0
-            C[i, :, :] = 0.0
-            continue
-        if method == FIT_CSPH:
-            for s in range(start[i], start[i + 1]):
-                j = idx[s]
-                dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-                xi = dx / h
-                ze = dz / h
-                test_functions(xi, ze, full, psi)
-                if full:
-                    B[0] = 1.0
-                    basis(xi, ze, B, 1)
-                else:
-                    basis(xi, ze, B, 0)
-                for k in range(nsys):
-                    vp = V[j] * psi[k]
-                    for m in range(nsys):
-                        A[k, m] += vp * B[m]
-                    for q in range(ncomp):
-                        b[k, q] += vp * (f[j, q] - f[i, q])
-            rc = solve_gj(A, b, nsys, ncomp, inv, sol)
-            o = 1 if full else 0
-            for q in range(ncomp):
-                for m in range(NCOEF):
-                    C[i, q, m] = sol[o + m, q]
-        else:
-            M = np.empty((nrow, NCOEF))
-            rhs = np.empty((nrow, ncomp))
-            for r in range(nrow):
-                j = idx[start[i] + r]
-                dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-                xi = dx / h
-                ze = dz / h
-                sw = 1.0
-                if weight == WEIGHT_KERNEL:
-                    sw = math.sqrt(w(math.sqrt(xi * xi + ze * ze), 1.0))
+        M = np.empty((maxrow, NCOEF))
+        rhs = np.empty((maxrow, ncomp))
+        for i in range(c * per, min(nquery, (c + 1) * per)):
+            _fit_one(
+                i,
+                x,
+                z,
+                V,
+                f,
+                start,
+                idx,
+                h,
+                Lx,
+                Lz,
+                method,
+                full,
+                weight,
+                C,
+                rcond,
+                A,
+                b,
+                inv,
+                sol,
+                psi,
+                B,
+                M,
+                rhs,
+            )
+
+
+@njit(cache=True)
+def _fit_one(
+    i,
+    x,
+    z,
+    V,
+    f,
+    start,
+    idx,
+    h,
+    Lx,
+    Lz,
+    method,
+    full,
+    weight,
+    C,
+    rcond,
+    A,
+    b,
+    inv,
+    sol,
+    psi,
+    B,
+    M,
+    rhs,
+):
+    """Particle i's fit of :func:`fit_neighbourhood` (scratch arrays passed in)."""
+    ncomp = f.shape[1]
+    nsys = NCOEF + 1 if full else NCOEF
+    A[:] = 0.0
+    b[:] = 0.0
+    nrow = start[i + 1] - start[i]
+    if nrow < MIN_STENCIL:
+        rcond[i] = 0.0
+        C[i, :, :] = 0.0
+        return
+    if method == FIT_CSPH:
+        for s in range(start[i], start[i + 1]):
+            j = idx[s]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            xi = dx / h
+            ze = dz / h
+            test_functions(xi, ze, full, psi)
+            if full:
+                B[0] = 1.0
+                basis(xi, ze, B, 1)
+            else:
                 basis(xi, ze, B, 0)
-                for m in range(NCOEF):
-                    M[r, m] = sw * B[m]
+            for k in range(nsys):
+                vp = V[j] * psi[k]
+                for m in range(nsys):
+                    A[k, m] += vp * B[m]
                 for q in range(ncomp):
-                    rhs[r, q] = sw * (f[j, q] - f[i, q])
-            rc = solve_svd(M, rhs, nrow, ncomp, sol)
+                    b[k, q] += vp * (f[j, q] - f[i, q])
+        rc = solve_gj(A, b, nsys, ncomp, inv, sol)
+        o = 1 if full else 0
+        for q in range(ncomp):
+            for m in range(NCOEF):
+                C[i, q, m] = sol[o + m, q]
+    else:
+        for r in range(nrow):
+            j = idx[start[i] + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            xi = dx / h
+            ze = dz / h
+            sw = 1.0
+            if weight == WEIGHT_KERNEL:
+                sw = math.sqrt(w(math.sqrt(xi * xi + ze * ze), 1.0))
+            basis(xi, ze, B, 0)
+            for m in range(NCOEF):
+                M[r, m] = sw * B[m]
             for q in range(ncomp):
-                for m in range(NCOEF):
-                    C[i, q, m] = sol[m, q]
-        if rc < RCOND_MIN:
-            rc = 0.0
-            C[i, :, :] = 0.0
-        rcond[i] = rc
+                rhs[r, q] = sw * (f[j, q] - f[i, q])
+        rc = solve_svd(M, rhs, nrow, ncomp, sol)
+        for q in range(ncomp):
+            for m in range(NCOEF):
+                C[i, q, m] = sol[m, q]
+    if rc < RCOND_MIN:
+        rc = 0.0
+        C[i, :, :] = 0.0
+    rcond[i] = rc

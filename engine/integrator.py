@@ -221,6 +221,10 @@ class RSPHSolver(_Solver):
     def __init__(self, x, z, V, m, Px, Pz, nf, h, cfg: SchemeConfig, **kw):
         super().__init__(x, z, nf, h, cfg, **kw)
         n, f = self.n, self.nf
+        if self.boundary is None and f != n:
+            # rsph_rates reads reconstructions of every neighbour j; only a boundary object
+            # (exact states for j >= nf) makes particles without a row legitimate
+            raise ValueError("particles beyond nf need a boundary that sets their exact state")
         self.V = np.array(V, dtype=np.float64)
         self.m = np.array(m, dtype=np.float64)
         self.Px = np.array(Px, dtype=np.float64)

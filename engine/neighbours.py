@@ -28,6 +28,10 @@ import numpy as np
 from numba import njit, prange
 
 _CELL_MARGIN = 1.0 + 1e-9
+#: pairs at |r_ij| <= radius (1 + 1e-9) count as inside: on a lattice, nodes exactly on a stencil
+#: radius would otherwise be kept or dropped by the round-off in r_j - r_i (as SPEC 3.3 says of
+#: sector edges); squared, the margin is 2e-9
+EDGE2 = 1.0 + 2e-9
 
 
 @dataclass(frozen=True)
@@ -125,8 +129,8 @@ def _search(
     idx,
     ninner,
 ):
-    r2 = radius * radius
-    in2 = inner * inner
+    r2 = radius * radius * EDGE2
+    in2 = inner * inner * EDGE2
     counts = np.zeros(nquery, np.int64)
     for i in prange(nquery):
         ci = cell[i] // ncz
@@ -206,11 +210,11 @@ def build_neighbours(
     if not 0.0 <= inner <= radius:
         raise ValueError(f"inner must be in [0, radius], got {inner}")
     Lx, Lz = float(box[0]), float(box[1])
-    cs = radius * _CELL_MARGIN
+    cs = radius * _CELL_MARGIN * _CELL_MARGIN  # covers the EDGE2 margin too
     geom = []
     for L, o, p in ((Lx, origin[0], x), (Lz, origin[1], z)):
         if L > 0.0:
-            if radius > 0.5 * L:
+            if radius * _CELL_MARGIN > 0.5 * L:
                 raise ValueError(f"radius {radius} exceeds half the period {L}")
             nc = int(L // cs)
             if nc < 3:
@@ -288,6 +292,6 @@ def brute_force_neighbours(x, z, radius, *, nquery=None, box=(0.0, 0.0)) -> list
             dx -= box[0] * np.floor(dx / box[0] + 0.5)
         if box[1] > 0:
             dz -= box[1] * np.floor(dz / box[1] + 0.5)
-        near = np.flatnonzero(dx * dx + dz * dz <= radius * radius)
+        near = np.flatnonzero(dx * dx + dz * dz <= radius * radius * EDGE2)
         out.append(set(int(j) for j in near if j != i))
     return out

@@ -15,7 +15,7 @@ from . import exact
 from .fit import evaluate
 from .kernel import dw_dr_over_r, w
 from .muscl import limit
-from .neighbours import pair_vector
+from .neighbours import EDGE2, pair_vector
 from .riemann import rusanov_dot
 
 RECON_CONSTANT = 0
@@ -72,7 +72,7 @@ def rsph_rates(
         (|r_ij| <= 2h, the kernel support) enter.
     Writes dV, dm, dPx, dPz (nf,).
     """
-    supp2 = 4.0 * h * h
+    supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
     for i in prange(nf):
         aV = 0.0
         am = 0.0
@@ -178,7 +178,7 @@ def sph_rates(
     the time-step rule.
     """
     eta2 = 0.01 * h * h
-    supp2 = 4.0 * h * h
+    supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
     wdp = w(h / 1.5, h)
     for a in prange(nf):
         pa = c0 * c0 * (rho[a] - rho0)

@@ -47,7 +47,7 @@ from .fit import (
     test_functions,
 )
 from .kernel import d2w_dr2, dw_dr_over_r, w
-from .neighbours import pair_vector
+from .neighbours import EDGE2, pair_vector
 
 NSTENCIL = 9
 SNAP = 1e-9
@@ -215,8 +215,8 @@ def _weno_one(
     cnt[:] = 0
     row0 = start[i]
     nrow = start[i + 1] - row0
-    c2 = 4.0 * h * h  # central stencil: |r_ij| <= 2h
-    l2 = 16.0 * h * h  # lateral stencils: |r_ij| <= 4h
+    c2 = 4.0 * h * h * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
+    l2 = 16.0 * h * h * EDGE2  # lateral stencils: |r_ij| <= 4h
     for r in range(nrow):
         j = idx[row0 + r]
         dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)

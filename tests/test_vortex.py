@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import engine
+from engine.exact import params, rotate
 from engine.integrator import BlowUp
 from engine.norms import observed_order
 from engine.problems.vortex import build_solver, count_lattice, lattice, time_scale
@@ -49,6 +50,12 @@ def test_outputs_are_hit_exactly_and_lagrangian_particles_move():
     # dummies sit exactly on their rotated circles
     rr = np.hypot(f["x"][nf:], f["z"][nf:])
     np.testing.assert_allclose(rr, np.hypot(I[nf:], K[nf:]) * case.dx, rtol=1e-13)
+    # ... and at the output time, not at the last stage's (t + dt/2)
+    x0, z0 = I[nf:] * case.dx, K[nf:] * case.dx
+    xt, zt = np.empty_like(x0), np.empty_like(z0)
+    rotate(x0, z0, params(case.c0, case.rho0, case.rho_max, case.r0), r.snapshots[-1].time, xt, zt)
+    np.testing.assert_allclose(f["x"][nf:], xt, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(f["z"][nf:], zt, rtol=0, atol=1e-15)
 
 
 def test_schemes_ordered_constant_muscl_weno():

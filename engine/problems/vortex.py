@@ -30,6 +30,7 @@ import numpy as np
 from .. import exact
 from ..case import VortexCase
 from ..integrator import BlowUp, RSPHSolver, SchemeConfig, SPHSolver
+from ..neighbours import build_neighbours
 from ..norms import integral_l2, linf, rms
 from ..result import Result, Snapshot
 from ..schemes import grad_partition
@@ -173,6 +174,9 @@ def diagnostics(case: VortexCase, solver) -> tuple[dict[str, np.ndarray], dict[s
     """Fields (all particles, fluid first) and error norms / totals at the current time."""
     f = solver.nf
     dx = case.dx
+    if solver.boundary is not None:
+        # after a corrector the dummies still stand where the last stage (t + dt/2) put them
+        solver.boundary.apply(solver.t, solver)
     rho = solver.density().copy()
     vx, vz = (v.copy() for v in solver.velocity())
     x = solver.x.copy()
@@ -191,7 +195,8 @@ def diagnostics(case: VortexCase, solver) -> tuple[dict[str, np.ndarray], dict[s
         ex_vz = np.where(r[:f] > 0, ut * x[:f] / np.where(r[:f] > 0, r[:f], 1.0), 0.0)
     e_v = np.hypot(vx[:f] - ex_vx, vz[:f] - ex_vz) / u0
     Vf = V[:f]
-    nb = solver.neighbours(force=False)
+    # a list of its own, so that measuring never changes the solver's list (nor the run)
+    nb = build_neighbours(x, z, 2.0 * solver.h, nquery=f)
     gc = np.full(x.size, np.nan)
     gcf = np.empty(f)
     grad_partition(
@@ -270,8 +275,6 @@ def run_vortex(case: VortexCase, progress=None) -> Result:
         except BlowUp as e:
             raise RunFailed(f"{case.name}: {e} (t_hat = {solver.t / tscale:.4f})") from None
         d0 = time.perf_counter()
-        if solver.t == 0.0 and solver.boundary is not None:
-            solver.boundary.apply(0.0, solver)
         fields, obs = diagnostics(case, solver)
         obs["fallbacks"] = int(solver.fallbacks)
         diag_s += time.perf_counter() - d0

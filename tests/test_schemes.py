@@ -1,0 +1,235 @@
+"""Rates of both schemes against independent plain-Python oracles; integrator properties."""
+
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+import engine
+from engine.integrator import _Solver
+from engine.kernel import w as _w
+from engine.muscl import LIMITER_MINMOD, LIMITER_VANLEER, limit, sph_gradients
+from engine.neighbours import build_neighbours
+from engine.problems.vortex import build_solver, diagnostics, time_scale
+from engine.riemann import SPEED_C0, SPEED_MAX
+from engine.schemes import RECON_CONSTANT, RECON_MUSCL, rsph_rates, sph_rates
+
+
+@njit
+def W(r, h):
+    return _w(r, h)
+
+
+@njit
+def _limit(a, b, kind):
+    return limit(a, b, kind)
+
+
+def dW(r, h):
+    """dW/dr of the cubic spline written out again (SPEC 1)."""
+    aD = 10 / (7 * np.pi * h * h)
+    q = r / h
+    if q <= 1:
+        return aD / h * (-3 * q + 2.25 * q * q)
+    return -aD / h * 0.75 * (2 - q) ** 2 if q <= 2 else 0.0
+
+
+def cloud(rng, n=15, dx=0.1):
+    g = dx * np.arange(n)
+    X, Z = np.meshgrid(g, g, indexing="ij")
+    x = X.ravel() + rng.uniform(-0.2, 0.2, X.size) * dx
+    z = Z.ravel() + rng.uniform(-0.2, 0.2, X.size) * dx
+    return x, z, 2 * dx, 7 * n + 7  # positions, h, an interior particle
+
+
+def test_limiters():
+    assert _limit(1.0, -2.0, LIMITER_MINMOD) == 0.0 and _limit(0.0, 3.0, LIMITER_VANLEER) == 0.0
+    assert _limit(1.0, 3.0, LIMITER_MINMOD) == 1.0 and _limit(-4.0, -3.0, LIMITER_MINMOD) == -3.0
+    assert _limit(1.0, 3.0, LIMITER_VANLEER) == pytest.approx(1.5)  # 2ab / (a + b)
+    assert _limit(2.0, 2.0, LIMITER_VANLEER) == 2.0
+
+
+def test_standard_sph_rates_against_oracle(rng):
+    x, z, h, a = cloud(rng)
+    N = x.size
+    rho = 1 + 0.01 * rng.standard_normal(N)
+    vx, vz = 0.05 * rng.standard_normal((2, N))
+    m = rho * (h / 2) ** 2 * rng.uniform(0.9, 1.1, N)
+    c0, rho0, alpha = 1.0, 1.0, 0.3
+    nb = build_neighbours(x, z, 2 * h)
+    out = [np.zeros(N) for _ in range(4)]
+    sph_rates(
+        x,
+        z,
+        rho,
+        vx,
+        vz,
+        m,
+        N,
+        nb.start,
+        nb.idx,
+        nb.ninner,
+        h,
+        0.0,
+        0.0,
+        c0,
+        rho0,
+        alpha,
+        True,
+        *out,
+    )
+    p = c0**2 * (rho - rho0)
+    R = np.where(p > 0, 0.01, -0.2) * p / rho**2
+    assert (p < 0).any() and (p > 0).any()  # both tensile branches are exercised
+    drho, acc = 0.0, np.zeros(2)
+    for b in range(N):
+        rab = np.array([x[a] - x[b], z[a] - z[b]])
+        r = np.linalg.norm(rab)
+        if b == a or r > 2 * h:
+            continue
+        gW = dW(r, h) * rab / r
+        vab = np.array([vx[a] - vx[b], vz[a] - vz[b]])
+        drho += m[b] / rho[b] * vab @ gW
+        Pi = 0.0
+        if vab @ rab < 0:
+            Pi = -alpha * c0 * h * (vab @ rab) / (r * r + 0.01 * h * h) / (0.5 * (rho[a] + rho[b]))
+        T = (W(r, h) / W(h / 1.5, h)) ** 4 * (R[a] + R[b])
+        acc += -m[b] * ((p[a] + p[b]) / (rho[a] * rho[b]) + Pi + T) * gW
+    assert out[0][a] == pytest.approx(rho[a] * drho, rel=1e-12)
+    np.testing.assert_allclose([out[1][a], out[2][a]], acc, rtol=1e-12)
+
+
+def _flux(Qs, v0, g, c0=1.0, rho0=1.0):
+    rho, mx, mz = Qs
+    v = np.array([mx, mz]) / rho
+    w = v - v0
+    return np.concatenate([[rho * w @ g], rho * np.outer(v, w) @ g + c0**2 * (rho - rho0) * g])
+
+
+@pytest.mark.parametrize("recon", [RECON_CONSTANT, RECON_MUSCL])
+@pytest.mark.parametrize("speed", [SPEED_C0, SPEED_MAX])
+def test_rsph_rates_against_oracle(rng, recon, speed):
+    # general transport velocities (neither 0 nor v), unequal volumes, both Rusanov speeds
+    x, z, h, a = cloud(rng)
+    N = x.size
+    V = (h / 2) ** 2 * rng.uniform(0.9, 1.1, N)
+    Q = np.stack([1 + 0.01 * rng.standard_normal(N), *(0.05 * rng.standard_normal((2, N)))], 1)
+    v0x, v0z = 0.03 * rng.standard_normal((2, N))
+    nb = build_neighbours(x, z, 2 * h)
+    grad = np.zeros((N, 3, 2))
+    sph_gradients(x, z, V, Q, nb.start, nb.idx, nb.ninner, N, h, 0.0, 0.0, grad)
+    out = [np.zeros(N) for _ in range(4)]
+    rsph_rates(
+        x,
+        z,
+        V,
+        Q,
+        v0x,
+        v0z,
+        N,
+        nb.start,
+        nb.idx,
+        nb.ninner,
+        h,
+        0.0,
+        0.0,
+        recon,
+        np.zeros((N, 3, 5)),
+        grad,
+        LIMITER_MINMOD,
+        1.0,
+        1.0,
+        speed,
+        np.zeros(4),
+        False,
+        *out,
+    )
+
+    def minmod(p, q):
+        return 0.0 if p * q <= 0 else (p if abs(p) < abs(q) else q)
+
+    gradQ = np.zeros((3, 2))
+    dV, acc = 0.0, np.zeros(3)
+    for j in range(N):
+        d = np.array([x[j] - x[a], z[j] - z[a]])
+        r = np.linalg.norm(d)
+        if j == a or r > 2 * h:
+            continue
+        g = dW(r, h) * (-d) / r  # grad_i W_ij
+        n = d / r
+        gradQ += V[j] * np.outer(Q[j] - Q[a], g)
+        if recon == RECON_CONSTANT:
+            QL, QR = Q[a], Q[j]
+        else:
+            QL = np.array(
+                [Q[a, q] + 0.5 * minmod(grad[a, q] @ d, Q[j, q] - Q[a, q]) for q in range(3)]
+            )
+            QR = np.array(
+                [Q[j, q] - 0.5 * minmod(grad[j, q] @ d, Q[j, q] - Q[a, q]) for q in range(3)]
+            )
+        v0b = 0.5 * np.array([v0x[a] + v0x[j], v0z[a] + v0z[j]])
+        c = 1.0
+        if speed == SPEED_MAX:
+            c = 1.0 + max(abs((QL[1:] / QL[0] - v0b) @ n), abs((QR[1:] / QR[0] - v0b) @ n))
+        acc += V[j] * (
+            0.5 * (_flux(QL, v0b, g) + _flux(QR, v0b, g)) - 0.5 * c * (QR - QL) * (n @ g)
+        )
+        dV += V[j] * (np.array([v0x[j] - v0x[a], v0z[j] - v0z[a]]) @ g)
+    np.testing.assert_allclose(grad[a], gradQ, rtol=1e-12, atol=1e-16)
+    assert out[0][a] == pytest.approx(V[a] * dV, rel=1e-11)
+    np.testing.assert_allclose([o[a] for o in out[1:]], -2 * V[a] * acc, rtol=1e-11)
+
+
+@pytest.mark.parametrize(
+    "spec", [dict(reconstruction="weno"), dict(scheme="sph"), dict(reconstruction="muscl")]
+)
+def test_verlet_skin_equals_rebuilding_every_stage(spec):
+    case = engine.load_case({"problem": "vortex", "resolution": 12, "outputs": [0.2], **spec})
+    t_out = 0.2 * time_scale(case)
+    runs = []
+    for skin in (None, 0.0):
+        s = build_solver(case)
+        if skin is not None:
+            s.skin = 0.0  # rebuild at every stage
+        s.advance_to(t_out)
+        runs.append((s, diagnostics(case, s)[1]))
+    (a, oa), (b, ob) = runs
+    assert a.rebuilds < b.rebuilds // 3  # the skin does save rebuilds
+    np.testing.assert_allclose(a.density()[: a.nf], b.density()[: b.nf], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-14)
+    assert oa["p_l2_rms"] == pytest.approx(ob["p_l2_rms"], rel=1e-10)
+
+
+def test_landing_takes_equal_steps_no_longer_than_dt_cfl():
+    t, t_out, dt_cfl = 0.3, 1.0, 0.15
+    steps = []
+    while t < t_out:
+        dt, last = _Solver.landing_dt(t, t_out, dt_cfl)
+        steps.append(dt)
+        t = t_out if last else t + dt
+    assert len(steps) == math.ceil(0.7 / 0.15) and all(s <= dt_cfl for s in steps)
+    assert max(steps) - min(steps) < 1e-15 and t == t_out
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        dict(reconstruction="weno"),
+        dict(scheme="sph"),
+        dict(reconstruction="weno", transport="eulerian"),
+    ],
+)
+def test_time_integration_is_second_order(spec):
+    # CFL 0.4, 0.2, 0.1 against 0.05: differences fall by ~4 per halving (ratios 4.2 and 5 for
+    # an exactly second-order error); the band 3-7 allows the reference's own error
+    out = {}
+    for cfl in (0.4, 0.2, 0.1, 0.05):
+        case = engine.load_case(
+            {"problem": "vortex", "resolution": 10, "outputs": [0.3], "cfl": cfl, **spec}
+        )
+        s = build_solver(case)
+        s.advance_to(0.3 * time_scale(case))
+        out[cfl] = s.density()[: s.nf].copy()
+    d = [np.abs(out[c] - out[0.05]).max() for c in (0.4, 0.2, 0.1)]
+    assert 3.0 < d[0] / d[1] < 7.0 and 3.0 < d[1] / d[2] < 7.0, d
