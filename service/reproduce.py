@@ -10,6 +10,7 @@ interleaved in this process.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import pickle
@@ -82,6 +83,7 @@ class Runner:
         self.quick = quick
         self.cache = Cache(out)
         self.quiet = quiet
+        self.spent = 0.0  # compute seconds of the runs used (cached runs: when they ran)
 
     def load(self, name: str, quick: dict[str, Any]):
         spec = dict(_toml(CASES / name))
@@ -98,6 +100,7 @@ class Runner:
         if cache:
             hit = self.cache.get(case)
             if hit is not None:
+                self.spent += hit.timings.get("total", 0.0)
                 return hit
         with tqdm(
             total=1000, desc=case.name[:40], disable=self.quiet, mininterval=1.0, leave=False
@@ -110,6 +113,7 @@ class Runner:
             r = engine.run(case, progress)
         if cache:
             self.cache.put(case, r)
+        self.spent += r.timings.get("total", 0.0)
         return r
 
 
@@ -397,16 +401,28 @@ def reproduce(
             file=sys.stderr,
         )
         return 2
+    # sections of items not run in this invocation are kept from earlier ones
+    store = out / "sections.json"
     sections = {}
+    if store.exists():
+        try:
+            sections = {k: tuple(v) for k, v in json.loads(store.read_text()).items()}
+        except (ValueError, TypeError):
+            sections = {}
     report = out / "report.md"
     for it in chosen:
         t0 = time.perf_counter()
+        rn.spent = 0.0
         if not quiet:
             print(f"== {it.title}", flush=True)
-        sections[it.key] = (it.title, it.make(rn, it), time.perf_counter() - t0)
+        text = it.make(rn, it)
+        sections[it.key] = (it.title, text, max(rn.spent, 0.0))
+        order = [i.key for i in items()]
+        sections = {k: sections[k] for k in order if k in sections}
+        store.write_text(json.dumps(sections))
         _write_report(report, sections, quick)
         if not quiet:
-            print(f"   done in {sections[it.key][2]:.0f} s", flush=True)
+            print(f"   done in {time.perf_counter() - t0:.0f} s", flush=True)
     if not quiet:
         print(f"report: {report}")
     return 0
@@ -429,7 +445,14 @@ def _write_report(path: Path, sections: dict, quick: bool) -> None:
     ]
     body = []
     for title, text, secs in sections.values():
-        body += [f"## {title}", "", text, "", f"_({secs:.0f} s in this invocation)_", ""]
+        body += [
+            f"## {title}",
+            "",
+            text,
+            "",
+            f"_(runs of this item: {secs:.0f} s of computing)_",
+            "",
+        ]
     with atomic_path(path) as tmp:
         tmp.write_text("\n".join(head + body))
 
