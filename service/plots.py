@@ -41,6 +41,10 @@ def convergence(result: Any) -> Figure:
         ax.loglog(xs, es, marker=_MARKERS[k % len(_MARKERS)], label=f"{label}  (orders {txt})")
     _reference_slope(ax, result, study, key, vortex)
     if vortex:
+        from matplotlib.ticker import NullFormatter
+
+        ax.set_xticks(list(study.values), [str(v) for v in study.values])
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(r"$R/\Delta x$")
         ax.set_ylabel(r"$\|err\ \hat p\|_2$" + (" (RMS)" if key.endswith("rms") else ""))
     else:

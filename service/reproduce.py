@@ -334,6 +334,17 @@ def table2(rn: Runner, item: Item) -> str:
     return _md_table(rows, list(rows[0]), ".4g")
 
 
+def sph_tensile(rn: Runner, item: Item) -> str:
+    from .plots import convergence
+
+    study = rn.load(item.files[0], item.quick)
+    res = rn.run(study)
+    _save_fig(convergence(res), rn.out / "extra_sph_tensile.png")
+    _csv(rn.out / "extra_sph_tensile.csv", res.table)
+    keys = ["series", "resolution", "p_l2_rms", "p_linf", "order"]
+    return "![tensile](extra_sph_tensile.png)\n\n" + _md_table(res.table, keys)
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -378,6 +389,13 @@ def items() -> list[Item]:
             ["fig4_fig6_weno_r92.toml"],
             {"resolution": 24},
             fig4_fig6,
+        ),
+        Item(
+            "sph_tensile",
+            "Beyond the paper: standard SPH with and without the tensile correction",
+            ["extra_sph_tensile.toml"],
+            {"values": [16, 24, 32]},
+            sph_tensile,
         ),
     ]
 
