@@ -33,7 +33,7 @@ from .muscl import LIMITER_CODES, sph_gradients
 from .neighbours import build_neighbours, pair_vector
 from .riemann import SPEED_CODES
 from .schemes import RECON_CODES, RECON_MUSCL, RECON_WENO, rsph_rates, sph_rates
-from .weno import weno_coefficients
+from .weno import REUSE_NONE, REUSE_READ, REUSE_STORE, weno_coefficients
 
 #: Verlet skin in units of h
 SKIN = 0.1
@@ -248,6 +248,26 @@ class RSPHSolver(_Solver):
         self._limiter = LIMITER_CODES[c.limiter]
         self._speed = SPEED_CODES[c.riemann_speed]
         self._lagrangian = c.transport == "lagrangian"
+        self._stored = False
+        self._Icache = np.zeros((1, 1, 1, 1))
+        self._rcache = np.zeros((1, 1))
+
+    def _weno_reuse(self) -> int:
+        """Keep the WENO matrices' inverses when no particle ever moves (Eulerian transport).
+
+        Positions and volumes are then fixed (dV/dt = 0 exactly with v0 = 0 everywhere), so
+        the corrected-SPH matrices of every stencil are constant; 9 x 25 numbers a particle
+        (145 MB at R/dx = 160).
+        """
+        c = self.cfg
+        if c.moving or c.fit != "csph":
+            return REUSE_NONE
+        if self._stored:
+            return REUSE_READ
+        nsys = 6 if c.csph_form == "full" else 5
+        self._Icache = np.zeros((self.nf, 9, nsys, nsys))
+        self._rcache = np.zeros((self.nf, 9))
+        return REUSE_STORE
 
     # state -> Q and v0 of the fluid particles
     def _primitive(self):
@@ -275,6 +295,7 @@ class RSPHSolver(_Solver):
         Lx, Lz = self.box
         t0 = time.perf_counter()
         if self._recon == RECON_WENO:
+            reuse = self._weno_reuse()
             self.fallbacks += weno_coefficients(
                 self.x,
                 self.z,
@@ -296,7 +317,12 @@ class RSPHSolver(_Solver):
                 self.C,
                 self.fallback,
                 self.nchunk,
+                reuse,
+                self._Icache,
+                self._rcache,
             )
+            if reuse == REUSE_STORE:
+                self._stored = True
         elif self._recon == RECON_MUSCL:
             sph_gradients(
                 self.x,

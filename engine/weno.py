@@ -50,6 +50,9 @@ from .kernel import d2w_dr2, dw_dr_over_r, w
 from .neighbours import EDGE2, pair_vector
 
 NSTENCIL = 9
+REUSE_NONE = 0
+REUSE_STORE = 1
+REUSE_READ = 2
 SNAP = 1e-9
 #: degree of each basis function B_1..B_5
 _DEG = (1, 1, 2, 2, 2)
@@ -95,7 +98,7 @@ def sectors_py(dx: np.ndarray, dz: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2):
+def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2, with_A):
     """Add one neighbour to stencil t's reduced corrected-SPH system (unrolled 5x5 + 5x3).
 
     Same sums as the generic loop over :func:`engine.fit.test_functions` and
@@ -121,6 +124,24 @@ def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2):
     b2 = xi * xi
     b3 = ze * ze
     b4 = xi * ze
+    c = b[t]
+    c[0, 0] += p0 * dq0
+    c[0, 1] += p0 * dq1
+    c[0, 2] += p0 * dq2
+    c[1, 0] += p1 * dq0
+    c[1, 1] += p1 * dq1
+    c[1, 2] += p1 * dq2
+    c[2, 0] += p2 * dq0
+    c[2, 1] += p2 * dq1
+    c[2, 2] += p2 * dq2
+    c[3, 0] += p3 * dq0
+    c[3, 1] += p3 * dq1
+    c[3, 2] += p3 * dq2
+    c[4, 0] += p4 * dq0
+    c[4, 1] += p4 * dq1
+    c[4, 2] += p4 * dq2
+    if not with_A:
+        return
     a = A[t]
     a[0, 0] += p0 * b0
     a[0, 1] += p0 * b1
@@ -147,22 +168,6 @@ def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2):
     a[4, 2] += p4 * b2
     a[4, 3] += p4 * b3
     a[4, 4] += p4 * b4
-    c = b[t]
-    c[0, 0] += p0 * dq0
-    c[0, 1] += p0 * dq1
-    c[0, 2] += p0 * dq2
-    c[1, 0] += p1 * dq0
-    c[1, 1] += p1 * dq1
-    c[1, 2] += p1 * dq2
-    c[2, 0] += p2 * dq0
-    c[2, 1] += p2 * dq1
-    c[2, 2] += p2 * dq2
-    c[3, 0] += p3 * dq0
-    c[3, 1] += p3 * dq1
-    c[3, 2] += p3 * dq2
-    c[4, 0] += p4 * dq0
-    c[4, 1] += p4 * dq1
-    c[4, 2] += p4 * dq2
 
 
 @njit(cache=True)
@@ -200,6 +205,9 @@ def _weno_one(
     M,
     rhs,
     sect,
+    reuse,
+    Icache,
+    rcache,
     C_out,
 ):
     """WENO coefficients of particle i into C_out[i]; returns 1 if it fell back to constant."""
@@ -210,6 +218,8 @@ def _weno_one(
     ncomp = Q.shape[1]
     # unrolled accumulation for the default (reduced corrected SPH, three components)
     fast = method == FIT_CSPH and not full and ncomp == 3
+    # the matrices are needed unless their stored inverses are used
+    build = not (method == FIT_CSPH and reuse == REUSE_READ)
     A[:] = 0.0
     b[:] = 0.0
     cnt[:] = 0
@@ -249,8 +259,8 @@ def _weno_one(
             ze = dz * inv_h
             q = rr * inv_h
             if central:
-                _acc_reduced(A, b, 0, V[j], xi, ze, q, ex, ez, dq0, dq1, dq2)
-            _acc_reduced(A, b, s, V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, dq0, dq1, dq2)
+                _acc_reduced(A, b, 0, V[j], xi, ze, q, ex, ez, dq0, dq1, dq2, build)
+            _acc_reduced(A, b, s, V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, dq0, dq1, dq2, build)
             continue
         for st in range(2):
             if st == 0:
@@ -269,17 +279,34 @@ def _weno_one(
             basis(xi, ze, B, o)
             for k in range(nsys):
                 vp = V[j] * psi[k]
-                for m in range(nsys):
-                    A[t, k, m] += vp * B[m]
+                if build:
+                    for m in range(nsys):
+                        A[t, k, m] += vp * B[m]
                 for q in range(ncomp):
                     b[t, k, q] += vp * (Q[j, q] - Q[i, q])
     for t in range(NSTENCIL):
         ok[t] = False
         if cnt[t] < MIN_STENCIL:
+            if reuse == REUSE_STORE:
+                rcache[i, t] = 0.0
             continue
         hs = h if t == 0 else 2.0 * h
-        if method == FIT_CSPH:
+        if method == FIT_CSPH and reuse == REUSE_READ:
+            # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
+            rc = rcache[i, t]
+            if rc >= RCOND_MIN:
+                for r in range(nsys):
+                    for q in range(ncomp):
+                        acc = 0.0
+                        for k in range(nsys):
+                            acc += Icache[i, t, r, k] * b[t, k, q]
+                        sol[r, q] = acc
+        elif method == FIT_CSPH:
             rc = solve_gj(A[t], b[t], nsys, ncomp, inv, sol)
+            if reuse == REUSE_STORE:
+                rcache[i, t] = rc
+                if rc > 0.0:
+                    Icache[i, t, :, :] = inv[:nsys, :nsys]
         else:
             nr = 0
             for r in range(nrow):
@@ -369,6 +396,9 @@ def weno_coefficients(
     C_out,
     fallback,
     nchunk,
+    reuse,
+    Icache,
+    rcache,
 ):
     """WENO polynomial coefficients of particles 0..nquery-1.
 
@@ -380,6 +410,11 @@ def weno_coefficients(
     C_out : (nquery, 3, 5) written, coefficients of eq. (11) in the basis x / h.
     fallback : (nquery,) int8 written, 1 where the central stencil failed (constant used).
     nchunk : number of work chunks (each allocates its scratch once per call).
+    reuse : REUSE_NONE; or, for particles that never move (Eulerian transport, fixed volumes),
+        REUSE_STORE to keep each corrected-SPH stencil's inverse matrix and rcond in
+        ``Icache`` (nquery, 9, nsys, nsys) and ``rcache`` (nquery, 9), then REUSE_READ to use
+        them: only the right-hand sides are summed (the matrices depend on positions and
+        volumes alone). Ignored for MLS. Pass 1-element dummies with REUSE_NONE.
     Returns the number of fallbacks.
     """
     ncomp = Q.shape[1]
@@ -440,6 +475,9 @@ def weno_coefficients(
                 M,
                 rhs,
                 sect,
+                reuse,
+                Icache,
+                rcache,
                 C_out,
             )
             fallback[i] = f

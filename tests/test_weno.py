@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 
+import engine
 from engine.neighbours import build_neighbours
-from engine.weno import sectors_py, weno_coefficients
+from engine.problems.vortex import build_solver
+from engine.weno import REUSE_NONE, sectors_py, weno_coefficients
 from tests.conftest import perturbed_lattice
 
 
@@ -87,6 +89,9 @@ def _weno(x, z, V, Q, nb, h, L, lam_l=1.0, fit=0):
         C,
         fb,
         8,
+        REUSE_NONE,
+        np.zeros((1, 1, 1, 1)),
+        np.zeros((1, 1)),
     )
     return C, nfail
 
@@ -148,3 +153,20 @@ def test_lateral_stencils_keep_values_within_the_data_at_a_jump(rng):
 
     assert worst_overshoot(1.0) < 1e-6  # measured ~1e-28: the smooth one-sided stencils win
     assert worst_overshoot(0.0) > 0.3  # measured 0.69: the central fit alone oscillates
+
+
+def test_eulerian_matrix_reuse_gives_the_same_coefficients():
+    # Eulerian runs keep each stencil's inverse (fixed particles): the coefficients must be
+    # those of a fresh factorisation, to round-off, at every later stage
+    case = engine.load_case({"problem": "vortex", "resolution": 12, "transport": "eulerian"})
+    s = build_solver(case)
+    s.step(1.0)  # stage 1 stores, stages 2-3 reuse
+    s.step(1.0)
+    assert s._stored
+    reused = s.C.copy()
+    fresh = build_solver(case)
+    fresh._weno_reuse = lambda: REUSE_NONE  # never store or reuse
+    fresh.step(1.0)
+    fresh.step(1.0)
+    np.testing.assert_allclose(reused, fresh.C, rtol=1e-12, atol=1e-16)
+    assert np.array_equal(s.x, fresh.x) and s.fallbacks == fresh.fallbacks == 0
