@@ -49,6 +49,95 @@ def max_displacement(x, z, xref, zref, Lx, Lz):
     return math.sqrt(m)
 
 
+# Compiled per-step updates: the time loop allocates nothing per step (SPEC: preallocate).
+
+
+@numba.njit(cache=True)
+def _axpy(u, u0, d, a, f):
+    """u[:f] = u0[:f] + a d[:f]."""
+    for k in range(f):
+        u[k] = u0[k] + a * d[k]
+
+
+@numba.njit(cache=True)
+def _trapezoid(x, x0, a, v_n, v_new, f):
+    """x[:f] = x0 + a (v_n + v_new): the corrector's position update."""
+    for k in range(f):
+        x[k] = x0[k] + a * (v_n[k] + v_new[k])
+
+
+@numba.njit(cache=True)
+def _rsph_limits(m, Px, Pz, dm, dPx, dPz, f):
+    """max |a| with a = (dP/dt - v dm/dt) / m, and max |v|, over the fluid."""
+    a2 = 0.0
+    v2 = 0.0
+    for k in range(f):
+        vx = Px[k] / m[k]
+        vz = Pz[k] / m[k]
+        ax = (dPx[k] - vx * dm[k]) / m[k]
+        az = (dPz[k] - vz * dm[k]) / m[k]
+        a2 = max(a2, ax * ax + az * az)
+        v2 = max(v2, vx * vx + vz * vz)
+    return math.sqrt(a2), math.sqrt(v2)
+
+
+@numba.njit(cache=True)
+def _rsph_bad(m, V, Px, Pz, x, z, f, vlim):
+    """True for a non-finite state, rho <= 0, V <= 0 or |v| > vlim anywhere in the fluid."""
+    for k in range(f):
+        rho = m[k] / V[k]
+        if not (
+            math.isfinite(rho)
+            and math.isfinite(Px[k])
+            and math.isfinite(Pz[k])
+            and math.isfinite(x[k])
+            and math.isfinite(z[k])
+        ):
+            return True
+        if V[k] <= 0.0 or rho <= 0.0:
+            return True
+        if (Px[k] * Px[k] + Pz[k] * Pz[k]) > vlim * vlim * m[k] * m[k]:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _sph_limits(vx, vz, dvx, dvz, visc, f):
+    """max |dv/dt|, max |v| and max(0, max visc) over the fluid."""
+    a2 = 0.0
+    v2 = 0.0
+    vm = 0.0
+    for k in range(f):
+        a2 = max(a2, dvx[k] * dvx[k] + dvz[k] * dvz[k])
+        v2 = max(v2, vx[k] * vx[k] + vz[k] * vz[k])
+        vm = max(vm, visc[k])
+    return math.sqrt(a2), math.sqrt(v2), vm
+
+
+@numba.njit(cache=True)
+def _sph_bad(rho, vx, vz, x, z, f, vlim):
+    for k in range(f):
+        if not (
+            math.isfinite(rho[k])
+            and math.isfinite(vx[k])
+            and math.isfinite(vz[k])
+            and math.isfinite(x[k])
+            and math.isfinite(z[k])
+        ):
+            return True
+        if rho[k] <= 0.0 or vx[k] * vx[k] + vz[k] * vz[k] > vlim * vlim:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _sph_density(rho, rho_n, drho, dt, f):
+    """rho^{n+1} = rho^n (2 - e) / (2 + e), e = -dt drho^{n+1/2} / rho^{n+1/2} (in place)."""
+    for k in range(f):
+        e = -dt * drho[k] / rho[k]
+        rho[k] = rho_n[k] * (2.0 - e) / (2.0 + e)
+
+
 class BlowUp(RuntimeError):
     """Non-finite or exploding state; the message names the step and time."""
 
@@ -373,14 +462,8 @@ class RSPHSolver(_Solver):
         tm.stages += 1
 
     def dt_cfl(self) -> float:
-        f = self.nf
         _, dm, dPx, dPz = self.D
-        vx = self.Px[:f] / self.m[:f]
-        vz = self.Pz[:f] / self.m[:f]
-        ax = (dPx - vx * dm) / self.m[:f]
-        az = (dPz - vz * dm) / self.m[:f]
-        amax = float(np.sqrt(np.max(ax * ax + az * az))) if f else 0.0
-        vmax = float(np.sqrt(np.max(vx * vx + vz * vz))) if f else 0.0
+        amax, vmax = _rsph_limits(self.m, self.Px, self.Pz, dm, dPx, dPz, self.nf)
         h, c = self.h, self.cfg
         dt_f = math.sqrt(h / amax) if amax > 0.0 else math.inf
         dt_cv = h / max(c.c0, 10.0 * vmax)
@@ -394,23 +477,22 @@ class RSPHSolver(_Solver):
         U = (self.V, self.m, self.Px, self.Pz)
         for u, u0, d in zip(U, self.U0, self.D, strict=True):
             u0[:] = u[:f]
-            u[:f] += 0.5 * dt * d
+            _axpy(u, u0, d, 0.5 * dt, f)
         self.x0[:] = self.x[:f]
         self.z0[:] = self.z[:f]
         self.v0x_n[:] = self.v0x[:f]
         self.v0z_n[:] = self.v0z[:f]
-        self.x[:f] += 0.5 * dt * self.v0x_n
-        self.z[:f] += 0.5 * dt * self.v0z_n
+        _axpy(self.x, self.x0, self.v0x_n, 0.5 * dt, f)
+        _axpy(self.z, self.z0, self.v0z_n, 0.5 * dt, f)
         self.timings.update += time.perf_counter() - t0
         self.check(stage="predictor of ")
         self.rates(self.t + 0.5 * dt)
         t0 = time.perf_counter()
         for u, u0, d in zip(U, self.U0, self.D, strict=True):
-            np.multiply(d, dt, out=u[:f])
-            u[:f] += u0
+            _axpy(u, u0, d, dt, f)
         self._primitive()
-        self.x[:f] = self.x0 + 0.5 * dt * (self.v0x_n + self.v0x[:f])
-        self.z[:f] = self.z0 + 0.5 * dt * (self.v0z_n + self.v0z[:f])
+        _trapezoid(self.x, self.x0, 0.5 * dt, self.v0x_n, self.v0x, f)
+        _trapezoid(self.z, self.z0, 0.5 * dt, self.v0z_n, self.v0z, f)
         self.t = t_out if last else self.t + dt
         self.step_count += 1
         self.timings.update += time.perf_counter() - t0
@@ -418,19 +500,7 @@ class RSPHSolver(_Solver):
         return dt
 
     def check(self, stage: str = ""):
-        f = self.nf
-        rho = self.m[:f] / self.V[:f]
-        bad = not (
-            np.isfinite(rho).all()
-            and np.isfinite(self.Px[:f]).all()
-            and np.isfinite(self.Pz[:f]).all()
-            and np.isfinite(self.x[:f]).all()
-        )
-        if not bad:
-            bad = bool((self.V[:f] <= 0.0).any() or (rho <= 0.0).any())
-            vmax = np.sqrt(np.max((self.Px[:f] ** 2 + self.Pz[:f] ** 2) / self.m[:f] ** 2))
-            bad = bad or vmax > 10.0 * self.cfg.c0
-        if bad:
+        if _rsph_bad(self.m, self.V, self.Px, self.Pz, self.x, self.z, self.nf, 10.0 * self.cfg.c0):
             raise BlowUp(self._blowup_message(stage))
 
     def totals(self) -> tuple[float, float, float]:
@@ -496,11 +566,8 @@ class SPHSolver(_Solver):
         tm.stages += 1
 
     def dt_cfl(self) -> float:
-        f = self.nf
         _, ax, az = self.D
-        amax = float(np.sqrt(np.max(ax * ax + az * az))) if f else 0.0
-        vmax = float(np.sqrt(np.max(self.vx[:f] ** 2 + self.vz[:f] ** 2))) if f else 0.0
-        visc = max(0.0, float(self.visc.max())) if f else 0.0
+        amax, vmax, visc = _sph_limits(self.vx, self.vz, ax, az, self.visc, self.nf)
         h, c = self.h, self.cfg
         dt_f = math.sqrt(h / amax) if amax > 0.0 else math.inf
         dt_cv = h / (max(c.c0, 10.0 * vmax) + h * visc)
@@ -514,24 +581,22 @@ class SPHSolver(_Solver):
         U = (self.rho, self.vx, self.vz)
         for u, u0, d in zip(U, self.U0, self.D, strict=True):
             u0[:] = u[:f]
-            u[:f] += 0.5 * dt * d
+            _axpy(u, u0, d, 0.5 * dt, f)
         self.x0[:] = self.x[:f]
         self.z0[:] = self.z[:f]
-        self.x[:f] += 0.5 * dt * self.U0[1]
-        self.z[:f] += 0.5 * dt * self.U0[2]
+        _axpy(self.x, self.x0, self.U0[1], 0.5 * dt, f)
+        _axpy(self.z, self.z0, self.U0[2], 0.5 * dt, f)
         self.timings.update += time.perf_counter() - t0
         self.check(stage="predictor of ")
         self.rates(self.t + 0.5 * dt)
         t0 = time.perf_counter()
-        rho_half = self.rho[:f].copy()
         drho, dvx, dvz = self.D
-        e = -dt * drho / rho_half
-        self.rho[:f] = self.U0[0] * (2.0 - e) / (2.0 + e)
-        self.vx[:f] = self.U0[1] + dt * dvx
-        self.vz[:f] = self.U0[2] + dt * dvz
-        self.x[:f] = self.x0 + 0.5 * dt * (self.U0[1] + self.vx[:f])
-        self.z[:f] = self.z0 + 0.5 * dt * (self.U0[2] + self.vz[:f])
-        self.V[:f] = self.mass[:f] / self.rho[:f]
+        _sph_density(self.rho, self.U0[0], drho, dt, f)  # self.rho holds rho^{n+1/2} here
+        _axpy(self.vx, self.U0[1], dvx, dt, f)
+        _axpy(self.vz, self.U0[2], dvz, dt, f)
+        _trapezoid(self.x, self.x0, 0.5 * dt, self.U0[1], self.vx, f)
+        _trapezoid(self.z, self.z0, 0.5 * dt, self.U0[2], self.vz, f)
+        np.divide(self.mass[:f], self.rho[:f], out=self.V[:f])
         self.t = t_out if last else self.t + dt
         self.step_count += 1
         self.timings.update += time.perf_counter() - t0
@@ -539,16 +604,7 @@ class SPHSolver(_Solver):
         return dt
 
     def check(self, stage: str = ""):
-        f = self.nf
-        ok = (
-            np.isfinite(self.rho[:f]).all()
-            and np.isfinite(self.vx[:f]).all()
-            and np.isfinite(self.vz[:f]).all()
-            and (self.rho[:f] > 0.0).all()
-        )
-        if ok:
-            ok = float(np.max(np.hypot(self.vx[:f], self.vz[:f]))) <= 10.0 * self.cfg.c0
-        if not ok:
+        if _sph_bad(self.rho, self.vx, self.vz, self.x, self.z, self.nf, 10.0 * self.cfg.c0):
             raise BlowUp(self._blowup_message(stage))
 
     def totals(self) -> tuple[float, float, float]:

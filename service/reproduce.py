@@ -9,7 +9,6 @@ interleaved in this process.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -475,4 +474,4 @@ def _write_report(path: Path, sections: dict, quick: bool) -> None:
         tmp.write_text("\n".join(head + body))
 
 
-__all__ = ["reproduce", "items", "csv"]
+__all__ = ["reproduce", "items"]
