@@ -1,0 +1,60 @@
+"""The command line: `wenosph run` and `wenosph reproduce --quick` on small cases."""
+
+import csv
+import json
+
+import pytest
+
+from service.cli import main
+from service.reproduce import reproduce
+
+
+def test_run_writes_table_plot_and_hdf5(tmp_path, capsys):
+    case = tmp_path / "small.toml"
+    case.write_text('problem = "study"\nvalues = [16, 24]\n[base]\nproblem = "reconstruction"\n')
+    out = tmp_path / "out"
+    assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
+    rows = list(csv.DictReader((out / "table.csv").open()))
+    assert [int(r["n"]) for r in rows] == [16, 24]
+    assert json.loads((out / "result.json").read_text())["table"][1]["order"] > 2.0
+    assert (out / "convergence.png").stat().st_size > 1000
+    assert len(list(out.glob("*.h5"))) == 2
+
+
+def test_run_rejects_a_bad_case_naming_the_key(tmp_path, capsys):
+    case = tmp_path / "bad.toml"
+    case.write_text('problem = "vortex"\nresolution = 20\ncfl = 2.0\n')
+    assert main(["run", str(case), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "cfl" in err and "(0.0, 1.0]" in err
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_reproduce_quick_is_resumable(tmp_path):
+    out = tmp_path / "rep"
+    assert reproduce(out, quick=True, only=["fig2", "fig3"], quiet=True) == 0
+    report = (out / "report.md").read_text()
+    assert "## Fig. 2" in report and "## Fig. 3" in report and "QUICK MODE" in report
+    for f in ("fig2.png", "fig2.csv", "timing31.csv", "fig3.png", "fig3.csv"):
+        assert (out / f).stat().st_size > 0, f
+    cached = sorted(p.name for p in (out / "runs").glob("*.pkl"))
+    assert len(cached) == 6 * 3 + 3  # Fig. 2: six series x three resolutions; Fig. 3: three
+    before = (out / "fig3.csv").read_text()
+    # a second invocation finds every run in the cache: same numbers, no new runs, and the
+    # report keeps the sections of items it did not run
+    assert reproduce(out, quick=True, only=["fig3"], quiet=True) == 0
+    assert (out / "fig3.csv").read_text() == before
+    assert sorted(p.name for p in (out / "runs").glob("*.pkl")) == cached
+    assert "## Fig. 2" in (out / "report.md").read_text()
+
+
+def test_reproduce_rejects_unknown_items(tmp_path, capsys):
+    assert reproduce(tmp_path, quick=True, only=["fig9"], quiet=True) == 2
+    assert "fig9" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"], ["reproduce", "--help"]])
+def test_help(argv):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 0
