@@ -101,6 +101,42 @@ def test_functions(xi: float, zeta: float, full: bool, psi: np.ndarray) -> None:
         psi[o + 4] = (f2 - f1) * ex * ez
 
 
+@njit(cache=True, inline="always")
+def add_csph_pair(A, b, Vj, xi, zeta, f, i, j, full, psi, B, with_A):
+    """Add neighbour j (scaled pair vector xi, zeta) to a corrected-SPH system (eqs. 17-19).
+
+    A[k, m] += V_j psi_k B_m and b[k, q] += V_j psi_k (f_j,q - f_i,q); the full form puts
+    psi_0 = W and B_0 = 1 first. ``with_A`` False sums only the right-hand sides.
+    """
+    nsys = NCOEF + 1 if full else NCOEF
+    test_functions(xi, zeta, full, psi)
+    if full:
+        B[0] = 1.0
+        basis(xi, zeta, B, 1)
+    else:
+        basis(xi, zeta, B, 0)
+    for k in range(nsys):
+        vp = Vj * psi[k]
+        if with_A:
+            for m in range(nsys):
+                A[k, m] += vp * B[m]
+        for q in range(f.shape[1]):
+            b[k, q] += vp * (f[j, q] - f[i, q])
+
+
+@njit(cache=True, inline="always")
+def mls_row(M, rhs, r, xi, zeta, f, i, j, weight, B):
+    """Row r of the weighted MLS least-squares problem: sqrt(w_j) B(xi, zeta), sqrt(w_j) df."""
+    sw = 1.0
+    if weight == WEIGHT_KERNEL:
+        sw = math.sqrt(w(math.sqrt(xi * xi + zeta * zeta), 1.0))
+    basis(xi, zeta, B, 0)
+    for m in range(NCOEF):
+        M[r, m] = sw * B[m]
+    for q in range(f.shape[1]):
+        rhs[r, q] = sw * (f[j, q] - f[i, q])
+
+
 @njit(cache=True)
 def solve_gj(
     A: np.ndarray, b: np.ndarray, n: int, nrhs: int, inv: np.ndarray, x: np.ndarray
@@ -217,61 +253,15 @@ def fit_neighbourhood(x, z, V, f, start, idx, nquery, h, Lx, Lz, method, form, w
         B = np.empty(nsys)
         M = np.empty((maxrow, NCOEF))
         rhs = np.empty((maxrow, ncomp))
+        scratch = (A, b, inv, sol, psi, B, M, rhs)
         for i in range(c * per, min(nquery, (c + 1) * per)):
-            _fit_one(
-                i,
-                x,
-                z,
-                V,
-                f,
-                start,
-                idx,
-                h,
-                Lx,
-                Lz,
-                method,
-                full,
-                weight,
-                C,
-                rcond,
-                A,
-                b,
-                inv,
-                sol,
-                psi,
-                B,
-                M,
-                rhs,
-            )
+            _fit_one(i, x, z, V, f, start, idx, h, Lx, Lz, method, full, weight, C, rcond, scratch)
 
 
 @njit(cache=True)
-def _fit_one(
-    i,
-    x,
-    z,
-    V,
-    f,
-    start,
-    idx,
-    h,
-    Lx,
-    Lz,
-    method,
-    full,
-    weight,
-    C,
-    rcond,
-    A,
-    b,
-    inv,
-    sol,
-    psi,
-    B,
-    M,
-    rhs,
-):
-    """Particle i's fit of :func:`fit_neighbourhood` (scratch arrays passed in)."""
+def _fit_one(i, x, z, V, f, start, idx, h, Lx, Lz, method, full, weight, C, rcond, scratch):
+    """Particle i's fit of :func:`fit_neighbourhood` (the chunk's work arrays in ``scratch``)."""
+    A, b, inv, sol, psi, B, M, rhs = scratch
     ncomp = f.shape[1]
     nsys = NCOEF + 1 if full else NCOEF
     A[:] = 0.0
@@ -285,20 +275,7 @@ def _fit_one(
         for s in range(start[i], start[i + 1]):
             j = idx[s]
             dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-            xi = dx / h
-            ze = dz / h
-            test_functions(xi, ze, full, psi)
-            if full:
-                B[0] = 1.0
-                basis(xi, ze, B, 1)
-            else:
-                basis(xi, ze, B, 0)
-            for k in range(nsys):
-                vp = V[j] * psi[k]
-                for m in range(nsys):
-                    A[k, m] += vp * B[m]
-                for q in range(ncomp):
-                    b[k, q] += vp * (f[j, q] - f[i, q])
+            add_csph_pair(A, b, V[j], dx / h, dz / h, f, i, j, full, psi, B, True)
         rc = solve_gj(A, b, nsys, ncomp, inv, sol)
         o = 1 if full else 0
         for q in range(ncomp):
@@ -308,16 +285,7 @@ def _fit_one(
         for r in range(nrow):
             j = idx[start[i] + r]
             dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-            xi = dx / h
-            ze = dz / h
-            sw = 1.0
-            if weight == WEIGHT_KERNEL:
-                sw = math.sqrt(w(math.sqrt(xi * xi + ze * ze), 1.0))
-            basis(xi, ze, B, 0)
-            for m in range(NCOEF):
-                M[r, m] = sw * B[m]
-            for q in range(ncomp):
-                rhs[r, q] = sw * (f[j, q] - f[i, q])
+            mls_row(M, rhs, r, dx / h, dz / h, f, i, j, weight, B)
         rc = solve_svd(M, rhs, nrow, ncomp, sol)
         for q in range(ncomp):
             for m in range(NCOEF):

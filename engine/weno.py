@@ -40,13 +40,12 @@ from .fit import (
     MIN_STENCIL,
     NCOEF,
     RCOND_MIN,
-    WEIGHT_KERNEL,
-    basis,
+    add_csph_pair,
+    mls_row,
     solve_gj,
     solve_svd,
-    test_functions,
 )
-from .kernel import d2w_dr2, dw_dr_over_r, w
+from .kernel import d2w_dr2, dw_dr_over_r
 from .neighbours import EDGE2, pair_vector
 
 NSTENCIL = 9
@@ -191,26 +190,17 @@ def _weno_one(
     eps,
     power,
     scaled,
-    A,
-    b,
-    inv,
-    sol,
-    psi,
-    B,
-    cnt,
-    Cs,
-    ok,
-    sig,
-    wts,
-    M,
-    rhs,
-    sect,
+    scratch,
     reuse,
     Icache,
     rcache,
     C_out,
 ):
-    """WENO coefficients of particle i into C_out[i]; returns 1 if it fell back to constant."""
+    """WENO coefficients of particle i into C_out[i]; returns 1 if it fell back to constant.
+
+    ``scratch`` is the chunk's tuple of work arrays (see :func:`weno_coefficients`).
+    """
+    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect = scratch
     nsys = NCOEF + 1 if full else NCOEF
     o = 1 if full else 0
     # offset of C_1 in the solution vector: the full corrected-SPH system solves for C_0 too
@@ -262,28 +252,10 @@ def _weno_one(
                 _acc_reduced(A, b, 0, V[j], xi, ze, q, ex, ez, dq0, dq1, dq2, build)
             _acc_reduced(A, b, s, V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, dq0, dq1, dq2, build)
             continue
-        for st in range(2):
-            if st == 0:
-                if not central:
-                    continue
-                t = 0
-                hs = h
-            else:
-                t = s
-                hs = 2.0 * h
-            xi = dx / hs
-            ze = dz / hs
-            test_functions(xi, ze, full, psi)
-            if full:
-                B[0] = 1.0
-            basis(xi, ze, B, o)
-            for k in range(nsys):
-                vp = V[j] * psi[k]
-                if build:
-                    for m in range(nsys):
-                        A[t, k, m] += vp * B[m]
-                for q in range(ncomp):
-                    b[t, k, q] += vp * (Q[j, q] - Q[i, q])
+        if central:
+            add_csph_pair(A[0], b[0], V[j], dx / h, dz / h, Q, i, j, full, psi, B, build)
+        hl = 2.0 * h
+        add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, full, psi, B, build)
     for t in range(NSTENCIL):
         ok[t] = False
         if cnt[t] < MIN_STENCIL:
@@ -314,16 +286,7 @@ def _weno_one(
                 if (t == 0 and sr > NSTENCIL) or (t > 0 and (sr == t or sr == t + NSTENCIL)):
                     j = idx[row0 + r]
                     dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-                    xi = dx / hs
-                    ze = dz / hs
-                    sw = 1.0
-                    if weight == WEIGHT_KERNEL:
-                        sw = math.sqrt(w(math.sqrt(xi * xi + ze * ze), 1.0))
-                    basis(xi, ze, B, 0)
-                    for m in range(NCOEF):
-                        M[nr, m] = sw * B[m]
-                    for q in range(ncomp):
-                        rhs[nr, q] = sw * (Q[j, q] - Q[i, q])
+                    mls_row(M, rhs, nr, dx / hs, dz / hs, Q, i, j, weight, B)
                     nr += 1
             rc = solve_svd(M, rhs, nr, ncomp, sol)
         if not rc >= RCOND_MIN:
@@ -440,6 +403,7 @@ def weno_coefficients(
         M = np.empty((max(maxrow, 1), NCOEF))
         rhs = np.empty((max(maxrow, 1), ncomp))
         sect = np.empty(max(maxrow, 1), np.int64)
+        scratch = (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect)
         for i in range(c * per, min(nquery, (c + 1) * per)):
             f = _weno_one(
                 i,
@@ -461,20 +425,7 @@ def weno_coefficients(
                 eps,
                 power,
                 scaled,
-                A,
-                b,
-                inv,
-                sol,
-                psi,
-                B,
-                cnt,
-                Cs,
-                ok,
-                sig,
-                wts,
-                M,
-                rhs,
-                sect,
+                scratch,
                 reuse,
                 Icache,
                 rcache,
