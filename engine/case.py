@@ -109,8 +109,13 @@ class VortexCase(_Spec):
     fit: Literal["csph", "mls"] = Field("csph", description="WENO polynomial coefficients")
     csph_form: Literal["reduced", "full"] = "reduced"
     mls_weight: Literal["kernel", "uniform"] = "kernel"
-    transport: Literal["lagrangian", "eulerian"] = Field(
-        "lagrangian", description="transport velocity v0 = v or v0 = 0 (RSPH)"
+    transport: Literal["lagrangian", "eulerian", "shifting"] = Field(
+        "lagrangian",
+        description="transport velocity (RSPH): v0 = v, v0 = 0, or v0 = v - A h |v| grad C "
+        "(ALE shifting, beyond the paper: SPEC 5)",
+    )
+    shift_coefficient: float = Field(
+        2.0, ge=0.0, le=20.0, description="A of the shifting velocity -A h |v| grad C"
     )
     alpha: float = Field(0.05, ge=0.0, le=10.0, description="artificial viscosity (SPH)")
     tensile: bool = Field(True, description="Monaghan's tensile correction (SPH)")
@@ -360,10 +365,16 @@ def case_schema(problem: str) -> dict[str, Any]:
 
 
 def case_hash(case: ReconstructionCase | VortexCase | StudyCase) -> str:
-    """SHA-256 of the validated spec (defaults filled, name excluded) and the engine version."""
+    """SHA-256 of the validated spec and the engine version (the name is not part of it).
+
+    Keys left at their default value are left out, so that a new option with a default does
+    not change the hash of every earlier case (a changed default needs a new engine version).
+    For a study, its base, series and values are hashed as given after validation.
+    """
     from . import __version__
 
-    spec = case.model_dump(mode="json")
+    spec = case.model_dump(mode="json", exclude_defaults=True)
+    spec["problem"] = case.problem
     spec.pop("name", None)
     blob = json.dumps({"spec": spec, "engine": __version__}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()

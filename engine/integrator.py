@@ -32,7 +32,14 @@ from .fit import FIT_CODES, FORM_CODES, WEIGHT_CODES
 from .muscl import LIMITER_CODES, sph_gradients
 from .neighbours import build_neighbours, pair_vector
 from .riemann import SPEED_CODES
-from .schemes import RECON_CODES, RECON_MUSCL, RECON_WENO, rsph_rates, sph_rates
+from .schemes import (
+    RECON_CODES,
+    RECON_MUSCL,
+    RECON_WENO,
+    grad_partition_vec,
+    rsph_rates,
+    sph_rates,
+)
 from .weno import REUSE_NONE, REUSE_READ, REUSE_STORE, weno_coefficients
 
 #: Verlet skin in units of h
@@ -152,7 +159,8 @@ class SchemeConfig:
     fit: str = "csph"
     csph_form: str = "reduced"
     mls_weight: str = "kernel"
-    transport: str = "lagrangian"
+    transport: str = "lagrangian"  # "lagrangian" | "eulerian" | "shifting"
+    shift_coefficient: float = 2.0
     riemann_speed: str = "c0"
     sigma: str = "scaled"
     weno_lambda: float = 1e5
@@ -166,7 +174,7 @@ class SchemeConfig:
 
     @property
     def moving(self) -> bool:
-        return self.scheme == "sph" or self.transport == "lagrangian"
+        return self.scheme == "sph" or self.transport in ("lagrangian", "shifting")
 
     @property
     def radius_factor(self) -> float:
@@ -336,7 +344,10 @@ class RSPHSolver(_Solver):
         self._codes = (FIT_CODES[c.fit], FORM_CODES[c.csph_form], WEIGHT_CODES[c.mls_weight])
         self._limiter = LIMITER_CODES[c.limiter]
         self._speed = SPEED_CODES[c.riemann_speed]
-        self._lagrangian = c.transport == "lagrangian"
+        self._lagrangian = c.transport in ("lagrangian", "shifting")
+        self._shifting = c.transport == "shifting"
+        self.shift_x = np.zeros(f)
+        self.shift_z = np.zeros(f)
         self._stored = False
         self._Icache = np.zeros((1, 1, 1, 1))
         self._rcache = np.zeros((1, 1))
@@ -367,9 +378,42 @@ class RSPHSolver(_Solver):
         if self._lagrangian:
             np.divide(self.Px[:f], self.m[:f], out=self.v0x[:f])
             np.divide(self.Pz[:f], self.m[:f], out=self.v0z[:f])
+            if self._shifting:
+                # v0 = v + dv_shift; the shift is the one of the latest stage (SPEC 6: at the
+                # corrector v0^{n+1} is implicit and takes the value at n + 1/2)
+                self.v0x[:f] += self.shift_x
+                self.v0z[:f] += self.shift_z
         else:
             self.v0x[:f] = 0.0
             self.v0z[:f] = 0.0
+
+    def _update_shift(self, nb) -> None:
+        """ALE shifting velocity dv = -A h |v| grad C_i at the current positions (SPEC 5).
+
+        Written as a velocity, so it does not grow as 1 / dt: particles drift from dense to
+        sparse regions at a fraction A h grad C of their own speed (the form of DualSPHysics'
+        shifting; Lind et al. 2012 for its Fickian origin). Dummies are not shifted.
+        """
+        f = self.nf
+        grad_partition_vec(
+            self.x,
+            self.z,
+            self.V,
+            nb.start,
+            nb.idx,
+            nb.ninner,
+            f,
+            self.h,
+            self.box[0],
+            self.box[1],
+            self.shift_x,
+            self.shift_z,
+        )
+        speed = np.hypot(self.Px[:f], self.Pz[:f])
+        np.divide(speed, self.m[:f], out=speed)
+        k = -self.cfg.shift_coefficient * self.h
+        self.shift_x *= k * speed
+        self.shift_z *= k * speed
 
     def rates(self, t: float):
         """D(U) at time t into self.D (the dummies are placed first)."""
@@ -378,8 +422,10 @@ class RSPHSolver(_Solver):
             t0 = time.perf_counter()
             self.boundary.apply(t, self)
             tm.boundary += time.perf_counter() - t0
-        self._primitive()
         nb = self.neighbours()
+        if self._shifting:
+            self._update_shift(nb)
+        self._primitive()
         c = self.cfg
         Lx, Lz = self.box
         t0 = time.perf_counter()

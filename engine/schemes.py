@@ -226,8 +226,8 @@ def sph_rates(
 
 
 @njit(cache=True, parallel=True)
-def grad_partition(x, z, V, start, idx, ninner, nquery, h, Lx, Lz, out):
-    """|grad C_i| with C_i = sum_j V_j W_ij (eq. 24 without the factor r0)."""
+def grad_partition_vec(x, z, V, start, idx, ninner, nquery, h, Lx, Lz, gx_out, gz_out):
+    """grad C_i = sum_j V_j grad_i W_ij, with C_i = sum_j V_j W_ij (eq. 24 without r0)."""
     for i in prange(nquery):
         gx = 0.0
         gz = 0.0
@@ -235,7 +235,18 @@ def grad_partition(x, z, V, start, idx, ninner, nquery, h, Lx, Lz, out):
             j = idx[s]
             dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
             r = math.sqrt(dx * dx + dz * dz)
-            f = -dw_dr_over_r(r, h) * V[j]
+            f = -dw_dr_over_r(r, h) * V[j]  # grad_i W_ij = -W'/r (r_j - r_i)
             gx += f * dx
             gz += f * dz
-        out[i] = math.sqrt(gx * gx + gz * gz)
+        gx_out[i] = gx
+        gz_out[i] = gz
+
+
+def grad_partition(x, z, V, start, idx, ninner, nquery, h, Lx, Lz, out):
+    """|grad C_i| (eq. 24 without the factor r0) into ``out``."""
+    import numpy as np
+
+    gx = np.empty(nquery)
+    gz = np.empty(nquery)
+    grad_partition_vec(x, z, V, start, idx, ninner, nquery, h, Lx, Lz, gx, gz)
+    np.hypot(gx, gz, out=out[:nquery])

@@ -344,6 +344,17 @@ def sph_tensile(rn: Runner, item: Item) -> str:
     return "![tensile](extra_sph_tensile.png)\n\n" + _md_table(res.table, keys)
 
 
+def shifting(rn: Runner, item: Item) -> str:
+    from .plots import convergence
+
+    study = rn.load(item.files[0], item.quick)
+    res = rn.run(study)
+    _save_fig(convergence(res), rn.out / "extra_shifting.png")
+    _csv(rn.out / "extra_shifting.csv", res.table)
+    keys = ["series", "resolution", "p_l2_rms", "order", "gradc_mean", "dvol_maxabs"]
+    return "![shifting](extra_shifting.png)\n\n" + _md_table(res.table, keys)
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -395,6 +406,13 @@ def items() -> list[Item]:
             ["extra_sph_tensile.toml"],
             {"values": [16, 24, 32]},
             sph_tensile,
+        ),
+        Item(
+            "shifting",
+            "Beyond the paper: ALE shifting against Lagrangian and Eulerian WENO",
+            ["extra_shifting.toml"],
+            {"values": [16, 24, 32]},
+            shifting,
         ),
     ]
 

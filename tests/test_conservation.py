@@ -31,11 +31,12 @@ def periodic_solver(rng, transport, **kw):
     vz = 0.02 * np.cos(k * x) - 0.005
     V = np.full(x.size, dx * dx) * (1 + 0.05 * np.cos(k * x))
     m = rho * V
-    cfg = SchemeConfig(scheme="rsph", transport=transport, **kw)
+    # a large shifting coefficient, so that the shift is far from round-off in 20 steps
+    cfg = SchemeConfig(scheme="rsph", transport=transport, shift_coefficient=200.0, **kw)
     return RSPHSolver(x, z, V, m, m * vx, m * vz, x.size, 2 * dx, cfg, box=(L, L))
 
 
-@pytest.mark.parametrize("transport", ["lagrangian", "eulerian"])
+@pytest.mark.parametrize("transport", ["lagrangian", "eulerian", "shifting"])
 @pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: "-".join(v.values()))
 def test_totals_conserved_over_20_steps(rng, variant, transport):
     s = periodic_solver(rng, transport, **variant)

@@ -169,3 +169,16 @@ def test_study_and_reconstruction_honour_a_stop_request():
         engine.run(study, stop_after_first_run)
     with pytest.raises(engine.RunCancelled):
         engine.run(engine.load_case({"problem": "reconstruction", "n": 16}), lambda p: True)
+
+
+def test_shifting_moves_particles_off_their_lagrangian_paths():
+    # ALE shifting (SPEC 5): v0 = v - A h |v| grad C. A = 0 is exactly Lagrangian; a large A
+    # moves the particles away from the Lagrangian trajectories and evens out grad C
+    base = {"resolution": 16, "outputs": [0.5]}
+    lag = engine.run(vortex(**base)).snapshots[-1]
+    a0 = engine.run(vortex(transport="shifting", shift_coefficient=0.0, **base)).snapshots[-1]
+    big = engine.run(vortex(transport="shifting", shift_coefficient=20.0, **base)).snapshots[-1]
+    for k in ("x", "z", "V", "rho"):
+        assert np.array_equal(lag.fields[k], a0.fields[k]), k
+    assert np.abs(big.fields["x"] - lag.fields["x"]).max() > 1e-6
+    assert big.observables["gradc_mean"] < lag.observables["gradc_mean"]

@@ -163,7 +163,7 @@ def build_solver(case: VortexCase) -> RSPHSolver | SPHSolver:
         dx,
         par,
         moving=moving,
-        lagrangian_v0=(case.scheme == "sph" or case.transport == "lagrangian"),
+        lagrangian_v0=(case.scheme == "sph" or case.transport != "eulerian"),
     )
     if case.scheme == "sph":
         return SPHSolver(x, z, rho, vx, vz, m, nf, h, cfg, boundary=boundary, par=par)
