@@ -115,7 +115,7 @@ class VortexCase(_Spec):
         "(ALE shifting, beyond the paper: SPEC 5)",
     )
     shift_coefficient: float = Field(
-        2.0, ge=0.0, le=20.0, description="A of the shifting velocity -A h |v| grad C"
+        2.0, ge=0.0, le=1000.0, description="A of the shifting velocity -A h |v| grad C"
     )
     alpha: float = Field(0.05, ge=0.0, le=10.0, description="artificial viscosity (SPH)")
     tensile: bool = Field(True, description="Monaghan's tensile correction (SPH)")
