@@ -107,7 +107,10 @@ class VortexCase(_Spec):
     )
     limiter: Literal["minmod", "vanleer"] = Field("minmod", description="MUSCL slope limiter")
     fit: Literal["csph", "mls"] = Field("csph", description="WENO polynomial coefficients")
-    csph_form: Literal["reduced", "full"] = "reduced"
+    csph_form: Literal["reduced", "full"] = Field(
+        "reduced",
+        description="corrected SPH system; 'full' is unreliable inside WENO (docs/design.md)",
+    )
     mls_weight: Literal["kernel", "uniform"] = "kernel"
     transport: Literal["lagrangian", "eulerian", "shifting"] = Field(
         "lagrangian",
