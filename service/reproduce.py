@@ -355,6 +355,40 @@ def shifting(rn: Runner, item: Item) -> str:
     return "![shifting](extra_shifting.png)\n\n" + _md_table(res.table, keys)
 
 
+def recon_vortex(rn: Runner, item: Item) -> str:
+    """WENO reconstruction error of the exact vortex state at the pair midpoints."""
+    from engine.norms import observed_order
+    from engine.problems.vortex import midpoint_reconstruction_error, steady_residual
+
+    values = [16, 24, 32] if rn.quick else [20, 40, 80, 160]
+    rows = []
+    for n in values:
+        case = engine.load_case({"problem": "vortex", "resolution": n})
+        t0 = time.perf_counter()
+        e = midpoint_reconstruction_error(case)
+        r = steady_residual(case.model_copy(update={"transport": "eulerian"}))
+        rn.spent += time.perf_counter() - t0
+        row = {"resolution": n, "rho": e["rho"], "rho_u": e["rho_u"], **r}
+        if rows:
+            prev = rows[-1]
+            for k in ("rho", "rho_u", "mass_rate", "momentum_rate"):
+                row[f"order_{k}"] = observed_order(prev[k], row[k], 1 / prev["resolution"], 1 / n)
+        rows.append(row)
+    _csv(rn.out / "extra_recon_vortex.csv", rows)
+    keys = [
+        "resolution",
+        "rho",
+        "order_rho",
+        "rho_u",
+        "order_rho_u",
+        "mass_rate",
+        "order_mass_rate",
+        "momentum_rate",
+        "order_momentum_rate",
+    ]
+    return _md_table(rows, keys)
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -413,6 +447,13 @@ def items() -> list[Item]:
             ["extra_shifting.toml"],
             {"values": [16, 24, 32]},
             shifting,
+        ),
+        Item(
+            "recon_vortex",
+            "Beyond the paper: WENO reconstruction error and operator residual on the exact vortex",
+            [],
+            {},
+            recon_vortex,
         ),
     ]
 

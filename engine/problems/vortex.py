@@ -310,3 +310,58 @@ def run_vortex(case: VortexCase, progress=None) -> Result:
         **rows[-1],
     }
     return Result(case=case, summary=summary, table=rows, snapshots=snaps, timings=timings)
+
+
+def midpoint_reconstruction_error(case: VortexCase) -> dict[str, float]:
+    """RMS error of the WENO left states at the pair midpoints, for the exact initial state.
+
+    Isolates the reconstruction's own accuracy on the vortex (no time stepping): particle i's
+    polynomial, evaluated at each kernel-support midpoint (r_i + r_j) / 2, minus the exact
+    (rho, rho u, rho w) there; RMS over all fluid pairs, per component. Used to read the
+    convergence order the WENO reconstruction can deliver at a given resolution (docs/results.md).
+    """
+    s = build_solver(case)
+    s.rates(0.0)
+    nb = s.nb
+    f = s.nf
+    h = s.h
+    par = exact.params(case.c0, case.rho0, case.rho_max, case.r0)
+    sq = np.zeros(3)
+    count = 0
+    for i in range(f):
+        row = nb.idx[nb.start[i] : nb.start[i + 1]]
+        dx = s.x[row] - s.x[i]
+        dz = s.z[row] - s.z[i]
+        inside = dx * dx + dz * dz <= 4.0 * h * h
+        dx, dz = dx[inside], dz[inside]
+        mx, mz = s.x[i] + 0.5 * dx, s.z[i] + 0.5 * dz
+        rho = np.empty(mx.size)
+        vx = np.empty(mx.size)
+        vz = np.empty(mx.size)
+        exact.fill_state(mx, mz, par, rho, vx, vz)
+        hx, hz = 0.5 * dx / h, 0.5 * dz / h
+        B = np.stack([hx, hz, hx * hx, hz * hz, hx * hz])
+        ql = s.Q[i][:, None] + s.C[i] @ B
+        ex = np.stack([rho, rho * vx, rho * vz])
+        sq += ((ql - ex) ** 2).sum(axis=1)
+        count += mx.size
+    e = np.sqrt(sq / max(count, 1))
+    return {"rho": float(e[0]), "rho_u": float(e[1]), "rho_w": float(e[2]), "pairs": count}
+
+
+def steady_residual(case: VortexCase) -> dict[str, float]:
+    """RMS of the rates dm/dt / V and |dP/dt| / V at t = 0 over the fluid particles.
+
+    The exact vortex is steady, so these rates, computed from the exact initial state, are the
+    spatial truncation error of the scheme's operator (reconstruction, Riemann flux and the SPH
+    sum of eq. 5 together); for an Eulerian case the particles sit on the lattice.
+    """
+    s = build_solver(case)
+    s.rates(0.0)
+    f = s.nf
+    dm, dPx, dPz = s.D[-3:]
+    V = s.V[:f]
+    return {
+        "mass_rate": float(np.sqrt(np.mean((dm / V) ** 2))),
+        "momentum_rate": float(np.sqrt(np.mean((dPx / V) ** 2 + (dPz / V) ** 2))),
+    }
