@@ -182,3 +182,17 @@ def test_shifting_moves_particles_off_their_lagrangian_paths():
         assert np.array_equal(lag.fields[k], a0.fields[k]), k
     assert np.abs(big.fields["x"] - lag.fields["x"]).max() > 1e-6
     assert big.observables["gradc_mean"] < lag.observables["gradc_mean"]
+
+
+def test_reconstruction_and_operator_residual_on_the_exact_state():
+    # measured: reconstruction orders 2.59 (rho) and 2.47 (rho u) from R/dx 20 to 40, operator
+    # residual orders 1.84 (mass) and 1.63 (momentum); bands leave room for round-off only
+    from engine.problems.vortex import midpoint_reconstruction_error, steady_residual
+
+    c20, c40 = (vortex(resolution=n, transport="eulerian") for n in (20, 40))
+    e20, e40 = midpoint_reconstruction_error(c20), midpoint_reconstruction_error(c40)
+    assert observed_order(e20["rho"], e40["rho"], 2, 1) > 2.4
+    assert observed_order(e20["rho_u"], e40["rho_u"], 2, 1) > 2.3
+    r20, r40 = steady_residual(c20), steady_residual(c40)
+    assert 1.5 < observed_order(r20["mass_rate"], r40["mass_rate"], 2, 1) < 2.5
+    assert 1.4 < observed_order(r20["momentum_rate"], r40["momentum_rate"], 2, 1) < 2.5
