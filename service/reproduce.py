@@ -360,7 +360,7 @@ def recon_vortex(rn: Runner, item: Item) -> str:
     from engine.norms import observed_order
     from engine.problems.vortex import midpoint_reconstruction_error, steady_residual
 
-    values = [16, 24, 32] if rn.quick else [20, 40, 80, 160]
+    values = [16, 24, 32] if rn.quick else [20, 40, 80, 160, 240, 320]
     rows = []
     for n in values:
         case = engine.load_case({"problem": "vortex", "resolution": n})
