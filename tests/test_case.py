@@ -98,3 +98,13 @@ def test_case_is_frozen():
     c = load_case({"problem": "reconstruction", "n": 16})
     with pytest.raises(Exception):  # noqa: B017 - pydantic's frozen-instance error
         c.n = 32
+
+
+def test_every_case_file_validates():
+    from pathlib import Path
+
+    files = sorted((Path(__file__).resolve().parents[1] / "cases").glob("*.toml"))
+    assert len(files) >= 12
+    for f in files:
+        case = load_case(f)
+        assert case.name and case.size()["particles"] > 0, f
