@@ -274,44 +274,51 @@ class Store:
         between the block's work (moving the result folder into place) and the commit. An
         exception in the block rolls the status change back.
         """
-        now = time.time()
         with self.write() as c:
-            r = c.execute(
-                text(
-                    "UPDATE job SET status = 'successful', progress = 100, message = :m,"
-                    " finished = :now, updated = :now, lease_expires = NULL"
-                    " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
-                ),
-                {"id": job.id, "w": job.worker, "a": job.attempts, "now": now, "m": message},
+            yield self._transition(
+                c,
+                job,
+                "status = 'successful', progress = 100, message = :m, finished = :now,"
+                " updated = :now, lease_expires = NULL",
+                message,
             )
-            yield r.rowcount == 1
 
     def fail(self, job: Job, message: str) -> bool:
-        now = time.time()
         with self.write() as c:
-            r = c.execute(
-                text(
-                    "UPDATE job SET status = 'failed', message = :m, finished = :now,"
-                    " updated = :now, lease_expires = NULL"
-                    " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
-                ),
-                {"id": job.id, "w": job.worker, "a": job.attempts, "now": now, "m": message[:2000]},
+            return self._transition(
+                c,
+                job,
+                "status = 'failed', message = :m, finished = :now, updated = :now,"
+                " lease_expires = NULL",
+                message[:2000],
             )
-            return r.rowcount == 1
 
     def release(self, job: Job, message: str) -> bool:
         """Put a running job back in the queue (its worker is shutting down); not an attempt."""
-        now = time.time()
         with self.write() as c:
-            r = c.execute(
-                text(
-                    "UPDATE job SET status = 'accepted', worker = NULL, lease_expires = NULL,"
-                    " attempts = attempts - 1, progress = 0, message = :m, updated = :now"
-                    " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
-                ),
-                {"id": job.id, "w": job.worker, "a": job.attempts, "now": now, "m": message},
+            return self._transition(
+                c,
+                job,
+                "status = 'accepted', worker = NULL, lease_expires = NULL,"
+                " attempts = attempts - 1, progress = 0, message = :m, updated = :now",
+                message,
             )
-            return r.rowcount == 1
+
+    @staticmethod
+    def _transition(c, job: Job, assignments: str, message: str) -> bool:
+        """One guarded state change of a running job: applied only while the row still names
+        this worker and attempt and the job is running; True if it was applied.
+
+        ``assignments`` is one of this module's constant SET clauses, never user input.
+        """
+        r = c.execute(
+            text(
+                f"UPDATE job SET {assignments}"
+                " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
+            ),
+            {"id": job.id, "w": job.worker, "a": job.attempts, "now": time.time(), "m": message},
+        )
+        return r.rowcount == 1
 
     def sweep(self) -> tuple[list[str], list[str]]:
         """Re-queue or fail running jobs whose lease expired: (re-queued ids, failed ids)."""
