@@ -1,55 +1,58 @@
 """wenosph engine: the numerics of ALE Riemann-based SPH with WENO reconstruction.
 
-Public seam (used by the CLI, the service and the tests)::
+Public seam (used by the command line, the service and the tests)::
 
     from engine import load_case, run
     case = load_case("cases/fig2_reconstruction.toml")   # or a mapping
     result = run(case, progress=None)                     # pure: writes no files
 
-See ``engine.case`` for the case keys, ``engine.result`` for what a run returns.
+Layout: :mod:`engine.numerics` (kernel, neighbours, basis, fits, WENO, MUSCL, Riemann flux,
+operators: compiled, arrays in and out), :mod:`engine.schemes` (standard SPH and ALE Riemann SPH
+behind one interface), :mod:`engine.integrator` (the predictor-corrector), :mod:`engine.boundary`
+(boundary kinds), :mod:`engine.problems` (one module per problem, found by the registry),
+:mod:`engine.case` (loading and studies), :mod:`engine.run` (``run``, ``run_study``).
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
+from . import problems  # noqa: E402
 from .case import (  # noqa: E402
-    PROBLEMS,
-    Case,
     CaseError,
-    ReconstructionCase,
+    Series,
     StudyCase,
-    VortexCase,
     case_hash,
     case_schema,
     load_case,
+    process_names,
 )
+from .progress import Progress, ProgressCallback, RunCancelled, RunFailed  # noqa: E402
 from .result import Result, Snapshot  # noqa: E402
-from .runner import (  # noqa: E402
-    Progress,
-    ProgressCallback,
-    RunCancelled,
-    RunFailed,
+from .run import (  # noqa: E402
+    DaskExecutor,
+    LocalExecutor,
     aggregate,
     run,
     run_study,
 )
 
 __all__ = [
-    "PROBLEMS",
-    "Case",
     "CaseError",
+    "DaskExecutor",
+    "LocalExecutor",
     "Progress",
     "ProgressCallback",
-    "ReconstructionCase",
     "Result",
     "RunCancelled",
     "RunFailed",
+    "Series",
     "Snapshot",
     "StudyCase",
-    "VortexCase",
     "aggregate",
     "case_hash",
     "case_schema",
     "load_case",
+    "process_names",
+    "problems",
     "run",
     "run_study",
 ]

@@ -15,19 +15,59 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+from pydantic import Field
 
-from ..case import ReconstructionCase
-from ..fit import FIT_CODES, FORM_CODES, NCOEF, WEIGHT_CODES, fit_neighbourhood
-from ..neighbours import Neighbours, build_neighbours
-from ..norms import linf, rms
+from ..numerics.basis import evaluate_np, ncoef
+from ..numerics.containers import FitParams, Points, Rows
+from ..numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
+from ..numerics.neighbours import Neighbours, build_neighbours
+from ..numerics.norms import linf, rms
+from ..particles import Box
+from ..progress import Progress, RunCancelled
 from ..result import Result, Snapshot
+from ..spec import ProblemCase
+from .base import Description, PlotSpec, Problem
 
 L = 2.0
 ORIGIN = -1.0
 H_DX = 2.0  # h = 2 dx
 RADIUS_DX = 4.0  # neighbourhood radius, = the kernel support 2h
+DEGREE = 2
+
+
+class ReconstructionCase(ProblemCase):
+    """Reconstruction of f = sin(pi x) sin(pi y) on the periodic square [-1, 1]^2 (paper 3.1).
+
+    Particles sit on an n x n lattice (spacing dx = 2 / n), optionally perturbed by a seeded
+    uniform displacement of at most ``perturbation * dx`` per coordinate. Each particle fits a
+    degree-2 polynomial from its neighbours within 4 dx (kernel h = 2 dx) and evaluates it at its
+    lattice node shifted by (0.1, 0.1) dx.
+    """
+
+    problem: Literal["reconstruction"]
+    n: int = Field(ge=8, le=2000, description="particles per side of the periodic square")
+    fit: Literal["csph", "mls"] = Field("csph", description="corrected SPH or moving least squares")
+    csph_form: Literal["reduced", "full"] = Field(
+        "reduced", description="corrected SPH system: 5x5 (constant fixed) or 6x6"
+    )
+    mls_weight: Literal["kernel", "uniform"] = Field(
+        "kernel", description="MLS weight: w = W(r, h) or w = 1"
+    )
+    layout: Literal["lattice", "perturbed"] = "lattice"
+    perturbation: float = Field(
+        0.1, ge=0.0, lt=0.5, description="maximum displacement per coordinate, in units of dx"
+    )
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the perturbation")
+    shift: float = Field(
+        0.1, ge=-0.5, le=0.5, description="evaluation point offset from the lattice node, in dx"
+    )
+
+    @property
+    def dx(self) -> float:
+        return L / self.n
 
 
 def exact(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -87,28 +127,23 @@ def setup(case: ReconstructionCase) -> Setup:
     )
 
 
-def coefficients(case: ReconstructionCase, s: Setup) -> tuple[np.ndarray, np.ndarray]:
-    """All particles' coefficients (n, 1, 5) in the basis x / h, and their rcond (n,)."""
-    n = s.x.size
-    C = np.zeros((n, 1, NCOEF))
-    rc = np.zeros(n)
-    fit_neighbourhood(
-        s.x,
-        s.y,
-        s.V,
-        s.f,
-        s.nb.start,
-        s.nb.idx,
-        n,
-        s.h,
-        L,
-        L,
-        FIT_CODES[case.fit],
-        FORM_CODES[case.csph_form],
-        WEIGHT_CODES[case.mls_weight],
-        C,
-        rc,
+def fit_params(case: ReconstructionCase, s: Setup) -> FitParams:
+    return FitParams(
+        s.h, FIT_CODES[case.fit], FORM_CODES[case.csph_form], WEIGHT_CODES[case.mls_weight]
     )
+
+
+def _containers(s: Setup) -> tuple[Points, Rows]:
+    return Points(s.x, s.y, s.V), Rows(s.nb.start, s.nb.idx, s.nb.ninner, L, L)
+
+
+def coefficients(case: ReconstructionCase, s: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """All particles' coefficients (n, 1, nc) in the basis x / h, and their rcond (n,)."""
+    n = s.x.size
+    C = np.zeros((n, 1, ncoef(DEGREE)))
+    rc = np.zeros(n)
+    pts, rows = _containers(s)
+    fit_neighbourhood(pts, s.f, rows, fit_params(case, s), C, rc)
     return C, rc
 
 
@@ -118,16 +153,7 @@ def evaluate(s: Setup, C: np.ndarray) -> np.ndarray:
     dyp = s.py - s.y
     dxp -= L * np.floor(dxp / L + 0.5)
     dyp -= L * np.floor(dyp / L + 0.5)
-    xi, ze = dxp / s.h, dyp / s.h
-    c = C[:, 0, :]
-    return (
-        s.f[:, 0]
-        + c[:, 0] * xi
-        + c[:, 1] * ze
-        + c[:, 2] * xi**2
-        + c[:, 3] * ze**2
-        + c[:, 4] * xi * ze
-    )
+    return s.f[:, 0] + evaluate_np(C[:, 0, :], dxp / s.h, dyp / s.h)
 
 
 def run_reconstruction(case: ReconstructionCase, progress=None) -> Result:
@@ -160,13 +186,54 @@ def run_reconstruction(case: ReconstructionCase, progress=None) -> Result:
         observables={"l2": row["l2"], "linf": row["linf"]},
     )
     if progress is not None:
-        from ..runner import Progress, RunCancelled
-
         if progress(
             Progress(step=1, time=0.0, t_hat=0.0, fraction=1.0, message="coefficients done")
         ):
             raise RunCancelled("reconstruction stopped after its coefficients")
     return Result(case=case, summary=summary, table=[row], snapshots=[snap], timings=timings)
+
+
+class Reconstruction(Problem):
+    name = "reconstruction"
+    title = "Reconstruction of sin(pi x) sin(pi y) by corrected SPH or MLS (Fig. 2)"
+    Case = ReconstructionCase
+    resolution_key = "n"
+    primary_error = "l2"
+    norms = {"rms": "l2"}
+
+    def run(self, case, progress=None) -> Result:
+        return run_reconstruction(case, progress)
+
+    def exact(self, case, x, z, t):
+        return {"f": exact(x, z)}
+
+    def size(self, case) -> dict[str, int]:
+        """Particle count and number of time steps (0) for budget checks."""
+        return {"particles": case.n * case.n, "steps": 0}
+
+    def describe(self, case) -> Description:
+        return Description(
+            problem=self.name,
+            title=self.title,
+            box=Box(L, L, (ORIGIN, ORIGIN)),
+            extent=(ORIGIN, ORIGIN, ORIGIN + L, ORIGIN + L),
+            fields={
+                "x": "x coordinate",
+                "z": "y coordinate",
+                "error": "P_i(p_i) - f(p_i) at the evaluation point",
+                "rcond": "reciprocal condition number of the fit (0: failed)",
+            },
+            observables={"l2": "RMS reconstruction error", "linf": "max |error|"},
+            plots=(PlotSpec("error_map", "map", "error", "P_i(p_i) - f(p_i)", cmap="coolwarm"),),
+            length_label="x",
+            convergence_axis="dx",
+            resolution_label=r"$\Delta x$",
+            error_label=r"$L_2$ error of the reconstruction",
+            has_exact=True,
+        )
+
+
+PROBLEM = Reconstruction()
 
 
 def coefficient_timings(
@@ -181,15 +248,16 @@ def coefficient_timings(
     first = next(iter(cases.values()))
     s = setup(first)
     n = s.x.size
-    C = np.zeros((n, 1, NCOEF))
+    C = np.zeros((n, 1, ncoef(DEGREE)))
     rc = np.zeros(n)
+    pts, rows = _containers(s)
 
     def timer(case: ReconstructionCase):
-        codes = (FIT_CODES[case.fit], FORM_CODES[case.csph_form], WEIGHT_CODES[case.mls_weight])
+        par = fit_params(case, s)
 
         def once() -> float:
             t0 = time.perf_counter()
-            fit_neighbourhood(s.x, s.y, s.V, s.f, s.nb.start, s.nb.idx, n, s.h, L, L, *codes, C, rc)
+            fit_neighbourhood(pts, s.f, rows, par, C, rc)
             return time.perf_counter() - t0
 
         once()

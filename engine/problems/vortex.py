@@ -1,51 +1,130 @@
-"""The 2-D weakly compressible vortex (paper 3.2; SPEC 2): set-up, boundary, diagnostics, run.
+"""The 2-D weakly compressible vortex (paper 3.2; docs/spec.md 2): a steady exact solution.
+
+The extracted text of the paper's eq. (22) lost a square root; the stationary solution (it
+satisfies rho u^2 / r = dp/dr, hence the steady Euler equations: tested) is
+
+    s          = 2 r / r0
+    rho(r)     = rho0 + (rhoM - rho0) (1 - (1 + s) exp(-s))
+    u_theta(r) = s c0 sqrt( (rhoM - rho0) exp(-s) / rho(r) )
+    p(r)       = c0^2 (rho(r) - rho0)                                (eq. 7)
+
+turning counter-clockwise, v = u_theta (-z, x) / r; the angular speed
+omega(r) = u_theta / r = (2 c0 / r0) sqrt((rhoM - rho0) exp(-s) / rho) is finite at r = 0.
 
 Resolution n = R/dx. Fluid particles sit on the lattice nodes (i dx, k dx) with
 i^2 + k^2 <= n^2 (membership decided in integers), dummies on the nodes with
 n^2 < i^2 + k^2 <= (n + 8)^2, so that the widest WENO stencil (4h = 8 dx) of every fluid particle
 is full. All start with V = dx^2 and the exact state.
 
-Dummies follow the exact solution at every stage: with Lagrangian transport they move on exact
-circles (angular speed u_theta / r), with Eulerian transport they stay put; their transport
-velocity is the exact velocity or 0 accordingly, consistent with the fluid's, so no spurious
-volume change appears at r = R.
+Dummies follow the exact solution at every stage: when particles move (Lagrangian or shifting
+transport, standard SPH) they rotate on exact circles (:class:`~engine.boundary.MovingDummies`,
+transport velocity the exact velocity); with Eulerian transport they stay put
+(:class:`~engine.boundary.FixedDummies`, v0 = 0). A dummy's Q_R at a face is the exact state at
+the pair midpoint.
 
 Non-dimensional variables (eq. 23): x_hat = x / r0, t_hat = t u_theta(r0) / r0,
 p_hat = p / (rho0 u_theta(r0)^2), v_hat = v / u_theta(r0); the scales are computed from the
 parameters, never hard-coded.
 
-Errors over fluid particles, e_i = p_hat_i - p_hat_exact(|r_i|): RMS
-sqrt(sum V e^2 / sum V) (the primary figure) and the integral form sqrt(sum (V / r0^2) e^2),
-which is sqrt(pi R^2 / r0^2) = 12.4 times the RMS here; plus Linf, and the same for density and
-for |v - v_exact| / u_theta(r0).
+Errors over fluid particles, e_i = p_hat_i - p_hat_exact(|r_i|): RMS sqrt(sum V e^2 / sum V)
+(the primary figure) and the integral form sqrt(sum (V / r0^2) e^2), which is
+sqrt(pi R^2 / r0^2) = 12.4 times the RMS here; plus Linf, and the same for density and for
+|v - v_exact| / u_theta(r0).
 """
 
 from __future__ import annotations
 
 import math
-import time
+from typing import Literal
 
 import numpy as np
+from pydantic import Field, model_validator
 
-from .. import exact
-from ..case import VortexCase
-from ..integrator import BlowUp, RSPHSolver, SchemeConfig, SPHSolver
-from ..neighbours import build_neighbours
-from ..norms import integral_l2, linf, rms
-from ..result import Result, Snapshot
-from ..schemes import grad_partition
+from ..boundary import FixedDummies, MovingDummies
+from ..numerics.norms import integral_l2, linf, rms
+from ..particles import Box, Fluid, lattice_count
+from ..setup import Setup
+from ..spec import CaseError, FlowCase
+from .base import Description, FlowProblem, FlowView, PlotSpec
 
 
-def count_lattice(n: int) -> int:
-    """Number of lattice nodes with i^2 + k^2 <= n^2."""
-    i = np.arange(-n, n + 1)
-    I2 = i[:, None] ** 2 + i[None, :] ** 2
-    return int(np.count_nonzero(I2 <= n * n))
+class VortexCase(FlowCase):
+    """The 2-D weakly compressible vortex (paper 3.2, docs/spec.md 2) with one scheme.
+
+    Output times are t_hat = t u_theta(r0) / r0, in [0, 100].
+    """
+
+    problem: Literal["vortex"]
+    resolution: int = Field(ge=4, le=1000, description="R/dx, particles across the radius")
+    c0: float = Field(1.0, gt=0.0, le=1e3, description="speed of sound, m/s")
+    rho0: float = Field(1.0, gt=0.0, le=1e4, description="reference density, kg/m^2")
+    rho_max: float = Field(1.01, gt=0.0, le=1e4, description="asymptotic density rhoM, kg/m^2")
+    r0: float = Field(0.1, gt=0.0, le=1e3, description="radius of maximum velocity, m")
+    radius: float = Field(0.7, gt=0.0, le=1e4, description="domain radius R, m")
+    dummy_layers: int = Field(8, ge=8, le=32, description="rings of dummies, in dx (>= 4h)")
+
+    @model_validator(mode="after")
+    def _check(self) -> VortexCase:
+        errs = []
+        if self.rho_max <= self.rho0:
+            errs.append(("rho_max", f"must be greater than rho0 = {self.rho0}"))
+        if self.radius <= self.r0:
+            errs.append(("radius", f"must be greater than r0 = {self.r0}"))
+        if errs:
+            raise CaseError(errs)
+        return self
+
+    @property
+    def dx(self) -> float:
+        return self.radius / self.resolution
+
+
+# ---- the exact solution ---------------------------------------------------------------------
+
+
+def density(r, case: VortexCase) -> np.ndarray:
+    s = 2.0 * np.asarray(r) / case.r0
+    return case.rho0 + (case.rho_max - case.rho0) * (1.0 - (1.0 + s) * np.exp(-s))
+
+
+def u_theta(r, case: VortexCase) -> np.ndarray:
+    s = 2.0 * np.asarray(r) / case.r0
+    dr = case.rho_max - case.rho0
+    return s * case.c0 * np.sqrt(dr * np.exp(-s) / density(r, case))
+
+
+def omega(r, case: VortexCase) -> np.ndarray:
+    """Angular speed u_theta(r) / r, finite at r = 0."""
+    s = 2.0 * np.asarray(r) / case.r0
+    e = np.exp(-s)
+    rho = case.rho0 + (case.rho_max - case.rho0) * (1.0 - (1.0 + s) * e)
+    return 2.0 * case.c0 / case.r0 * np.sqrt((case.rho_max - case.rho0) * e / rho)
+
+
+def pressure(r, case: VortexCase) -> np.ndarray:
+    return case.c0 * case.c0 * (density(r, case) - case.rho0)
+
+
+def state(x, z, case: VortexCase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact (rho, vx, vz) at (x, z)."""
+    x = np.asarray(x, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    r = np.sqrt(x * x + z * z)
+    om = omega(r, case)
+    return density(r, case), -om * z, om * x
+
+
+def rotate(x0, z0, t: float, case: VortexCase) -> tuple[np.ndarray, np.ndarray]:
+    """Positions at time t of points that started at (x0, z0) on exact circles."""
+    a = omega(np.sqrt(x0 * x0 + z0 * z0), case) * t
+    ca = np.cos(a)
+    sa = np.sin(a)
+    return ca * x0 - sa * z0, sa * x0 + ca * z0
 
 
 def u_ref(case: VortexCase) -> float:
     """u_theta(r0), the velocity scale."""
-    return float(exact.u_theta_np(case.r0, case.c0, case.rho0, case.rho_max, case.r0))
+    return float(u_theta(case.r0, case))
 
 
 def time_scale(case: VortexCase) -> float:
@@ -74,242 +153,150 @@ def lattice(n: int, layers: int) -> tuple[np.ndarray, np.ndarray, int]:
     )
 
 
-class VortexBoundary:
-    """Places the dummies (exact rotation or fixed) and sets their exact state at time t."""
+count_lattice = lattice_count
 
-    def __init__(
-        self,
-        x0: np.ndarray,
-        z0: np.ndarray,
-        nf: int,
-        dx: float,
-        par: np.ndarray,
-        moving: bool,
-        lagrangian_v0: bool,
-    ):
-        self.x0 = x0[nf:].copy()
-        self.z0 = z0[nf:].copy()
-        self.nf = nf
-        self.dx = dx
-        self.par = par
-        self.moving = moving
-        self.lagrangian_v0 = lagrangian_v0
-        nd = self.x0.size
-        self.rho = np.empty(nd)
-        self.vx = np.empty(nd)
-        self.vz = np.empty(nd)
-        self.xt = self.x0.copy()
-        self.zt = self.z0.copy()
-        self._t = None
 
-    def apply(self, t: float, solver) -> None:
-        f = self.nf
-        if self._t != t:
-            if self.moving:
-                exact.rotate(self.x0, self.z0, self.par, t, self.xt, self.zt)
-            exact.fill_state(self.xt, self.zt, self.par, self.rho, self.vx, self.vz)
-            self._t = t
-        solver.x[f:] = self.xt
-        solver.z[f:] = self.zt
-        V = self.dx * self.dx
-        if isinstance(solver, RSPHSolver):
-            solver.V[f:] = V
-            solver.m[f:] = self.rho * V
-            solver.Px[f:] = self.rho * V * self.vx
-            solver.Pz[f:] = self.rho * V * self.vz
-            solver.Q[f:, 0] = self.rho
-            solver.Q[f:, 1] = self.rho * self.vx
-            solver.Q[f:, 2] = self.rho * self.vz
-            if self.lagrangian_v0:
-                solver.v0x[f:] = self.vx
-                solver.v0z[f:] = self.vz
-            else:
-                solver.v0x[f:] = 0.0
-                solver.v0z[f:] = 0.0
+# ---- the problem ----------------------------------------------------------------------------
+
+
+class Vortex(FlowProblem):
+    name = "vortex"
+    title = "2-D weakly compressible vortex: standard SPH or ALE Riemann SPH (Figs. 3-6)"
+    Case = VortexCase
+    resolution_key = "resolution"
+    primary_error = "p_l2_rms"
+    norms = {"rms": "p_l2_rms", "integral": "p_l2_integral"}
+
+    def build(self, case: VortexCase) -> Setup:
+        n = case.resolution
+        dx = case.dx
+        I, K, nf = lattice(n, case.dummy_layers)
+        x = I * dx
+        z = K * dx
+        rho, vx, vz = state(x, z, case)
+        V = np.full(x.size, dx * dx)
+
+        def exact_state(xb, zb, t):
+            return state(xb, zb, case)
+
+        xb, zb, Vb = x[nf:], z[nf:], V[nf:]
+        if case.moving:
+            boundary = MovingDummies(
+                xb, zb, Vb, exact_state, lambda x0, z0, t: rotate(x0, z0, t, case)
+            )
         else:
-            solver.rho[f:] = self.rho
-            solver.vx[f:] = self.vx
-            solver.vz[f:] = self.vz
-            solver.mass[f:] = self.rho * V
-            solver.V[f:] = V
+            boundary = FixedDummies(xb, zb, Vb, exact_state)
+        return Setup(x, z, V, rho, vx, vz, nf, 2.0 * dx, Fluid(case.c0, case.rho0), boundary)
 
+    def time_scale(self, case: VortexCase) -> float:
+        return time_scale(case)
 
-def scheme_config(case: VortexCase) -> SchemeConfig:
-    keys = SchemeConfig.__dataclass_fields__
-    return SchemeConfig(**{k: getattr(case, k) for k in keys})
+    def exact(self, case: VortexCase, x, z, t):
+        rho, vx, vz = state(x, z, case)
+        p_hat = case.c0**2 * (rho - case.rho0) / pressure_scale(case)
+        return {"rho": rho, "vx": vx, "vz": vz, "p_hat": p_hat}
 
+    def diagnostics(self, case: VortexCase, v: FlowView):
+        f = v.nf
+        dx = case.dx
+        x, z, V, rho = v.x, v.z, v.V, v.rho
+        r = np.hypot(x, z)
+        ps = pressure_scale(case)
+        u0 = u_ref(case)
+        p_hat = case.c0**2 * (rho - case.rho0) / ps
+        e_p = p_hat[:f] - pressure(r[:f], case) / ps
+        e_rho = rho[:f] - density(r[:f], case)
+        ut = u_theta(r[:f], case)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ex_vx = np.where(r[:f] > 0, -ut * z[:f] / np.where(r[:f] > 0, r[:f], 1.0), 0.0)
+            ex_vz = np.where(r[:f] > 0, ut * x[:f] / np.where(r[:f] > 0, r[:f], 1.0), 0.0)
+        e_v = np.hypot(v.vx[:f] - ex_vx, v.vz[:f] - ex_vz) / u0
+        Vf = V[:f]
+        gcf = v.grad_c()
+        gc = np.full(x.size, np.nan)
+        gc[:f] = gcf * case.r0
+        dvol = (V - dx * dx) / (dx * dx)
+        obs = {
+            "p_l2_rms": rms(e_p, Vf),
+            "p_l2_integral": integral_l2(e_p, Vf, case.r0),
+            "p_linf": linf(e_p),
+            "rho_l2_rms": rms(e_rho, Vf),
+            "rho_linf": linf(e_rho),
+            "v_l2_rms": rms(e_v, Vf),
+            "v_linf": linf(e_v),
+            "gradc_max": float(np.max(gcf) * case.r0) if f else math.nan,
+            "gradc_mean": float(np.mean(gcf) * case.r0) if f else math.nan,
+            "dvol_maxabs": float(np.max(np.abs(dvol[:f]))) if f else math.nan,
+        }
+        return {"p_hat": p_hat, "grad_c": gc, "dvol": dvol}, obs
 
-def build_solver(case: VortexCase) -> RSPHSolver | SPHSolver:
-    """The particle set of a case at t = 0, ready to step."""
-    n = case.resolution
-    dx = case.dx
-    h = 2.0 * dx
-    I, K, nf = lattice(n, case.dummy_layers)
-    x = I * dx
-    z = K * dx
-    par = exact.params(case.c0, case.rho0, case.rho_max, case.r0)
-    rho = np.empty(x.size)
-    vx = np.empty(x.size)
-    vz = np.empty(x.size)
-    exact.fill_state(x, z, par, rho, vx, vz)
-    V = np.full(x.size, dx * dx)
-    m = rho * V
-    cfg = scheme_config(case)
-    moving = cfg.moving
-    boundary = VortexBoundary(
-        x,
-        z,
-        nf,
-        dx,
-        par,
-        moving=moving,
-        lagrangian_v0=(case.scheme == "sph" or case.transport != "eulerian"),
-    )
-    if case.scheme == "sph":
-        return SPHSolver(x, z, rho, vx, vz, m, nf, h, cfg, boundary=boundary, par=par)
-    return RSPHSolver(x, z, V, m, m * vx, m * vz, nf, h, cfg, boundary=boundary, par=par)
-
-
-def diagnostics(case: VortexCase, solver) -> tuple[dict[str, np.ndarray], dict[str, float]]:
-    """Fields (all particles, fluid first) and error norms / totals at the current time."""
-    f = solver.nf
-    dx = case.dx
-    if solver.boundary is not None:
-        # after a corrector the dummies still stand where the last stage (t + dt/2) put them
-        solver.boundary.apply(solver.t, solver)
-    rho = solver.density().copy()
-    vx, vz = (v.copy() for v in solver.velocity())
-    x = solver.x.copy()
-    z = solver.z.copy()
-    V = solver.V.copy()
-    r = np.hypot(x, z)
-    args = (case.c0, case.rho0, case.rho_max, case.r0)
-    ps = pressure_scale(case)
-    u0 = u_ref(case)
-    p_hat = case.c0**2 * (rho - case.rho0) / ps
-    e_p = p_hat[:f] - exact.pressure_np(r[:f], *args) / ps
-    e_rho = rho[:f] - exact.density_np(r[:f], *args)
-    ut = exact.u_theta_np(r[:f], *args)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ex_vx = np.where(r[:f] > 0, -ut * z[:f] / np.where(r[:f] > 0, r[:f], 1.0), 0.0)
-        ex_vz = np.where(r[:f] > 0, ut * x[:f] / np.where(r[:f] > 0, r[:f], 1.0), 0.0)
-    e_v = np.hypot(vx[:f] - ex_vx, vz[:f] - ex_vz) / u0
-    Vf = V[:f]
-    # a list of its own, so that measuring never changes the solver's list (nor the run)
-    nb = build_neighbours(x, z, 2.0 * solver.h, nquery=f)
-    gc = np.full(x.size, np.nan)
-    gcf = np.empty(f)
-    grad_partition(
-        solver.x, solver.z, solver.V, nb.start, nb.idx, nb.ninner, f, solver.h, 0.0, 0.0, gcf
-    )
-    gc[:f] = gcf * case.r0
-    dvol = (V - dx * dx) / (dx * dx)
-    kind = np.zeros(x.size, np.int8)
-    kind[f:] = 1
-    mass, mom_x, mom_z = solver.totals()
-    obs = {
-        "p_l2_rms": rms(e_p, Vf),
-        "p_l2_integral": integral_l2(e_p, Vf, case.r0),
-        "p_linf": linf(e_p),
-        "rho_l2_rms": rms(e_rho, Vf),
-        "rho_linf": linf(e_rho),
-        "v_l2_rms": rms(e_v, Vf),
-        "v_linf": linf(e_v),
-        "gradc_max": float(np.max(gcf) * case.r0) if f else math.nan,
-        "gradc_mean": float(np.mean(gcf) * case.r0) if f else math.nan,
-        "dvol_maxabs": float(np.max(np.abs(dvol[:f]))) if f else math.nan,
-        "mass": mass,
-        "momentum_x": mom_x,
-        "momentum_z": mom_z,
-    }
-    fields = {
-        "x": x,
-        "z": z,
-        "V": V,
-        "rho": rho,
-        "vx": vx,
-        "vz": vz,
-        "p_hat": p_hat,
-        "kind": kind,
-        "grad_c": gc,
-        "dvol": dvol,
-    }
-    return fields, obs
-
-
-def run_vortex(case: VortexCase, progress=None) -> Result:
-    """Run one vortex case to each output time; see :func:`engine.run`."""
-    from ..runner import Progress, RunCancelled, RunFailed
-
-    wall0 = time.perf_counter()
-    solver = build_solver(case)
-    tscale = time_scale(case)
-    outs = [t * tscale for t in case.outputs]
-    t_end = outs[-1]
-    setup_s = time.perf_counter() - wall0
-    snaps: list[Snapshot] = []
-    rows: list[dict] = []
-    diag_s = 0.0
-
-    def on_step():
-        if progress is None:
-            return
-        th = solver.t / tscale
-        frac = solver.t / t_end if t_end > 0 else 1.0
-        stop = progress(
-            Progress(
-                step=solver.step_count,
-                time=solver.t,
-                t_hat=th,
-                fraction=min(1.0, frac),
-                message=f"step {solver.step_count}, t_hat = {th:.4f}",
-            )
+    def describe(self, case: VortexCase) -> Description:
+        ext = case.radius + case.dummy_layers * case.dx
+        return Description(
+            problem=self.name,
+            title=self.title,
+            box=Box(),
+            extent=(-ext, -ext, ext, ext),
+            fields={
+                "p_hat": "p / (rho0 u_theta(r0)^2)",
+                "grad_c": "|grad C| r0, eq. (24) (fluid only)",
+                "dvol": "(V - dx^2) / dx^2, eq. (25)",
+            },
+            observables={
+                "p_l2_rms": "RMS of the p_hat error over the fluid (volume-weighted)",
+                "p_l2_integral": "sqrt(sum V / r0^2 e^2) of the p_hat error",
+                "p_linf": "max |p_hat error|",
+                "rho_l2_rms": "RMS density error",
+                "rho_linf": "max |density error|",
+                "v_l2_rms": "RMS of |v - v_exact| / u_theta(r0)",
+                "v_linf": "max |v - v_exact| / u_theta(r0)",
+                "gradc_max": "max |grad C| r0",
+                "gradc_mean": "mean |grad C| r0",
+                "dvol_maxabs": "max |V - dx^2| / dx^2",
+                "mass": "total fluid mass",
+                "momentum_x": "total fluid x momentum",
+                "momentum_z": "total fluid z momentum",
+                "fallbacks": "WENO particles that fell back to the constant reconstruction",
+            },
+            plots=(
+                PlotSpec("pressure_profile", "line", "p_hat", r"$\hat p$", axis="x"),
+                PlotSpec("grad_c", "map", "grad_c", r"$|\nabla C|\, r_0$"),
+                PlotSpec(
+                    "volume_variation",
+                    "map",
+                    "dvol",
+                    r"$(V - \Delta x^2)/\Delta x^2$ [%]",
+                    cmap="coolwarm",
+                    symmetric=True,
+                    scale=100.0,
+                ),
+            ),
+            length_scale=case.r0,
+            length_label="x_hat",
+            time_label="t_hat",
+            convergence_axis="resolution",
+            resolution_label=r"$R/\Delta x$",
+            error_label=r"$\|err\ \hat p\|_2$",
+            has_exact=True,
         )
-        if stop:
-            raise RunCancelled(f"stopped at step {solver.step_count}, t_hat = {th:.4f}")
 
-    loop0 = time.perf_counter()
-    for t_hat, t_out in zip(case.outputs, outs, strict=True):
-        try:
-            solver.advance_to(t_out, on_step)
-        except BlowUp as e:
-            raise RunFailed(f"{case.name}: {e} (t_hat = {solver.t / tscale:.4f})") from None
-        d0 = time.perf_counter()
-        fields, obs = diagnostics(case, solver)
-        obs["fallbacks"] = int(solver.fallbacks)
-        diag_s += time.perf_counter() - d0
-        snaps.append(
-            Snapshot(
-                step=solver.step_count, time=solver.t, t_hat=t_hat, fields=fields, observables=obs
-            )
-        )
-        rows.append(
-            {
-                "resolution": case.resolution,
-                "dx": case.dx,
-                "t_hat": t_hat,
-                "step": solver.step_count,
-                **obs,
-            }
-        )
-    loop_s = time.perf_counter() - loop0 - diag_s
-    steps = max(solver.step_count, 1)
-    timings = {
-        "setup": setup_s,
-        "loop": loop_s,
-        "diagnostics": diag_s,
-        "per_step": loop_s / steps,
-        **solver.timings.as_dict(),
-        "total": time.perf_counter() - wall0,
-    }
-    summary = {
-        "particles_fluid": solver.nf,
-        "particles_dummy": solver.n - solver.nf,
-        "steps": solver.step_count,
-        "neighbours_mean": float(np.mean(np.diff(solver.nb.start))) if solver.nb else 0.0,
-        **rows[-1],
-    }
-    return Result(case=case, summary=summary, table=rows, snapshots=snaps, timings=timings)
+    def size(self, case: VortexCase) -> dict[str, int]:
+        """Particles (fluid and dummies), fluid particles, and the expected number of steps."""
+        n = case.resolution
+        h = 2.0 * case.dx
+        t_end = case.outputs[-1] * time_scale(case)
+        dt = case.cfl * h / case.c0  # the vortex's CFL step in practice (docs/spec.md 6)
+        return {
+            "particles": lattice_count(n + case.dummy_layers),
+            "fluid": lattice_count(n),
+            "steps": int(math.ceil(t_end / dt)),
+        }
+
+
+PROBLEM = Vortex()
+
+
+# ---- research diagnostics (docs/results.md) ---------------------------------------------------
 
 
 def midpoint_reconstruction_error(case: VortexCase) -> dict[str, float]:
@@ -320,28 +307,26 @@ def midpoint_reconstruction_error(case: VortexCase) -> dict[str, float]:
     (rho, rho u, rho w) there; RMS over all fluid pairs, per component. Used to read the
     convergence order the WENO reconstruction can deliver at a given resolution (docs/results.md).
     """
-    s = build_solver(case)
+    from ..driver import build_scheme
+    from ..numerics.basis import evaluate_np
+
+    s = build_scheme(PROBLEM, case)
     s.rates(0.0)
-    nb = s.nb
+    nb = s.lists.nb
     f = s.nf
     h = s.h
-    par = exact.params(case.c0, case.rho0, case.rho_max, case.r0)
+    x, z = s.particles.x, s.particles.z
     sq = np.zeros(3)
     count = 0
     for i in range(f):
         row = nb.idx[nb.start[i] : nb.start[i + 1]]
-        dx = s.x[row] - s.x[i]
-        dz = s.z[row] - s.z[i]
+        dx = x[row] - x[i]
+        dz = z[row] - z[i]
         inside = dx * dx + dz * dz <= 4.0 * h * h
         dx, dz = dx[inside], dz[inside]
-        mx, mz = s.x[i] + 0.5 * dx, s.z[i] + 0.5 * dz
-        rho = np.empty(mx.size)
-        vx = np.empty(mx.size)
-        vz = np.empty(mx.size)
-        exact.fill_state(mx, mz, par, rho, vx, vz)
-        hx, hz = 0.5 * dx / h, 0.5 * dz / h
-        B = np.stack([hx, hz, hx * hx, hz * hz, hx * hz])
-        ql = s.Q[i][:, None] + s.C[i] @ B
+        mx, mz = x[i] + 0.5 * dx, z[i] + 0.5 * dz
+        rho, vx, vz = state(mx, mz, case)
+        ql = s.Q[i][:, None] + evaluate_np(s.C[i][:, None, :], 0.5 * dx / h, 0.5 * dz / h)
         ex = np.stack([rho, rho * vx, rho * vz])
         sq += ((ql - ex) ** 2).sum(axis=1)
         count += mx.size
@@ -356,11 +341,11 @@ def steady_residual(case: VortexCase) -> dict[str, float]:
     spatial truncation error of the scheme's operator (reconstruction, Riemann flux and the SPH
     sum of eq. 5 together); for an Eulerian case the particles sit on the lattice.
     """
-    s = build_solver(case)
-    s.rates(0.0)
-    f = s.nf
-    dm, dPx, dPz = s.D[-3:]
-    V = s.V[:f]
+    from ..driver import build_scheme
+
+    s = build_scheme(PROBLEM, case)
+    _, dm, dPx, dPz = s.rates(0.0)
+    V = s.particles.V[: s.nf]
     return {
         "mass_rate": float(np.sqrt(np.mean((dm / V) ** 2))),
         "momentum_rate": float(np.sqrt(np.mean((dPx / V) ** 2 + (dPz / V) ** 2))),

@@ -1,22 +1,24 @@
-"""Polynomial coefficients by corrected SPH and by moving least squares (paper 2.4, 3.1; SPEC 3.4).
+"""Polynomial coefficients by corrected SPH and by moving least squares (paper 2.4, 3.1; docs/spec.md 3.4).
 
-The local polynomial of particle i (eq. 11, degree 2) is
+The local polynomial of particle i (eq. 11) is, in the stencil's scaled coordinates
+xi = x / h_s (docs/spec.md 3.3: keeps the systems well conditioned as dx -> 0),
 
-    Q_i(r) = Q_i + sum_{m=1..5} C_m B_m((r - r_i) / h_s),   B = (xi, zeta, xi^2, zeta^2, xi zeta)
+    Q_i(r) = Q_i + sum_{m=1..nc} C_m B_m((r - r_i) / h_s)
 
-in the stencil's scaled coordinates xi = x / h_s (SPEC 3.3: keeps the systems well conditioned as
-dx -> 0). The constant is fixed to the particle's own value Q_i, as in eq. (21).
+with the basis B of :mod:`engine.numerics.basis` (degree 2: B = (xi, zeta, xi^2, zeta^2, xi zeta),
+nc = 5). The constant is fixed to the particle's own value Q_i, as in eq. (21).
 
-Corrected SPH, reduced form (default): with the test functions psi = (W_x, W_z, W_xx, W_zz, W_xz)
-of the kernel with smoothing length h_s, for k = 1..5 (eqs. 17-19 carried to second order)
+Corrected SPH, reduced form (default): with the test functions psi_k = d^(a+b) W / dx^a dz^b
+paired with the monomials x^a z^b (degree 2: psi = (W_x, W_z, W_xx, W_zz, W_xz)) of the kernel
+with smoothing length h_s, for k = 1..nc (eqs. 17-19 carried to the basis' degree)
 
     sum_j V_j psi_k(r_ij) (f_j - f_i) = sum_m C_m sum_j V_j psi_k(r_ij) B_m(r_ij),
 
-a 5x5 system per particle and stencil, solved here by Gauss-Jordan elimination with partial
+an nc x nc system per particle and stencil, solved here by Gauss-Jordan elimination with partial
 pivoting (the explicit inverse also gives the 1-norm reciprocal condition number). The full form
-adds psi_0 = W and the unknown constant C_0 (6x6); C_0 is then discarded, the constant stays f_i.
-Test functions are used in the scaled variable (h_s = 1): a constant factor per row of the system
-changes nothing in its solution.
+adds psi_0 = W and the unknown constant C_0; C_0 is then discarded, the constant stays f_i.
+Test functions are used in the scaled variable (h_s = 1): a constant factor per row of the
+system changes nothing in its solution.
 
 MLS: minimise sum_j w_j (f_j - f_i - sum_m C_m B_m(r_ij))^2 by the SVD of the weighted design
 matrix sqrt(w_j) B_m(r_ij) (Numerical Recipes 15.4, as the paper did), with w_j = W(r_ij, h_s)
@@ -32,11 +34,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .kernel import d2w_dr2, dw_dr_over_r, w
+from .basis import basis
+from .kernel import hessian_radial, w
 from .neighbours import pair_vector
-
-#: number of polynomial coefficients (degree 2 in 2-D, constant excluded)
-NCOEF = 5
 
 FIT_CSPH = 0
 FIT_MLS = 1
@@ -50,71 +50,58 @@ WEIGHT_KERNEL = 0
 WEIGHT_UNIFORM = 1
 WEIGHT_CODES = {"kernel": WEIGHT_KERNEL, "uniform": WEIGHT_UNIFORM}
 
-#: a stencil needs at least twice as many particles as unknowns (SPEC 3.3)
-MIN_STENCIL = 2 * NCOEF
+#: a stencil needs at least this many particles per unknown (docs/spec.md 3.3: twice)
+STENCIL_PER_UNKNOWN = 2
 #: systems with a smaller reciprocal condition number count as failed
 RCOND_MIN = 1e-12
 
 
 @njit(cache=True, inline="always")
-def basis(xi: float, zeta: float, B: np.ndarray, off: int) -> None:
-    """Write B_1..B_5 = (xi, zeta, xi^2, zeta^2, xi zeta) into B[off:off+5]."""
-    B[off] = xi
-    B[off + 1] = zeta
-    B[off + 2] = xi * xi
-    B[off + 3] = zeta * zeta
-    B[off + 4] = xi * zeta
+def min_stencil(nc: int) -> int:
+    """Fewest particles a stencil of nc unknowns may have (twice the unknowns)."""
+    return STENCIL_PER_UNKNOWN * nc
 
 
 @njit(cache=True, inline="always")
-def evaluate(C: np.ndarray, xi: float, zeta: float) -> float:
-    """sum_m C_m B_m(xi, zeta) for one coefficient row C (length 5)."""
-    return C[0] * xi + C[1] * zeta + C[2] * xi * xi + C[3] * zeta * zeta + C[4] * xi * zeta
-
-
-@njit(cache=True, inline="always")
-def test_functions(xi: float, zeta: float, full: bool, psi: np.ndarray) -> None:
+def test_functions(xi: float, zeta: float, nc: int, full: bool, psi: np.ndarray) -> None:
     """Corrected-SPH test functions at the scaled pair vector (xi, zeta), h_s = 1.
 
-    Reduced: psi = (W_x, W_z, W_xx, W_zz, W_xz); full: (W, W_x, W_z, W_xx, W_zz, W_xz).
-    Derivatives are taken with respect to r_j (the sign convention is irrelevant: both sides of
-    the system carry the same psi_k).
+    Reduced: psi = (W_x, W_z, W_xx, W_zz, W_xz)[:nc]; full: W first. Derivatives are taken with
+    respect to r_j (the sign convention is irrelevant: both sides of the system carry the same
+    psi_k). Degree 3 is not written out here (its third kernel derivatives are not in
+    :mod:`engine.numerics.kernel`): nc must be 2 or 5.
     """
     r = math.sqrt(xi * xi + zeta * zeta)
-    f1 = dw_dr_over_r(r, 1.0)
     o = 0
     if full:
         psi[0] = w(r, 1.0)
         o = 1
+    if r == 0.0:
+        f1, hxx, hzz, hxz = hessian_radial(0.0, 0.0, 0.0, 1.0)
+    else:
+        f1, hxx, hzz, hxz = hessian_radial(r, xi / r, zeta / r, 1.0)
     psi[o] = f1 * xi
     psi[o + 1] = f1 * zeta
-    if r == 0.0:
-        psi[o + 2] = f1
-        psi[o + 3] = f1
-        psi[o + 4] = 0.0
-    else:
-        f2 = d2w_dr2(r, 1.0)
-        ex = xi / r
-        ez = zeta / r
-        psi[o + 2] = f2 * ex * ex + f1 * (1.0 - ex * ex)
-        psi[o + 3] = f2 * ez * ez + f1 * (1.0 - ez * ez)
-        psi[o + 4] = (f2 - f1) * ex * ez
+    if nc > 2:
+        psi[o + 2] = hxx
+        psi[o + 3] = hzz
+        psi[o + 4] = hxz
 
 
 @njit(cache=True, inline="always")
-def add_csph_pair(A, b, Vj, xi, zeta, f, i, j, full, psi, B, with_A):
+def add_csph_pair(A, b, Vj, xi, zeta, f, i, j, nc, full, psi, B, with_A):
     """Add neighbour j (scaled pair vector xi, zeta) to a corrected-SPH system (eqs. 17-19).
 
     A[k, m] += V_j psi_k B_m and b[k, q] += V_j psi_k (f_j,q - f_i,q); the full form puts
     psi_0 = W and B_0 = 1 first. ``with_A`` False sums only the right-hand sides.
     """
-    nsys = NCOEF + 1 if full else NCOEF
-    test_functions(xi, zeta, full, psi)
+    nsys = nc + 1 if full else nc
+    test_functions(xi, zeta, nc, full, psi)
     if full:
         B[0] = 1.0
-        basis(xi, zeta, B, 1)
+        basis(xi, zeta, nc, B, 1)
     else:
-        basis(xi, zeta, B, 0)
+        basis(xi, zeta, nc, B, 0)
     for k in range(nsys):
         vp = Vj * psi[k]
         if with_A:
@@ -125,13 +112,13 @@ def add_csph_pair(A, b, Vj, xi, zeta, f, i, j, full, psi, B, with_A):
 
 
 @njit(cache=True, inline="always")
-def mls_row(M, rhs, r, xi, zeta, f, i, j, weight, B):
+def mls_row(M, rhs, r, xi, zeta, f, i, j, nc, weight, B):
     """Row r of the weighted MLS least-squares problem: sqrt(w_j) B(xi, zeta), sqrt(w_j) df."""
     sw = 1.0
     if weight == WEIGHT_KERNEL:
         sw = math.sqrt(w(math.sqrt(xi * xi + zeta * zeta), 1.0))
-    basis(xi, zeta, B, 0)
-    for m in range(NCOEF):
+    basis(xi, zeta, nc, B, 0)
+    for m in range(nc):
         M[r, m] = sw * B[m]
     for q in range(f.shape[1]):
         rhs[r, q] = sw * (f[j, q] - f[i, q])
@@ -196,50 +183,54 @@ def solve_gj(
 
 @njit(cache=True)
 def solve_svd(M: np.ndarray, rhs: np.ndarray, nrows: int, nrhs: int, x: np.ndarray) -> float:
-    """Least-squares solution of M[:nrows, :5] x = rhs[:nrows, :nrhs] by SVD.
+    """Least-squares solution of M[:nrows, :nc] x = rhs[:nrows, :nrhs] by SVD (nc = M's width).
 
-    Writes x[:5, :nrhs]; returns s_min / s_max (0.0 when the matrix is rank deficient).
+    Writes x[:nc, :nrhs]; returns s_min / s_max (0.0 when the matrix is rank deficient).
     """
+    nc = M.shape[1]
     U, s, Vt = np.linalg.svd(M[:nrows, :], full_matrices=False)
     if s[0] == 0.0:
         return 0.0
-    rc = s[NCOEF - 1] / s[0]
+    rc = s[nc - 1] / s[0]
     if rc == 0.0:
         return 0.0
     for q in range(nrhs):
-        for m in range(NCOEF):
+        for m in range(nc):
             x[m, q] = 0.0
-        for k in range(NCOEF):
+        for k in range(nc):
             t = 0.0
             for r in range(nrows):
                 t += U[r, k] * rhs[r, q]
             t /= s[k]
-            for m in range(NCOEF):
+            for m in range(nc):
                 x[m, q] += Vt[k, m] * t
     return rc
 
 
 @njit(cache=True, parallel=True)
-def fit_neighbourhood(x, z, V, f, start, idx, nquery, h, Lx, Lz, method, form, weight, C, rcond):
-    """One polynomial per query particle from all of its listed neighbours.
+def fit_neighbourhood(pts, f, rows, par, C, rcond):
+    """One polynomial per row particle from all of its listed neighbours.
 
     The reconstruction study's fit (paper 3.1): a single stencil, the whole neighbour row, with
-    kernel smoothing length ``h`` (the kernel support 2h should equal the search radius).
+    kernel smoothing length ``par.h`` (the kernel support 2h should equal the search radius).
 
     Parameters
     ----------
-    x, z, V : (n,) positions and volumes; f : (n, ncomp) data.
-    start, idx : CSR neighbour rows of particles 0..nquery-1.
-    method : FIT_CSPH or FIT_MLS; form : FORM_REDUCED/FULL (csph); weight : WEIGHT_* (mls).
-    C : (nquery, ncomp, 5) output coefficients in the scaled basis xi = x / h.
-    rcond : (nquery,) output reciprocal condition number (0 where the fit failed).
+    pts : :class:`~engine.numerics.containers.Points`; f : (n, ncomp) data.
+    rows : :class:`~engine.numerics.containers.Rows` of particles 0..nquery-1.
+    par : :class:`~engine.numerics.containers.FitParams`.
+    C : (nquery, ncomp, nc) written: coefficients in the scaled basis xi = x / h (nc, the basis
+        size, is the degree).
+    rcond : (nquery,) written: reciprocal condition number (0 where the fit failed).
     """
+    nquery = rows.start.shape[0] - 1
     ncomp = f.shape[1]
-    full = form == FORM_FULL
-    nsys = NCOEF + 1 if full else NCOEF
+    nc = C.shape[2]
+    full = par.form == FORM_FULL
+    nsys = nc + 1 if full else nc
     maxrow = 1
     for i in range(nquery):
-        maxrow = max(maxrow, start[i + 1] - start[i])
+        maxrow = max(maxrow, rows.start[i + 1] - rows.start[i])
     # scratch is allocated once per chunk, not per particle, for both methods alike (the
     # timing comparison of paper 3.1 then measures the fits, not the allocator)
     nchunk = min(nquery, 64) if nquery > 0 else 1
@@ -251,44 +242,49 @@ def fit_neighbourhood(x, z, V, f, start, idx, nquery, h, Lx, Lz, method, form, w
         sol = np.empty((nsys, ncomp))
         psi = np.empty(nsys)
         B = np.empty(nsys)
-        M = np.empty((maxrow, NCOEF))
+        M = np.empty((maxrow, nc))
         rhs = np.empty((maxrow, ncomp))
         scratch = (A, b, inv, sol, psi, B, M, rhs)
         for i in range(c * per, min(nquery, (c + 1) * per)):
-            _fit_one(i, x, z, V, f, start, idx, h, Lx, Lz, method, full, weight, C, rcond, scratch)
+            _fit_one(i, pts, f, rows, par, C, rcond, scratch)
 
 
 @njit(cache=True)
-def _fit_one(i, x, z, V, f, start, idx, h, Lx, Lz, method, full, weight, C, rcond, scratch):
+def _fit_one(i, pts, f, rows, par, C, rcond, scratch):
     """Particle i's fit of :func:`fit_neighbourhood` (the chunk's work arrays in ``scratch``)."""
     A, b, inv, sol, psi, B, M, rhs = scratch
     ncomp = f.shape[1]
-    nsys = NCOEF + 1 if full else NCOEF
+    nc = C.shape[2]
+    full = par.form == FORM_FULL
+    nsys = nc + 1 if full else nc
+    h = par.h
+    x, z, V = pts.x, pts.z, pts.V
+    start, idx = rows.start, rows.idx
     A[:] = 0.0
     b[:] = 0.0
     nrow = start[i + 1] - start[i]
-    if nrow < MIN_STENCIL:
+    if nrow < min_stencil(nc):
         rcond[i] = 0.0
         C[i, :, :] = 0.0
         return
-    if method == FIT_CSPH:
+    if par.method == FIT_CSPH:
         for s in range(start[i], start[i + 1]):
             j = idx[s]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-            add_csph_pair(A, b, V[j], dx / h, dz / h, f, i, j, full, psi, B, True)
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.Lx, rows.Lz)
+            add_csph_pair(A, b, V[j], dx / h, dz / h, f, i, j, nc, full, psi, B, True)
         rc = solve_gj(A, b, nsys, ncomp, inv, sol)
         o = 1 if full else 0
         for q in range(ncomp):
-            for m in range(NCOEF):
+            for m in range(nc):
                 C[i, q, m] = sol[o + m, q]
     else:
         for r in range(nrow):
             j = idx[start[i] + r]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-            mls_row(M, rhs, r, dx / h, dz / h, f, i, j, weight, B)
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.Lx, rows.Lz)
+            mls_row(M, rhs, r, dx / h, dz / h, f, i, j, nc, par.weight, B)
         rc = solve_svd(M, rhs, nrow, ncomp, sol)
         for q in range(ncomp):
-            for m in range(NCOEF):
+            for m in range(nc):
                 C[i, q, m] = sol[m, q]
     if rc < RCOND_MIN:
         rc = 0.0

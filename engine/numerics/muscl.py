@@ -1,4 +1,4 @@
-"""MUSCL reconstruction with SPH gradients and slope limiters (SPEC 3.3, after Vila 1999).
+"""MUSCL reconstruction with SPH gradients and slope limiters (docs/spec.md 3.3, after Vila 1999).
 
     grad Q_i = sum_j V_j (Q_j - Q_i) grad_i W_ij                      (standard SPH gradient)
     Q_L = Q_i + phi(grad Q_i . r_ij, Q_j - Q_i) / 2
@@ -30,10 +30,22 @@ def limit(a: float, b: float, kind: int) -> float:
 
 
 @njit(cache=True, parallel=True)
-def sph_gradients(x, z, V, Q, start, idx, ninner, nquery, h, Lx, Lz, grad):
-    """grad[i, q, :] = sum_j V_j (Q_j,q - Q_i,q) grad_i W_ij over the kernel support."""
+def sph_gradients(pts, Q, rows, h, grad):
+    """grad[i, q, :] = sum_j V_j (Q_j,q - Q_i,q) grad_i W_ij over the kernel support.
+
+    ``pts`` (:class:`~engine.numerics.containers.Points`), ``rows``
+    (:class:`~engine.numerics.containers.Rows`); grad (nrow, ncomp, 2) written.
+    """
+    x = pts.x
+    z = pts.z
+    V = pts.V
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
     ncomp = Q.shape[1]
-    for i in prange(nquery):
+    for i in prange(start.shape[0] - 1):
         for q in range(ncomp):
             grad[i, q, 0] = 0.0
             grad[i, q, 1] = 0.0

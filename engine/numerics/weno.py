@@ -34,18 +34,18 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .basis import order
 from .fit import (
     FIT_CSPH,
     FORM_FULL,
-    MIN_STENCIL,
-    NCOEF,
     RCOND_MIN,
     add_csph_pair,
+    min_stencil,
     mls_row,
     solve_gj,
     solve_svd,
 )
-from .kernel import d2w_dr2, dw_dr_over_r
+from .kernel import hessian_radial
 from .neighbours import EDGE2, pair_vector
 
 NSTENCIL = 9
@@ -53,8 +53,6 @@ REUSE_NONE = 0
 REUSE_STORE = 1
 REUSE_READ = 2
 SNAP = 1e-9
-#: degree of each basis function B_1..B_5
-_DEG = (1, 1, 2, 2, 2)
 
 
 @njit(cache=True, inline="always")
@@ -100,19 +98,11 @@ def sectors_py(dx: np.ndarray, dz: np.ndarray) -> np.ndarray:
 def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2, with_A):
     """Add one neighbour to stencil t's reduced corrected-SPH system (unrolled 5x5 + 5x3).
 
-    Same sums as the generic loop over :func:`engine.fit.test_functions` and
-    :func:`engine.fit.basis` (that loop still serves the full form and the tests).
+    Same sums as the generic loop over :func:`engine.numerics.fit.test_functions` and
+    :func:`engine.numerics.basis.basis` (that loop serves the full form, other degrees and the
+    tests).
     """
-    f1 = dw_dr_over_r(q, 1.0)
-    if q == 0.0:
-        hxx = f1
-        hzz = f1
-        hxz = 0.0
-    else:
-        f2 = d2w_dr2(q, 1.0)
-        hxx = f2 * ex * ex + f1 * (1.0 - ex * ex)
-        hzz = f2 * ez * ez + f1 * (1.0 - ez * ez)
-        hxz = (f2 - f1) * ex * ez
+    f1, hxx, hzz, hxz = hessian_radial(q, ex, ez, 1.0)
     p0 = Vj * f1 * xi
     p1 = Vj * f1 * ze
     p2 = Vj * hxx
@@ -170,44 +160,28 @@ def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2, with_A):
 
 
 @njit(cache=True)
-def _weno_one(
-    i,
-    x,
-    z,
-    V,
-    Q,
-    start,
-    idx,
-    ninner,
-    h,
-    Lx,
-    Lz,
-    method,
-    full,
-    weight,
-    lam_c,
-    lam_l,
-    eps,
-    power,
-    scaled,
-    scratch,
-    reuse,
-    Icache,
-    rcache,
-    C_out,
-):
+def _weno_one(i, pts, Q, rows, par, scratch, cache, C_out):
     """WENO coefficients of particle i into C_out[i]; returns 1 if it fell back to constant.
 
-    ``scratch`` is the chunk's tuple of work arrays (see :func:`weno_coefficients`).
+    ``scratch`` is the chunk's tuple of work arrays, ``cache`` the (mode, inverses, rconds)
+    tuple of :func:`weno_coefficients`.
     """
     A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect = scratch
-    nsys = NCOEF + 1 if full else NCOEF
+    reuse, Icache, rcache = cache
+    x, z, V = pts.x, pts.z, pts.V
+    start, idx = rows.start, rows.idx
+    Lx, Lz = rows.Lx, rows.Lz
+    h = par.h
+    method = par.method
+    full = par.form == FORM_FULL
+    nc = C_out.shape[2]
+    nsys = nc + 1 if full else nc
     o = 1 if full else 0
     # offset of C_1 in the solution vector: the full corrected-SPH system solves for C_0 too
     osol = o if method == FIT_CSPH else 0
     ncomp = Q.shape[1]
-    # unrolled accumulation for the default (reduced corrected SPH, three components)
-    fast = method == FIT_CSPH and not full and ncomp == 3
+    # unrolled accumulation for the default (reduced corrected SPH, degree 2, three components)
+    fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     # the matrices are needed unless their stored inverses are used
     build = not (method == FIT_CSPH and reuse == REUSE_READ)
     A[:] = 0.0
@@ -253,12 +227,12 @@ def _weno_one(
             _acc_reduced(A, b, s, V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, dq0, dq1, dq2, build)
             continue
         if central:
-            add_csph_pair(A[0], b[0], V[j], dx / h, dz / h, Q, i, j, full, psi, B, build)
+            add_csph_pair(A[0], b[0], V[j], dx / h, dz / h, Q, i, j, nc, full, psi, B, build)
         hl = 2.0 * h
-        add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, full, psi, B, build)
+        add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, nc, full, psi, B, build)
     for t in range(NSTENCIL):
         ok[t] = False
-        if cnt[t] < MIN_STENCIL:
+        if cnt[t] < min_stencil(nc):
             if reuse == REUSE_STORE:
                 rcache[i, t] = 0.0
             continue
@@ -286,7 +260,7 @@ def _weno_one(
                 if (t == 0 and sr > NSTENCIL) or (t > 0 and (sr == t or sr == t + NSTENCIL)):
                     j = idx[row0 + r]
                     dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-                    mls_row(M, rhs, nr, dx / hs, dz / hs, Q, i, j, weight, B)
+                    mls_row(M, rhs, nr, dx / hs, dz / hs, Q, i, j, nc, par.weight, B)
                     nr += 1
             rc = solve_svd(M, rhs, nr, ncomp, sol)
         if not rc >= RCOND_MIN:
@@ -295,29 +269,32 @@ def _weno_one(
         # to the common basis x / h: a degree-k coefficient in x / hs times (h / hs)^k
         ratio = h / hs
         for q in range(ncomp):
-            for m in range(NCOEF):
-                fac = ratio if m < 2 else ratio * ratio
+            for m in range(nc):
+                fac = ratio ** order(m) if nc != 5 else (ratio if m < 2 else ratio * ratio)
                 Cs[t, q, m] = sol[osol + m, q] * fac
     if not ok[0]:
         C_out[i, :, :] = 0.0
         return 1
+    lam_c = par.lam_c
+    eps = par.eps
+    power = par.power
     for q in range(ncomp):
         for t in range(NSTENCIL):
             if not ok[t]:
                 continue
             s2 = 0.0
-            for m in range(NCOEF):
+            for m in range(nc):
                 c = Cs[t, q, m]
-                if not scaled:
+                if not par.scaled:
                     # physical units: a degree-k coefficient of x / h divided by h^k
-                    c = c / h if m < 2 else c / (h * h)
+                    c = c / h ** order(m)
                 s2 += c * c
             sig[t] = s2
         # ratios to the central weight: stable for any sigma
         tot = 0.0
         for t in range(NSTENCIL):
             if ok[t]:
-                lam = lam_c if t == 0 else lam_l
+                lam = lam_c if t == 0 else par.lam_l
                 ratio = (eps + sig[0]) / (eps + sig[t])
                 if power == 4.0:  # the paper's power: two multiplications instead of pow()
                     ratio *= ratio
@@ -326,7 +303,7 @@ def _weno_one(
                     ratio = ratio**power
                 wts[t] = (lam / lam_c) * ratio
                 tot += wts[t]
-        for m in range(NCOEF):
+        for m in range(nc):
             acc = 0.0
             for t in range(NSTENCIL):
                 if ok[t]:
@@ -336,56 +313,36 @@ def _weno_one(
 
 
 @njit(cache=True, parallel=True)
-def weno_coefficients(
-    x,
-    z,
-    V,
-    Q,
-    start,
-    idx,
-    ninner,
-    nquery,
-    h,
-    Lx,
-    Lz,
-    method,
-    form,
-    weight,
-    lam_c,
-    lam_l,
-    eps,
-    power,
-    scaled,
-    C_out,
-    fallback,
-    nchunk,
-    reuse,
-    Icache,
-    rcache,
-):
-    """WENO polynomial coefficients of particles 0..nquery-1.
+def weno_coefficients(pts, Q, rows, par, cache, C_out, fallback, nchunk):
+    """WENO polynomial coefficients of the row particles 0..nquery-1.
 
     Parameters
     ----------
-    x, z, V : (n,) positions and volumes of all particles; Q : (n, 3) conserved variables.
-    start, idx, ninner : neighbour rows at radius 4h whose first ``ninner`` slots lie within 2h.
-    method, form, weight : fit codes of :mod:`engine.fit`; scaled : sigma in the basis x / h.
-    C_out : (nquery, 3, 5) written, coefficients of eq. (11) in the basis x / h.
+    pts : :class:`~engine.numerics.containers.Points` of all particles; Q : (n, ncomp)
+        conserved variables.
+    rows : :class:`~engine.numerics.containers.Rows` at radius 4h whose first ``ninner`` slots
+        lie within 2h.
+    par : :class:`~engine.numerics.containers.WenoParams`.
+    cache : (mode, Icache, rcache). mode REUSE_NONE; or, for particles that never move
+        (Eulerian transport, fixed volumes), REUSE_STORE to keep each corrected-SPH stencil's
+        inverse matrix and rcond in ``Icache`` (nquery, 9, nsys, nsys) and ``rcache``
+        (nquery, 9), then REUSE_READ to use them: only the right-hand sides are summed (the
+        matrices depend on positions and volumes alone). Ignored for MLS. Pass 1-element
+        arrays with REUSE_NONE.
+    C_out : (nquery, ncomp, nc) written, coefficients of eq. (11) in the basis x / h (nc, the
+        basis size, is the degree).
     fallback : (nquery,) int8 written, 1 where the central stencil failed (constant used).
     nchunk : number of work chunks (each allocates its scratch once per call).
-    reuse : REUSE_NONE; or, for particles that never move (Eulerian transport, fixed volumes),
-        REUSE_STORE to keep each corrected-SPH stencil's inverse matrix and rcond in
-        ``Icache`` (nquery, 9, nsys, nsys) and ``rcache`` (nquery, 9), then REUSE_READ to use
-        them: only the right-hand sides are summed (the matrices depend on positions and
-        volumes alone). Ignored for MLS. Pass 1-element dummies with REUSE_NONE.
     Returns the number of fallbacks.
     """
+    nquery = rows.start.shape[0] - 1
     ncomp = Q.shape[1]
-    full = form == FORM_FULL
-    nsys = NCOEF + 1 if full else NCOEF
+    nc = C_out.shape[2]
+    full = par.form == FORM_FULL
+    nsys = nc + 1 if full else nc
     maxrow = 0
     for i in range(nquery):
-        maxrow = max(maxrow, start[i + 1] - start[i])
+        maxrow = max(maxrow, rows.start[i + 1] - rows.start[i])
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
@@ -396,41 +353,16 @@ def weno_coefficients(
         psi = np.empty(nsys)
         B = np.empty(nsys)
         cnt = np.empty(NSTENCIL, np.int64)
-        Cs = np.zeros((NSTENCIL, ncomp, NCOEF))
+        Cs = np.zeros((NSTENCIL, ncomp, nc))
         ok = np.zeros(NSTENCIL, np.bool_)
         sig = np.empty(NSTENCIL)
         wts = np.empty(NSTENCIL)
-        M = np.empty((max(maxrow, 1), NCOEF))
+        M = np.empty((max(maxrow, 1), nc))
         rhs = np.empty((max(maxrow, 1), ncomp))
         sect = np.empty(max(maxrow, 1), np.int64)
         scratch = (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect)
         for i in range(c * per, min(nquery, (c + 1) * per)):
-            f = _weno_one(
-                i,
-                x,
-                z,
-                V,
-                Q,
-                start,
-                idx,
-                ninner,
-                h,
-                Lx,
-                Lz,
-                method,
-                full,
-                weight,
-                lam_c,
-                lam_l,
-                eps,
-                power,
-                scaled,
-                scratch,
-                reuse,
-                Icache,
-                rcache,
-                C_out,
-            )
+            f = _weno_one(i, pts, Q, rows, par, scratch, cache, C_out)
             fallback[i] = f
             nfail[c] += f
     return nfail.sum()

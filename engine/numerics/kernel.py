@@ -88,22 +88,34 @@ def grad_w(dx: float, dz: float, h: float) -> tuple[float, float]:
 
 
 @njit(cache=True, inline="always")
-def hessian_w(dx: float, dz: float, h: float) -> tuple[float, float, float]:
-    """Hessian (W_xx, W_zz, W_xz) of W(|d|) at d = (dx, dz).
+def hessian_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, float, float, float]:
+    """(W'/r, W_xx, W_zz, W_xz) at distance r along the unit vector (ex, ez).
 
-    W_ab = W'' e_a e_b + (W'/r)(delta_ab - e_a e_b); the Hessian is even in d, so the sign
-    convention of d does not matter.
+    W_ab = W'' e_a e_b + (W'/r)(delta_ab - e_a e_b): the one place this formula is written (the
+    corrected-SPH test functions of :mod:`engine.numerics.fit` and the WENO fast path call it).
+    At r = 0 both terms tend to (aD/h^2)(-3) delta_ab, whatever (ex, ez).
     """
-    r = math.sqrt(dx * dx + dz * dz)
     f1 = dw_dr_over_r(r, h)
     if r == 0.0:
-        # both terms tend to (aD/h^2)(-3) delta_ab
-        return f1, f1, 0.0
+        return f1, f1, f1, 0.0
     f2 = d2w_dr2(r, h)
-    ex = dx / r
-    ez = dz / r
     return (
+        f1,
         f2 * ex * ex + f1 * (1.0 - ex * ex),
         f2 * ez * ez + f1 * (1.0 - ez * ez),
         (f2 - f1) * ex * ez,
     )
+
+
+@njit(cache=True, inline="always")
+def hessian_w(dx: float, dz: float, h: float) -> tuple[float, float, float]:
+    """Hessian (W_xx, W_zz, W_xz) of W(|d|) at d = (dx, dz).
+
+    The Hessian is even in d, so the sign convention of d does not matter.
+    """
+    r = math.sqrt(dx * dx + dz * dz)
+    if r == 0.0:
+        _, hxx, hzz, hxz = hessian_radial(0.0, 0.0, 0.0, h)
+        return hxx, hzz, hxz
+    _, hxx, hzz, hxz = hessian_radial(r, dx / r, dz / r, h)
+    return hxx, hzz, hxz

@@ -1,4 +1,4 @@
-"""Cell-linked-list neighbour search, open or periodic (SPEC 1).
+"""Cell-linked-list neighbour search, open or periodic (docs/spec.md 1).
 
 The result is a compressed-sparse-row list per query particle i (gather form: each row is
 written only by the thread that owns i):
@@ -64,6 +64,16 @@ def pair_vector(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: float
     if Lz > 0.0:
         dz -= Lz * math.floor(dz / Lz + 0.5)
     return dx, dz
+
+
+@njit(cache=True)
+def max_displacement(x, z, xref, zref, Lx, Lz):
+    """max_k |r_k - r_k^ref| with the minimum image in periodic directions."""
+    m = 0.0
+    for k in range(x.shape[0]):
+        dx, dz = pair_vector(xref[k], zref[k], x[k], z[k], Lx, Lz)
+        m = max(m, dx * dx + dz * dz)
+    return math.sqrt(m)
 
 
 @njit(cache=True)

@@ -1,0 +1,126 @@
+"""The generic run of a flow problem: build, step onto each output time, diagnose, collect.
+
+Written once for every time-dependent problem (:class:`engine.problems.base.FlowProblem`): the
+problem gives the set-up, the time scale and the diagnostics; the scheme named by the case's
+options (:mod:`engine.schemes`) and the predictor-corrector (:mod:`engine.integrator`) do the
+rest. The progress callback is called after every step and may stop the run.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .integrator import Integrator
+from .particles import ParticleSet
+from .progress import Progress, ProgressCallback, RunCancelled, RunFailed
+from .result import Result, Snapshot
+from .schemes import BlowUp, Scheme, make_scheme
+
+if TYPE_CHECKING:
+    from .problems.base import FlowProblem, FlowView
+
+
+def build_scheme(problem: FlowProblem, case: Any) -> Scheme:
+    """The case's scheme on the problem's particles at t = 0."""
+    return make_scheme(problem.build(case), case.scheme_options())
+
+
+def view(scheme: Scheme, t: float, t_hat: float, step: int) -> FlowView:
+    """Copies of the particles and their primitive state at time t (boundary placed at t)."""
+    from .problems.base import FlowView
+
+    scheme.sync(t)
+    p = scheme.particles
+    rho, vx, vz = (np.array(a, dtype=np.float64) for a in scheme.primitive())
+    ps = ParticleSet(p.x.copy(), p.z.copy(), p.V.copy(), p.nf, p.h, p.box)
+    return FlowView(t, t_hat, step, ps, rho, vx, vz, scheme.totals(), scheme.name)
+
+
+def run_flow(problem: FlowProblem, case: Any, progress: ProgressCallback | None = None) -> Result:
+    """Run one flow case to each of its output times; see :func:`engine.run`."""
+    wall0 = time.perf_counter()
+    scheme = build_scheme(problem, case)
+    integ = Integrator(scheme)
+    tscale = problem.time_scale(case)
+    outs = [t * tscale for t in case.outputs]
+    t_end = outs[-1]
+    setup_s = time.perf_counter() - wall0
+    snaps: list[Snapshot] = []
+    rows: list[dict] = []
+    diag_s = 0.0
+    key = problem.resolution_key
+
+    def on_step() -> None:
+        if progress is None:
+            return
+        th = integ.t / tscale
+        frac = integ.t / t_end if t_end > 0 else 1.0
+        stop = progress(
+            Progress(
+                step=integ.step_count,
+                time=integ.t,
+                t_hat=th,
+                fraction=min(1.0, frac),
+                message=f"step {integ.step_count}, t_hat = {th:.4f}",
+            )
+        )
+        if stop:
+            raise RunCancelled(f"stopped at step {integ.step_count}, t_hat = {th:.4f}")
+
+    loop0 = time.perf_counter()
+    for t_hat, t_out in zip(case.outputs, outs, strict=True):
+        try:
+            integ.advance_to(t_out, on_step)
+        except BlowUp as e:
+            raise RunFailed(f"{case.name}: {e} (t_hat = {integ.t / tscale:.4f})") from None
+        d0 = time.perf_counter()
+        v = view(scheme, integ.t, t_hat, integ.step_count)
+        extra, obs = problem.diagnostics(case, v)
+        obs = {**obs, **v.totals, "fallbacks": int(scheme.fallbacks)}
+        kind = np.zeros(v.particles.n, np.int8)
+        kind[v.nf :] = 1
+        fields = {
+            "x": v.x,
+            "z": v.z,
+            "V": v.V,
+            "rho": v.rho,
+            "vx": v.vx,
+            "vz": v.vz,
+            "kind": kind,
+            **extra,
+        }
+        diag_s += time.perf_counter() - d0
+        snaps.append(
+            Snapshot(step=integ.step_count, time=integ.t, t_hat=t_hat, fields=fields, observables=obs)
+        )
+        rows.append(
+            {
+                key: getattr(case, key),
+                "dx": case.dx,
+                "t_hat": t_hat,
+                "step": integ.step_count,
+                **obs,
+            }
+        )
+    loop_s = time.perf_counter() - loop0 - diag_s
+    steps = max(integ.step_count, 1)
+    timings = {
+        "setup": setup_s,
+        "loop": loop_s,
+        "diagnostics": diag_s,
+        "per_step": loop_s / steps,
+        **scheme.timing_dict(),
+        "total": time.perf_counter() - wall0,
+    }
+    summary = {
+        "particles_fluid": scheme.nf,
+        "particles_boundary": scheme.particles.n - scheme.nf,
+        "steps": integ.step_count,
+        "neighbours_mean": scheme.lists.mean_neighbours,
+        "rebuilds": scheme.lists.version,
+        **rows[-1],
+    }
+    return Result(case=case, summary=summary, table=rows, snapshots=snaps, timings=timings)

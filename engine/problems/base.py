@@ -1,0 +1,186 @@
+"""The problem protocol: what one module under ``engine/problems/`` declares.
+
+A problem is an instance of a :class:`Problem` subclass, exported by its module as ``PROBLEM``
+(the registry, :mod:`engine.problems`, finds it by that name). It declares
+
+* ``name``, ``title`` and its case model ``Case`` (a :class:`~engine.spec.ProblemCase` with
+  ``problem: Literal[name]``; flow problems' cases are :class:`~engine.spec.FlowCase` s);
+* ``resolution_key`` (the integer key a convergence study sweeps), ``primary_error`` and
+  ``norms`` (norm name -> observable key: what a study's orders are computed from);
+* ``describe(case)`` -> :class:`Description`: box, dimension, fields and observables it writes,
+  plots - everything writers and plots need;
+* ``size(case)`` -> particles and time steps (budgets, progress weights);
+* ``exact(case, x, z, t)`` -> fields of the exact or reference solution at points, where one
+  exists (plots overlay it);
+* ``run(case, progress)`` -> :class:`~engine.result.Result`.
+
+A time-dependent problem subclasses :class:`FlowProblem` and gives, instead of ``run``,
+
+* ``build(case)`` -> :class:`~engine.setup.Setup`: particles, fluid and boundary at t = 0;
+* ``time_scale(case)`` -> seconds per unit of its output times;
+* ``diagnostics(case, view)`` -> (extra fields, observables) at an output time, from a
+  :class:`FlowView` of the particles;
+
+and the generic driver (:func:`engine.driver.run_flow`) builds the scheme the case names, steps
+it with the integrator onto each output time and collects the result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from ..particles import Box, ParticleSet, support_rows
+from ..progress import ProgressCallback
+from ..result import Result
+from ..setup import Setup
+
+
+@dataclass(frozen=True)
+class PlotSpec:
+    """One figure of a single run, drawn by the generic plots from snapshot fields.
+
+    kind: ``map`` (fluid particles coloured by ``field``), ``line`` (``field`` along
+    ``axis`` = 0 of the other coordinate, within half a spacing, with the exact solution if the
+    problem has one) or ``radial`` (``field`` of every fluid particle against its distance
+    from the origin, with the exact solution).
+    """
+
+    stem: str
+    kind: Literal["map", "line", "radial"]
+    field: str
+    label: str
+    cmap: str = "viridis"
+    symmetric: bool = False
+    scale: float = 1.0
+    axis: Literal["x", "z"] = "x"
+
+
+@dataclass(frozen=True)
+class Description:
+    """What a problem says about one case; writers and plots read nothing else.
+
+    box: the periodic lengths (and origin) of the domain; ``extent`` the lower and upper
+    corners (x0, z0, x1, z1) of the region the particles fill. ``length_scale`` and
+    ``length_label`` non-dimensionalise coordinates in plots (x / r0 -> x_hat); ``time_label``
+    names the output time unit. ``fields`` and ``observables`` map names to descriptions;
+    ``convergence_axis`` is ``resolution`` (plot errors against the resolution key) or ``dx``.
+    """
+
+    problem: str
+    title: str
+    box: Box
+    extent: tuple[float, float, float, float]
+    fields: dict[str, str]
+    observables: dict[str, str]
+    plots: tuple[PlotSpec, ...] = ()
+    dimension: int = 2
+    length_scale: float = 1.0
+    length_label: str = "x"
+    time_label: str = "t"
+    convergence_axis: Literal["resolution", "dx"] = "resolution"
+    resolution_label: str = "resolution"
+    error_label: str = "error"
+    has_exact: bool = False
+    summary_keys: tuple[str, ...] = field(default_factory=tuple)
+
+
+#: fields every flow problem writes (all particles, fluid first; ``kind`` 0 fluid, 1 boundary)
+BASE_FIELDS = {
+    "x": "x coordinate",
+    "z": "z coordinate",
+    "V": "particle volume",
+    "rho": "density",
+    "vx": "x velocity",
+    "vz": "z velocity",
+    "kind": "0 fluid, 1 boundary",
+}
+
+
+class Problem:
+    """Base of every problem; see the module docstring."""
+
+    name: ClassVar[str]
+    title: ClassVar[str]
+    Case: ClassVar[type]
+    resolution_key: ClassVar[str] = "resolution"
+    primary_error: ClassVar[str]
+    norms: ClassVar[dict[str, str]] = {}
+
+    def describe(self, case: Any) -> Description:
+        raise NotImplementedError
+
+    def size(self, case: Any) -> dict[str, int]:
+        raise NotImplementedError
+
+    def exact(self, case: Any, x: np.ndarray, z: np.ndarray, t: float) -> dict[str, np.ndarray]:
+        """Fields of the exact solution at (x, z) and time t (in seconds); {} if none."""
+        return {}
+
+    def run(self, case: Any, progress: ProgressCallback | None = None) -> Result:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<problem {self.name!r}>"
+
+
+@dataclass
+class FlowView:
+    """The particles at an output time, as a flow problem's diagnostics see them (copies)."""
+
+    t: float
+    t_hat: float
+    step: int
+    particles: ParticleSet
+    rho: np.ndarray
+    vx: np.ndarray
+    vz: np.ndarray
+    totals: dict[str, float]
+    scheme: str
+
+    @property
+    def nf(self) -> int:
+        return self.particles.nf
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.particles.x
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.particles.z
+
+    @property
+    def V(self) -> np.ndarray:
+        return self.particles.V
+
+    def grad_c(self) -> np.ndarray:
+        """|grad C_i| of the fluid particles (eq. 24 without r0), on fresh neighbour rows."""
+        from ..numerics.operators import grad_partition
+
+        p = self.particles
+        return grad_partition(p.points(), support_rows(p), p.h)
+
+
+class FlowProblem(Problem):
+    """A time-dependent problem run by the generic driver; see the module docstring."""
+
+    def build(self, case: Any) -> Setup:
+        raise NotImplementedError
+
+    def time_scale(self, case: Any) -> float:
+        """Seconds per unit of the case's output times."""
+        return 1.0
+
+    def diagnostics(
+        self, case: Any, view: FlowView
+    ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+        """Extra fields (all particles) and observables at an output time."""
+        return {}, {}
+
+    def run(self, case: Any, progress: ProgressCallback | None = None) -> Result:
+        from ..driver import run_flow
+
+        return run_flow(self, case, progress)

@@ -1,0 +1,170 @@
+"""The interface every scheme offers the integrator, and the machinery they share.
+
+A scheme owns its state on a :class:`~engine.particles.ParticleSet` (fluid particles first,
+boundary particles after) and offers the time integrator (:mod:`engine.integrator`)
+
+* ``conserved()`` - the arrays U the integrator advances (their first nf entries);
+* ``rates(t)`` - D(U) at time t (it places the boundary, refreshes the neighbour rows and
+  calls the scheme's own ``compute_rates``);
+* ``transport()`` - the transport velocity v0 with which positions move, dr/dt = v0;
+* ``dt_cfl()`` - the scheme's time-step limit from the latest rates (docs/spec.md 6);
+* ``correct(U0, D, dt)`` - the corrector's update (default U = U0 + dt D) and ``refresh()``,
+  which recomputes derived quantities afterwards;
+* ``bad()`` - whether the fluid state is non-finite or exploding.
+
+For diagnostics a scheme gives ``primitive()`` (rho, vx, vz of every particle) and ``totals()``
+(mass and momentum of the fluid).
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, ClassVar
+
+import numba
+import numpy as np
+
+from ..particles import NeighbourLists, ParticleSet
+
+if TYPE_CHECKING:
+    from ..boundary import Boundary
+    from ..numerics.containers import Rows
+    from ..setup import Setup
+    from .options import SchemeOptions
+
+
+class BlowUp(RuntimeError):
+    """Non-finite or exploding state; the message names the step and time."""
+
+
+@dataclass
+class Timings:
+    """Wall time per phase of the stages, in seconds."""
+
+    reconstruction: float = 0.0
+    rates: float = 0.0
+    update: float = 0.0
+    boundary: float = 0.0
+    stages: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class Scheme(ABC):
+    """Shared state and the template of a stage; see the module docstring."""
+
+    name: ClassVar[str]
+
+    def __init__(self, setup: Setup, options: SchemeOptions):
+        self.options = options
+        self.fluid = setup.fluid
+        self.boundary: Boundary = setup.boundary
+        self.particles = ParticleSet(
+            setup.x, setup.z, setup.V, setup.nf, setup.h, setup.boundary.box
+        )
+        n, nf = self.particles.n, self.particles.nf
+        if n - nf != self.boundary.count:
+            raise ValueError(
+                f"{n - nf} particles beyond the fluid but the boundary has {self.boundary.count}"
+            )
+        self.lists = NeighbourLists(self.particles, self.radius_factor, self.moving)
+        self.timings = Timings()
+        self.fallbacks = 0
+        self.nchunk = max(1, 8 * numba.get_num_threads())
+        self._synced: float | None = None
+
+    # ---- what a scheme declares ---------------------------------------------------------
+    @property
+    def moving(self) -> bool:
+        """Whether the particles move (neighbour rows then carry a Verlet skin)."""
+        return self.options.moving
+
+    @property
+    def radius_factor(self) -> float:
+        """Neighbour radius in units of h."""
+        return 2.0
+
+    @property
+    def nf(self) -> int:
+        return self.particles.nf
+
+    @property
+    def h(self) -> float:
+        return self.particles.h
+
+    @abstractmethod
+    def conserved(self) -> list[np.ndarray]: ...
+
+    @abstractmethod
+    def transport(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    @abstractmethod
+    def set_boundary(self, t: float) -> None:
+        """Copy the boundary's state at time t into the scheme's arrays of particles nf..n-1."""
+
+    @abstractmethod
+    def compute_rates(self, t: float, rows: Rows) -> None:
+        """D(U) at time t into the arrays returned by :meth:`rates`."""
+
+    @abstractmethod
+    def dt_cfl(self) -> float: ...
+
+    @abstractmethod
+    def refresh(self) -> None: ...
+
+    @abstractmethod
+    def bad(self) -> bool: ...
+
+    @abstractmethod
+    def primitive(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    @abstractmethod
+    def totals(self) -> dict[str, float]: ...
+
+    # ---- shared -------------------------------------------------------------------------
+    D: list[np.ndarray]
+
+    def sync(self, t: float) -> None:
+        """Boundary particles' positions and states at time t (before rates or diagnostics)."""
+        b = self.boundary
+        if b.count == 0:
+            return
+        t0 = time.perf_counter()
+        p = self.particles
+        f = p.nf
+        if b.moving or self._synced is None:
+            x, z = b.positions(t)
+            p.x[f:] = x
+            p.z[f:] = z
+        self.set_boundary(t)
+        self._synced = t
+        self.timings.boundary += time.perf_counter() - t0
+
+    def rates(self, t: float) -> list[np.ndarray]:
+        """D(U) at time t: boundary placed, neighbour rows refreshed, then the scheme's rates."""
+        self.sync(t)
+        rows = self.lists.rows()
+        self.compute_rates(t, rows)
+        self.timings.stages += 1
+        return self.D
+
+    def correct(self, U0: list[np.ndarray], D: list[np.ndarray], dt: float) -> None:
+        """The corrector U^{n+1} = U^n + dt D(U^{n+1/2}) (a scheme may differ, e.g. SPH's rho)."""
+        from ..integrator import axpy
+
+        f = self.nf
+        for u, u0, d in zip(self.conserved(), U0, D, strict=True):
+            axpy(u, u0, d, dt, f)
+
+    def timing_dict(self) -> dict[str, float]:
+        tm = self.timings
+        d = {
+            "neighbours": self.lists.seconds,
+            "reconstruction": tm.reconstruction,
+            "rates": tm.rates,
+            "update": tm.update,
+            "boundary": tm.boundary,
+        }
+        d.update(tm.extra)
+        return d

@@ -1,0 +1,72 @@
+"""The scheme options: one model, one set of defaults, shared by every flow problem's case.
+
+A flow problem's case model inherits these keys (:class:`engine.spec.FlowCase`), so a case file
+stays flat (``scheme = "rsph"``, ``reconstruction = "weno"`` next to ``resolution``), and the
+schemes read them from :meth:`SchemeOptions.scheme_options` - nowhere else are they declared.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+RECONSTRUCTIONS = {"constant": "constant", "muscl": "MUSCL", "weno": "WENO"}
+
+
+class SchemeOptions(BaseModel):
+    """Discretisation choices (docs/spec.md 3, 6): which scheme, how it reconstructs, its knobs."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+    scheme: Literal["sph", "rsph"] = Field(
+        "rsph", description="standard SPH with artificial viscosity, or ALE Riemann SPH"
+    )
+    reconstruction: Literal["constant", "muscl", "weno"] = Field(
+        "weno", description="RSPH reconstruction of the Riemann states"
+    )
+    limiter: Literal["minmod", "vanleer"] = Field("minmod", description="MUSCL slope limiter")
+    fit: Literal["csph", "mls"] = Field("csph", description="WENO polynomial coefficients")
+    csph_form: Literal["reduced", "full"] = Field(
+        "reduced",
+        description="corrected SPH system; 'full' is unreliable inside WENO (docs/design.md)",
+    )
+    mls_weight: Literal["kernel", "uniform"] = Field(
+        "kernel", description="MLS weight: w = W(r, h_s) or w = 1"
+    )
+    transport: Literal["lagrangian", "eulerian", "shifting"] = Field(
+        "lagrangian",
+        description="transport velocity (RSPH): v0 = v, v0 = 0, or v0 = v - A h |v| grad C "
+        "(ALE shifting, beyond the paper: docs/spec.md 5)",
+    )
+    shift_coefficient: float = Field(
+        2.0, ge=0.0, le=1000.0, description="A of the shifting velocity -A h |v| grad C"
+    )
+    alpha: float = Field(0.05, ge=0.0, le=10.0, description="artificial viscosity (SPH)")
+    tensile: bool = Field(True, description="Monaghan's tensile correction (SPH)")
+    cfl: float = Field(0.2, gt=0.0, le=1.0, description="CFL number")
+    riemann_speed: Literal["c0", "max"] = Field(
+        "c0", description="Rusanov speed: c0, or max over L, R of |(v - v0) . n| + c0"
+    )
+    sigma: Literal["scaled", "unscaled"] = Field(
+        "scaled", description="WENO smoothness indicator in the common scaled basis or in x"
+    )
+    weno_lambda: float = Field(1e5, gt=0.0, le=1e12, description="central stencil weight")
+    weno_eps: float = Field(1e-14, gt=0.0, le=1.0, description="epsilon of eq. (14)")
+    weno_power: float = Field(4.0, gt=0.0, le=16.0, description="power of eq. (14)")
+
+    def scheme_options(self) -> SchemeOptions:
+        """These options alone (a flow case is a SchemeOptions plus its problem's keys)."""
+        return SchemeOptions(**{k: getattr(self, k) for k in SchemeOptions.model_fields})
+
+    @property
+    def moving(self) -> bool:
+        """Whether particles move: standard SPH always, RSPH unless Eulerian."""
+        return self.scheme == "sph" or self.transport != "eulerian"
+
+    def label(self) -> str:
+        """A short human label: 'standard SPH (alpha = 0.05)', 'RSPH WENO, Eulerian', ..."""
+        if self.scheme == "sph":
+            return f"standard SPH (alpha = {self.alpha:g})"
+        tr = "" if self.transport == "lagrangian" else f", {self.transport.capitalize()}"
+        return f"RSPH {RECONSTRUCTIONS[self.reconstruction]}{tr}"

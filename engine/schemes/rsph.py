@@ -1,0 +1,456 @@
+"""ALE Riemann SPH (paper eqs. 5, 6, 10; docs/spec.md 3.2): its rates and its scheme.
+
+State per particle: position r, volume V, mass m = V rho, momentum P = V rho v.
+
+    dV_i/dt = V_i sum_j V_j (v0_j - v0_i) . grad_i W_ij                    (6)
+    dm_i/dt = -V_i sum_j V_j 2 F^rho_ij  . grad_i W_ij                      (5)
+    dP_i/dt = -V_i sum_j V_j 2 F^rhov_ij . grad_i W_ij                      (5)
+    dr_i/dt = v0_i
+
+F_ij is the Rusanov flux (10) with left state from particle i's reconstruction and right state
+from particle j's, both at the pair midpoint (:mod:`engine.numerics.riemann`). Reconstructions:
+constant, MUSCL (:mod:`engine.numerics.muscl`) or WENO (:mod:`engine.numerics.weno`).
+Transport: Lagrangian v0 = v, Eulerian v0 = 0, or ALE shifting v0 = v - A h |v| grad C.
+
+Fluid particles 0..nf-1 own a neighbour row; boundary particles j >= nf appear as neighbours.
+A boundary particle has no reconstruction of its own: with MUSCL or WENO its Q_R is the state
+the boundary gives at the pair midpoint (:class:`~engine.numerics.containers.Faces`), with the
+constant reconstruction its own state. Each ``prange`` iteration writes only its own particle's
+rates, so 1 and 2 threads give identical results.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, prange
+
+from ..numerics.basis import evaluate, ncoef
+from ..numerics.containers import Faces, RSPHParams, WenoParams, no_faces
+from ..numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES
+from ..numerics.kernel import dw_dr_over_r
+from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
+from ..numerics.neighbours import EDGE2, pair_vector
+from ..numerics.operators import grad_partition_vec
+from ..numerics.riemann import SPEED_CODES, rusanov_dot
+from ..numerics.weno import REUSE_NONE, REUSE_READ, REUSE_STORE, weno_coefficients
+from .base import BlowUp, Scheme
+
+RECON_CONSTANT = 0
+RECON_MUSCL = 1
+RECON_WENO = 2
+RECON_CODES = {"constant": RECON_CONSTANT, "muscl": RECON_MUSCL, "weno": RECON_WENO}
+
+#: Q (n, 3) conserved variables (rho, rho u, rho w); v0x, v0z (n,) transport velocity
+RSPHState = namedtuple("RSPHState", "Q v0x v0z")
+#: C (nrow, 3, nc) WENO coefficients in the basis x / h; grad (nrow, 3, 2) MUSCL gradients
+Recon = namedtuple("Recon", "C grad")
+#: dV, dm, dPx, dPz (nrow,) written
+RSPHRates = namedtuple("RSPHRates", "dV dm dPx dPz")
+
+
+@njit(cache=True, parallel=True)
+def rsph_rates(pts, state, rows, recon, faces, par, out):
+    """ALE Riemann-SPH rates, eqs. (5) and (6), with the Rusanov flux (10).
+
+    Q_L is particle i's reconstruction at the pair midpoint, Q_R particle j's: constant (Q_i,
+    Q_j), MUSCL (``recon.grad``, ``par.limiter``) or WENO (``recon.C`` in the basis x / h).
+    A boundary particle j (j >= nrow) has no reconstruction: with face states given
+    (``faces.start`` of length nrow + 1) Q_R is its face's state, else its own Q_j.
+
+    Parameters
+    ----------
+    pts : :class:`~engine.numerics.containers.Points` of all particles.
+    state : :class:`RSPHState`; rows : :class:`~engine.numerics.containers.Rows` of the fluid,
+        whose first ninner slots (|r_ij| <= 2h plus the skin) enter; recon : :class:`Recon`;
+        faces : :class:`~engine.numerics.containers.Faces`; par :
+        :class:`~engine.numerics.containers.RSPHParams`.
+    out : :class:`RSPHRates`, written.
+    """
+    x = pts.x
+    z = pts.z
+    V = pts.V
+    Q = state.Q
+    v0x = state.v0x
+    v0z = state.v0z
+    C = recon.C
+    grad = recon.grad
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    h = par.h
+    c0 = par.c0
+    rho0 = par.rho0
+    speed = par.speed
+    recon_code = par.recon
+    limiter = par.limiter
+    fstart = faces.start
+    Qf = faces.Q
+    dV = out.dV
+    dm = out.dm
+    dPx = out.dPx
+    dPz = out.dPz
+    nrow = start.shape[0] - 1
+    use_faces = fstart.shape[0] == nrow + 1
+    supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
+    for i in prange(nrow):
+        aV = 0.0
+        am = 0.0
+        ax = 0.0
+        az = 0.0
+        xi_ = x[i]
+        zi_ = z[i]
+        kf = fstart[i] if use_faces else 0
+        for s in range(start[i], start[i] + ninner[i]):
+            j = idx[s]
+            face = -1
+            if use_faces and j >= nrow:
+                # faces are numbered in slot order over the inner part: count every one
+                face = kf
+                kf += 1
+            dx, dz = pair_vector(xi_, zi_, x[j], z[j], Lx, Lz)
+            d2 = dx * dx + dz * dz
+            if d2 > supp2 or d2 == 0.0:
+                continue  # outside the kernel support (Verlet skin) or coincident
+            r = math.sqrt(d2)
+            f1 = dw_dr_over_r(r, h)
+            gx = -f1 * dx  # grad_i W_ij = W'/r (r_i - r_j)
+            gz = -f1 * dz
+            nx = dx / r
+            nz = dz / r
+            if recon_code == RECON_CONSTANT:
+                rl, mxl, mzl = Q[i, 0], Q[i, 1], Q[i, 2]
+                rr, mxr, mzr = Q[j, 0], Q[j, 1], Q[j, 2]
+            elif recon_code == RECON_MUSCL:
+                q0 = Q[j, 0] - Q[i, 0]
+                q1 = Q[j, 1] - Q[i, 1]
+                q2 = Q[j, 2] - Q[i, 2]
+                rl = Q[i, 0] + 0.5 * limit(grad[i, 0, 0] * dx + grad[i, 0, 1] * dz, q0, limiter)
+                mxl = Q[i, 1] + 0.5 * limit(grad[i, 1, 0] * dx + grad[i, 1, 1] * dz, q1, limiter)
+                mzl = Q[i, 2] + 0.5 * limit(grad[i, 2, 0] * dx + grad[i, 2, 1] * dz, q2, limiter)
+                if face >= 0:
+                    rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
+                else:
+                    rr = Q[j, 0] - 0.5 * limit(grad[j, 0, 0] * dx + grad[j, 0, 1] * dz, q0, limiter)
+                    mxr = Q[j, 1] - 0.5 * limit(
+                        grad[j, 1, 0] * dx + grad[j, 1, 1] * dz, q1, limiter
+                    )
+                    mzr = Q[j, 2] - 0.5 * limit(
+                        grad[j, 2, 0] * dx + grad[j, 2, 1] * dz, q2, limiter
+                    )
+            else:
+                hx = 0.5 * dx / h
+                hz = 0.5 * dz / h
+                rl = Q[i, 0] + evaluate(C[i, 0], hx, hz)
+                mxl = Q[i, 1] + evaluate(C[i, 1], hx, hz)
+                mzl = Q[i, 2] + evaluate(C[i, 2], hx, hz)
+                if face >= 0:
+                    rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
+                else:
+                    rr = Q[j, 0] + evaluate(C[j, 0], -hx, -hz)
+                    mxr = Q[j, 1] + evaluate(C[j, 1], -hx, -hz)
+                    mzr = Q[j, 2] + evaluate(C[j, 2], -hx, -hz)
+            vbx = 0.5 * (v0x[i] + v0x[j])
+            vbz = 0.5 * (v0z[i] + v0z[j])
+            fr, fx, fz = rusanov_dot(
+                rl, mxl, mzl, rr, mxr, mzr, vbx, vbz, gx, gz, nx, nz, c0, rho0, speed
+            )
+            Vj = V[j]
+            am += Vj * fr
+            ax += Vj * fx
+            az += Vj * fz
+            aV += Vj * ((v0x[j] - v0x[i]) * gx + (v0z[j] - v0z[i]) * gz)
+        dV[i] = V[i] * aV
+        dm[i] = -2.0 * V[i] * am
+        dPx[i] = -2.0 * V[i] * ax
+        dPz[i] = -2.0 * V[i] * az
+
+
+@njit(cache=True)
+def face_offsets(rows):
+    """Start of each row's faces: one per inner slot whose neighbour is a boundary particle."""
+    nrow = rows.start.shape[0] - 1
+    start = np.zeros(nrow + 1, np.int64)
+    for i in range(nrow):
+        c = 0
+        for s in range(rows.start[i], rows.start[i] + rows.ninner[i]):
+            if rows.idx[s] >= nrow:
+                c += 1
+        start[i + 1] = start[i] + c
+    return start
+
+
+@njit(cache=True, parallel=True)
+def face_midpoints(pts, rows, fstart, xm, zm):
+    """Pair midpoints r_i + (r_j - r_i) / 2 of the faces, numbered as by :func:`face_offsets`."""
+    x = pts.x
+    z = pts.z
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    nrow = start.shape[0] - 1
+    for i in prange(nrow):
+        k = fstart[i]
+        for s in range(start[i], start[i] + ninner[i]):
+            j = idx[s]
+            if j >= nrow:
+                dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+                xm[k] = x[i] + 0.5 * dx
+                zm[k] = z[i] + 0.5 * dz
+                k += 1
+
+
+@njit(cache=True)
+def rsph_limits(m, Px, Pz, dm, dPx, dPz, f):
+    """max |a| with a = (dP/dt - v dm/dt) / m, and max |v|, over the fluid."""
+    a2 = 0.0
+    v2 = 0.0
+    for k in range(f):
+        vx = Px[k] / m[k]
+        vz = Pz[k] / m[k]
+        ax = (dPx[k] - vx * dm[k]) / m[k]
+        az = (dPz[k] - vz * dm[k]) / m[k]
+        a2 = max(a2, ax * ax + az * az)
+        v2 = max(v2, vx * vx + vz * vz)
+    return math.sqrt(a2), math.sqrt(v2)
+
+
+@njit(cache=True)
+def rsph_bad(m, V, Px, Pz, x, z, f, vlim):
+    """True for a non-finite state, rho <= 0, V <= 0 or |v| > vlim anywhere in the fluid."""
+    for k in range(f):
+        rho = m[k] / V[k]
+        if not (
+            math.isfinite(rho)
+            and math.isfinite(Px[k])
+            and math.isfinite(Pz[k])
+            and math.isfinite(x[k])
+            and math.isfinite(z[k])
+        ):
+            return True
+        if V[k] <= 0.0 or rho <= 0.0:
+            return True
+        if (Px[k] * Px[k] + Pz[k] * Pz[k]) > vlim * vlim * m[k] * m[k]:
+            return True
+    return False
+
+
+class RSPH(Scheme):
+    """ALE Riemann SPH with constant, MUSCL or WENO reconstruction; see the module docstring."""
+
+    name = "rsph"
+
+    def __init__(self, setup, options):
+        super().__init__(setup, options)
+        o = options
+        p = self.particles
+        n = p.n
+        f = p.nf
+        rho = np.asarray(setup.rho, dtype=np.float64)
+        self.m = rho * p.V
+        self.Px = self.m * np.asarray(setup.vx, dtype=np.float64)
+        self.Pz = self.m * np.asarray(setup.vz, dtype=np.float64)
+        self.Q = np.empty((n, 3))
+        self.v0x = np.zeros(n)
+        self.v0z = np.zeros(n)
+        self.nc = ncoef(2)
+        self.C = np.zeros((f, 3, self.nc))
+        self.grad = np.zeros((f, 3, 2))
+        self.fallback = np.zeros(f, np.int8)
+        self.D = [np.zeros(f) for _ in range(4)]  # dV, dm, dPx, dPz
+        self._out = RSPHRates(*self.D)
+        self._recon = RECON_CODES[o.reconstruction]
+        self.par = RSPHParams(
+            p.h,
+            self.fluid.c0,
+            self.fluid.rho0,
+            self._recon,
+            LIMITER_CODES[o.limiter],
+            SPEED_CODES[o.riemann_speed],
+        )
+        self.weno = WenoParams(
+            p.h,
+            FIT_CODES[o.fit],
+            FORM_CODES[o.csph_form],
+            WEIGHT_CODES[o.mls_weight],
+            o.weno_lambda,
+            1.0,
+            o.weno_eps,
+            o.weno_power,
+            o.sigma == "scaled",
+        )
+        self._lagrangian = o.transport in ("lagrangian", "shifting")
+        self._shifting = o.transport == "shifting"
+        self.shift_x = np.zeros(f)
+        self.shift_z = np.zeros(f)
+        self._stored = False
+        self._cache = (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
+        # boundary particles without a reconstruction take their Q_R from face states
+        self._needs_faces = self.boundary.count > 0 and self._recon != RECON_CONSTANT
+        if self._needs_faces and not self.boundary.has_faces:
+            raise ValueError(
+                f"{o.reconstruction} needs face states of the boundary particles, which "
+                f"{type(self.boundary).__name__} does not give"
+            )
+        self.faces: Faces = no_faces()
+        self._faces_version = -1
+        self.refresh()
+
+    @property
+    def radius_factor(self) -> float:
+        """4h for WENO's lateral stencils, else the kernel support."""
+        return 4.0 if self.options.reconstruction == "weno" else 2.0
+
+    def conserved(self):
+        return [self.particles.V, self.m, self.Px, self.Pz]
+
+    def transport(self):
+        return self.v0x, self.v0z
+
+    def set_boundary(self, t):
+        p = self.particles
+        f = p.nf
+        bs = self.boundary.state(t, p.x[f:], p.z[f:])
+        p.V[f:] = bs.V
+        self.m[f:] = bs.rho * bs.V
+        self.Px[f:] = self.m[f:] * bs.vx
+        self.Pz[f:] = self.m[f:] * bs.vz
+        self.Q[f:, 0] = bs.rho
+        self.Q[f:, 1] = bs.rho * bs.vx
+        self.Q[f:, 2] = bs.rho * bs.vz
+        self.v0x[f:] = bs.v0x
+        self.v0z[f:] = bs.v0z
+
+    def refresh(self):
+        """Q and v0 of the fluid particles from (V, m, P)."""
+        f = self.nf
+        V = self.particles.V
+        np.divide(self.m[:f], V[:f], out=self.Q[:f, 0])
+        np.divide(self.Px[:f], V[:f], out=self.Q[:f, 1])
+        np.divide(self.Pz[:f], V[:f], out=self.Q[:f, 2])
+        if self._lagrangian:
+            np.divide(self.Px[:f], self.m[:f], out=self.v0x[:f])
+            np.divide(self.Pz[:f], self.m[:f], out=self.v0z[:f])
+            if self._shifting:
+                # v0 = v + dv_shift; the shift is the one of the latest stage (docs/spec.md 6:
+                # at the corrector v0^{n+1} is implicit and takes the value at n + 1/2)
+                self.v0x[:f] += self.shift_x
+                self.v0z[:f] += self.shift_z
+        else:
+            self.v0x[:f] = 0.0
+            self.v0z[:f] = 0.0
+
+    def _weno_cache(self):
+        """Keep the WENO matrices' inverses when no particle ever moves (Eulerian transport).
+
+        Positions and volumes are then fixed (dV/dt = 0 exactly with v0 = 0 everywhere), so
+        the corrected-SPH matrices of every stencil are constant; 9 x 25 numbers a particle
+        (145 MB at R/dx = 160).
+        """
+        o = self.options
+        if self.moving or o.fit != "csph":
+            return self._cache
+        if self._stored:
+            return (REUSE_READ, self._cache[1], self._cache[2])
+        nsys = self.nc + 1 if o.csph_form == "full" else self.nc
+        self._cache = (REUSE_STORE, np.zeros((self.nf, 9, nsys, nsys)), np.zeros((self.nf, 9)))
+        return self._cache
+
+    def _update_shift(self, rows) -> None:
+        """ALE shifting velocity dv = -A h |v| grad C_i at the current positions (docs/spec.md 5).
+
+        Written as a velocity, so it does not grow as 1 / dt: particles drift from dense to
+        sparse regions at a fraction A h grad C of their own speed (the form of DualSPHysics'
+        shifting; Lind et al. 2012 for its Fickian origin). Boundary particles are not shifted.
+        """
+        f = self.nf
+        grad_partition_vec(self.particles.points(), rows, self.h, self.shift_x, self.shift_z)
+        speed = np.hypot(self.Px[:f], self.Pz[:f])
+        np.divide(speed, self.m[:f], out=speed)
+        k = -self.options.shift_coefficient * self.h
+        self.shift_x *= k * speed
+        self.shift_z *= k * speed
+
+    def _fill_faces(self, t, rows) -> None:
+        """The boundary's states at the midpoints of every fluid-boundary pair of the rows."""
+        t0 = time.perf_counter()
+        pts = self.particles.points()
+        if self._faces_version != self.lists.version:
+            start = face_offsets(rows)
+            self.faces = Faces(start, np.empty((int(start[-1]), 3)))
+            self._xm = np.empty(int(start[-1]))
+            self._zm = np.empty(int(start[-1]))
+            self._faces_version = self.lists.version
+        face_midpoints(pts, rows, self.faces.start, self._xm, self._zm)
+        rho, vx, vz = self.boundary.face_states(t, self._xm, self._zm)
+        Qf = self.faces.Q
+        Qf[:, 0] = rho
+        np.multiply(rho, vx, out=Qf[:, 1])
+        np.multiply(rho, vz, out=Qf[:, 2])
+        self.timings.boundary += time.perf_counter() - t0
+
+    def compute_rates(self, t, rows):
+        if self._shifting:
+            self._update_shift(rows)
+        self.refresh()
+        pts = self.particles.points()
+        tm = self.timings
+        t0 = time.perf_counter()
+        if self._recon == RECON_WENO:
+            cache = self._weno_cache()
+            self.fallbacks += weno_coefficients(
+                pts, self.Q, rows, self.weno, cache, self.C, self.fallback, self.nchunk
+            )
+            if cache[0] == REUSE_STORE:
+                self._stored = True
+        elif self._recon == RECON_MUSCL:
+            sph_gradients(pts, self.Q, rows, self.h, self.grad)
+        t1 = time.perf_counter()
+        if self._needs_faces:
+            self._fill_faces(t, rows)
+        t2 = time.perf_counter()
+        rsph_rates(
+            pts,
+            RSPHState(self.Q, self.v0x, self.v0z),
+            rows,
+            Recon(self.C, self.grad),
+            self.faces,
+            self.par,
+            self._out,
+        )
+        tm.reconstruction += t1 - t0
+        tm.rates += time.perf_counter() - t2
+
+    def dt_cfl(self) -> float:
+        _, dm, dPx, dPz = self.D
+        amax, vmax = rsph_limits(self.m, self.Px, self.Pz, dm, dPx, dPz, self.nf)
+        h = self.h
+        o = self.options
+        dt_f = math.sqrt(h / amax) if amax > 0.0 else math.inf
+        dt_cv = h / max(self.fluid.c0, 10.0 * vmax)
+        return o.cfl * min(dt_f, dt_cv)
+
+    def bad(self) -> bool:
+        p = self.particles
+        return rsph_bad(self.m, p.V, self.Px, self.Pz, p.x, p.z, self.nf, 10.0 * self.fluid.c0)
+
+    def primitive(self):
+        return self.m / self.particles.V, self.Px / self.m, self.Pz / self.m
+
+    def totals(self):
+        f = self.nf
+        return {
+            "mass": float(self.m[:f].sum()),
+            "momentum_x": float(self.Px[:f].sum()),
+            "momentum_z": float(self.Pz[:f].sum()),
+        }
+
+
+__all__ = ["RSPH", "BlowUp", "RECON_CODES", "rsph_rates", "RSPHState", "Recon", "RSPHRates"]

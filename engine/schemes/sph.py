@@ -1,0 +1,238 @@
+"""Standard weakly compressible SPH with artificial viscosity (DualSPHysics; docs/spec.md 3.1).
+
+    drho_a/dt = rho_a sum_b (m_b / rho_b) v_ab . grad_a W_ab
+    dv_a/dt   = -sum_b m_b ((p_a + p_b) / (rho_a rho_b) + Pi_ab + T_ab) grad_a W_ab
+    Pi_ab     = -alpha c0 mu_ab / rhobar_ab  if v_ab . r_ab < 0,
+    mu_ab     = h v_ab . r_ab / (r_ab^2 + 0.01 h^2)
+    T_ab      = f^4 (R_a + R_b), f = W(r) / W(h / 1.5),
+                R = 0.01 p / rho^2 (p > 0), -0.2 p / rho^2 (p < 0)   (Monaghan 2000)
+
+Masses are fixed (m = rho V at t = 0); particles move with their velocity (v0 = v); boundary
+particles enter as neighbours b with the state their boundary gives. The corrector of the
+symplectic scheme updates the density as rho^{n+1} = rho^n (2 - e) / (2 + e),
+e = -dt (drho/dt)^{n+1/2} / rho^{n+1/2} (docs/spec.md 6).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, prange
+
+from ..numerics.containers import SPHParams
+from ..numerics.kernel import dw_dr_over_r, w
+from ..numerics.neighbours import EDGE2, pair_vector
+from .base import Scheme
+
+#: rho, vx, vz, m (n,) of all particles
+SPHState = namedtuple("SPHState", "rho vx vz m")
+#: drho, dvx, dvz, visc (nrow,) written
+SPHRates = namedtuple("SPHRates", "drho dvx dvz visc")
+
+
+@njit(cache=True, parallel=True)
+def sph_rates(pts, state, rows, par, out):
+    """Standard SPH rates (module docstring) of the row particles.
+
+    ``pts`` (:class:`~engine.numerics.containers.Points`: positions; volumes unused),
+    ``state`` (:class:`SPHState`), ``rows`` (:class:`~engine.numerics.containers.Rows`),
+    ``par`` (:class:`~engine.numerics.containers.SPHParams`). Writes ``out``
+    (:class:`SPHRates`): drho, dvx, dvz and visc[a] = max(0, max_b v_ab . r_ab / (r^2 + 0.01
+    h^2)) for the time-step rule.
+    """
+    x = pts.x
+    z = pts.z
+    rho = state.rho
+    vx = state.vx
+    vz = state.vz
+    m = state.m
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    h = par.h
+    c0 = par.c0
+    rho0 = par.rho0
+    alpha = par.alpha
+    tensile = par.tensile
+    drho = out.drho
+    dvx = out.dvx
+    dvz = out.dvz
+    visc = out.visc
+    eta2 = 0.01 * h * h
+    supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
+    wdp = w(h / 1.5, h)
+    for a in prange(start.shape[0] - 1):
+        pa = c0 * c0 * (rho[a] - rho0)
+        Ra = 0.0
+        if tensile:
+            Ra = (0.01 if pa > 0.0 else -0.2) * pa / (rho[a] * rho[a])
+        ad = 0.0
+        axx = 0.0
+        azz = 0.0
+        vm = 0.0
+        for s in range(start[a], start[a] + ninner[a]):
+            b = idx[s]
+            dx, dz = pair_vector(x[a], z[a], x[b], z[b], Lx, Lz)
+            rx = -dx  # r_ab = r_a - r_b
+            rz = -dz
+            r2 = rx * rx + rz * rz
+            if r2 > supp2 or r2 == 0.0:
+                continue  # outside the support (Verlet skin) or coincident
+            r = math.sqrt(r2)
+            f1 = dw_dr_over_r(r, h)
+            gx = f1 * rx
+            gz = f1 * rz
+            vabx = vx[a] - vx[b]
+            vabz = vz[a] - vz[b]
+            vr = vabx * rx + vabz * rz
+            ad += m[b] / rho[b] * (vabx * gx + vabz * gz)
+            pb = c0 * c0 * (rho[b] - rho0)
+            prs = (pa + pb) / (rho[a] * rho[b])
+            dot_rr2 = vr / (r2 + eta2)
+            if vr < 0.0:
+                mu = h * dot_rr2
+                prs += -alpha * c0 * mu / (0.5 * (rho[a] + rho[b]))
+            vm = max(vm, dot_rr2)
+            if tensile:
+                Rb = (0.01 if pb > 0.0 else -0.2) * pb / (rho[b] * rho[b])
+                fab = w(r, h) / wdp
+                fab *= fab
+                prs += fab * fab * (Ra + Rb)
+            axx -= m[b] * prs * gx
+            azz -= m[b] * prs * gz
+        drho[a] = rho[a] * ad
+        dvx[a] = axx
+        dvz[a] = azz
+        visc[a] = vm
+
+
+@njit(cache=True)
+def sph_limits(vx, vz, dvx, dvz, visc, f):
+    """max |dv/dt|, max |v| and max(0, max visc) over the fluid."""
+    a2 = 0.0
+    v2 = 0.0
+    vm = 0.0
+    for k in range(f):
+        a2 = max(a2, dvx[k] * dvx[k] + dvz[k] * dvz[k])
+        v2 = max(v2, vx[k] * vx[k] + vz[k] * vz[k])
+        vm = max(vm, visc[k])
+    return math.sqrt(a2), math.sqrt(v2), vm
+
+
+@njit(cache=True)
+def sph_bad(rho, vx, vz, x, z, f, vlim):
+    """True for a non-finite state, rho <= 0 or |v| > vlim anywhere in the fluid."""
+    for k in range(f):
+        if not (
+            math.isfinite(rho[k])
+            and math.isfinite(vx[k])
+            and math.isfinite(vz[k])
+            and math.isfinite(x[k])
+            and math.isfinite(z[k])
+        ):
+            return True
+        if rho[k] <= 0.0 or vx[k] * vx[k] + vz[k] * vz[k] > vlim * vlim:
+            return True
+    return False
+
+
+@njit(cache=True)
+def sph_density(rho, rho_n, drho, dt, f):
+    """rho^{n+1} = rho^n (2 - e) / (2 + e), e = -dt drho^{n+1/2} / rho^{n+1/2} (in place)."""
+    for k in range(f):
+        e = -dt * drho[k] / rho[k]
+        rho[k] = rho_n[k] * (2.0 - e) / (2.0 + e)
+
+
+class SPH(Scheme):
+    """Standard SPH; see the module docstring."""
+
+    name = "sph"
+
+    def __init__(self, setup, options):
+        super().__init__(setup, options)
+        f = self.nf
+        p = self.particles
+        self.rho = np.array(setup.rho, dtype=np.float64)
+        self.vx = np.array(setup.vx, dtype=np.float64)
+        self.vz = np.array(setup.vz, dtype=np.float64)
+        self.mass = self.rho * p.V
+        np.divide(self.mass, self.rho, out=p.V)
+        self.D = [np.zeros(f) for _ in range(3)]  # drho, dvx, dvz
+        self.visc = np.zeros(f)
+        self._out = SPHRates(*self.D, self.visc)
+        o = options
+        self.par = SPHParams(p.h, self.fluid.c0, self.fluid.rho0, o.alpha, o.tensile)
+
+    @property
+    def moving(self) -> bool:
+        return True
+
+    def conserved(self):
+        return [self.rho, self.vx, self.vz]
+
+    def transport(self):
+        return self.vx, self.vz
+
+    def set_boundary(self, t):
+        p = self.particles
+        f = p.nf
+        bs = self.boundary.state(t, p.x[f:], p.z[f:])
+        self.rho[f:] = bs.rho
+        self.vx[f:] = bs.vx
+        self.vz[f:] = bs.vz
+        self.mass[f:] = bs.rho * bs.V
+        p.V[f:] = bs.V
+
+    def compute_rates(self, t, rows):
+        t0 = time.perf_counter()
+        sph_rates(
+            self.particles.points(),
+            SPHState(self.rho, self.vx, self.vz, self.mass),
+            rows,
+            self.par,
+            self._out,
+        )
+        self.timings.rates += time.perf_counter() - t0
+
+    def correct(self, U0, D, dt):
+        from ..integrator import axpy
+
+        f = self.nf
+        drho, dvx, dvz = D
+        sph_density(self.rho, U0[0], drho, dt, f)  # self.rho holds rho^{n+1/2} here
+        axpy(self.vx, U0[1], dvx, dt, f)
+        axpy(self.vz, U0[2], dvz, dt, f)
+
+    def refresh(self):
+        f = self.nf
+        np.divide(self.mass[:f], self.rho[:f], out=self.particles.V[:f])
+
+    def dt_cfl(self) -> float:
+        _, ax, az = self.D
+        amax, vmax, visc = sph_limits(self.vx, self.vz, ax, az, self.visc, self.nf)
+        h = self.h
+        dt_f = math.sqrt(h / amax) if amax > 0.0 else math.inf
+        dt_cv = h / (max(self.fluid.c0, 10.0 * vmax) + h * visc)
+        return self.options.cfl * min(dt_f, dt_cv)
+
+    def bad(self) -> bool:
+        p = self.particles
+        return sph_bad(self.rho, self.vx, self.vz, p.x, p.z, self.nf, 10.0 * self.fluid.c0)
+
+    def primitive(self):
+        return self.rho, self.vx, self.vz
+
+    def totals(self):
+        f = self.nf
+        m = self.mass[:f]
+        return {
+            "mass": float(m.sum()),
+            "momentum_x": float((m * self.vx[:f]).sum()),
+            "momentum_z": float((m * self.vz[:f]).sum()),
+        }

@@ -1,0 +1,41 @@
+"""What a problem's ``build`` returns: the particles at t = 0, the fluid and the boundary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .boundary import Boundary
+from .particles import Fluid
+
+
+@dataclass
+class Setup:
+    """Every particle's state at t = 0 (fluid 0..nf-1 first, then the boundary's particles).
+
+    The boundary particles' entries are overwritten by the boundary at every stage; giving
+    them their initial state here keeps the arrays fully defined.
+    """
+
+    x: np.ndarray
+    z: np.ndarray
+    V: np.ndarray
+    rho: np.ndarray
+    vx: np.ndarray
+    vz: np.ndarray
+    nf: int
+    h: float
+    fluid: Fluid
+    boundary: Boundary = field(default_factory=Boundary)
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.x).shape[0]
+        for k in ("z", "V", "rho", "vx", "vz"):
+            if np.asarray(getattr(self, k)).shape != (n,):
+                raise ValueError(f"Setup.{k} must have the shape of x, ({n},)")
+        if n - self.nf != self.boundary.count:
+            raise ValueError(
+                f"Setup has {n - self.nf} particles beyond the fluid, its boundary "
+                f"{type(self.boundary).__name__} has {self.boundary.count}"
+            )

@@ -1,0 +1,142 @@
+"""Validated case specifications: the base models every problem's case builds on.
+
+A case is a frozen pydantic model with a ``problem`` key naming its problem
+(:mod:`engine.problems`). Flow problems' cases are :class:`FlowCase` s: their own keys plus the
+scheme options (:class:`~engine.schemes.options.SchemeOptions`, one definition for all) and the
+output times. :func:`validate` turns pydantic's errors into a :class:`CaseError` whose message
+names each offending key and its allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .schemes.options import SchemeOptions
+
+
+class CaseError(ValueError):
+    """A case failed validation. ``errors`` lists (key, message) pairs; str() names them all."""
+
+    def __init__(self, errors: list[tuple[str, str]]):
+        self.errors = errors
+        super().__init__("; ".join(f"{k}: {m}" for k, m in errors))
+
+
+class Spec(BaseModel):
+    """Base of every case: frozen, no unknown keys, defaults validated."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+    name: str = Field(
+        "unnamed",
+        min_length=1,
+        max_length=80,
+        pattern=r"^[A-Za-z0-9._-]+$",
+        description="label of the run (letters, digits, '.', '_', '-')",
+    )
+
+
+class ProblemCase(Spec):
+    """Base of one problem's case: subclasses add ``problem: Literal[...]`` and their keys.
+
+    Every problem case has a particle spacing ``dx`` (a property) and ``size()``.
+    """
+
+    @property
+    def dx(self) -> float:
+        raise NotImplementedError
+
+    def size(self) -> dict[str, int]:
+        """Particles and time steps of the run, for budgets (see :mod:`engine.problems`)."""
+        from .problems import get
+
+        return get(self.problem).size(self)  # type: ignore[attr-defined]
+
+
+class FlowCase(ProblemCase, SchemeOptions):
+    """A time-dependent problem's case: its keys, the scheme options and the output times.
+
+    Output times are in the problem's own time unit (its ``time_scale``), strictly increasing,
+    in [0, ``max_output``] (a class attribute a problem may lower).
+    """
+
+    #: largest output time a problem allows (in its own unit)
+    max_output: ClassVar[float] = 100.0
+
+    outputs: tuple[float, ...] = Field(
+        (0.37,),
+        min_length=1,
+        max_length=50,
+        description="output times in the problem's time unit, strictly increasing",
+    )
+
+    @model_validator(mode="after")
+    def _check_outputs(self) -> FlowCase:
+        errs = []
+        hi = self.output_limit()
+        for k, t in enumerate(self.outputs):
+            if not (math.isfinite(t) and 0.0 <= t <= hi):
+                errs.append((f"outputs[{k}]", f"must be in [0, {hi:g}], got {t}"))
+            elif k and t <= self.outputs[k - 1]:
+                errs.append((f"outputs[{k}]", "output times must be strictly increasing"))
+        if errs:
+            raise CaseError(errs)
+        return self
+
+    def output_limit(self) -> float:
+        """The largest allowed output time of this case (a problem may make it depend on keys)."""
+        return self.max_output
+
+
+def allowed(model: type[BaseModel], key: str) -> str:
+    """A short description of a field's allowed values, from its JSON schema."""
+    prop = model.model_json_schema().get("properties", {}).get(key)
+    if prop is None:
+        return ""
+    if "enum" in prop:
+        return "one of " + ", ".join(repr(v) for v in prop["enum"])
+    if "const" in prop:
+        return repr(prop["const"])
+    lo = prop.get("minimum", prop.get("exclusiveMinimum"))
+    hi = prop.get("maximum", prop.get("exclusiveMaximum"))
+    if lo is None and hi is None:
+        return prop.get("type", "")
+    left = "(" if "exclusiveMinimum" in prop else "["
+    right = ")" if "exclusiveMaximum" in prop else "]"
+    kind = prop.get("type", "number")
+    lo_s = "-inf" if lo is None else lo
+    hi_s = "inf" if hi is None else hi
+    return f"{kind} in {left}{lo_s}, {hi_s}{right}"
+
+
+def validate(model: type[BaseModel], data: Mapping[str, Any]) -> Any:
+    """``model.model_validate(data)`` with errors as a :class:`CaseError` naming the keys."""
+    try:
+        return model.model_validate(dict(data))
+    except CaseError:
+        raise
+    except ValidationError as e:
+        errs = []
+        for err in e.errors():
+            loc = [str(p) for p in err["loc"]]
+            key = ".".join(loc) or "(case)"
+            msg = err["msg"]
+            if err["type"] == "missing":
+                msg = "missing required key"
+            elif err["type"] == "extra_forbidden":
+                msg = f"unknown key; allowed keys: {', '.join(sorted(model.model_fields))}"
+            elif err["type"] == "value_error" and isinstance(
+                err.get("ctx", {}).get("error"), CaseError
+            ):
+                for k, m in err["ctx"]["error"].errors:
+                    errs.append((k, m))
+                continue
+            allowed_s = allowed(model, loc[0]) if loc else ""
+            if allowed_s and err["type"] not in ("extra_forbidden",):
+                msg = f"{msg} (allowed: {allowed_s})"
+            errs.append((key, msg))
+        raise CaseError(errs) from None
