@@ -21,11 +21,47 @@ from .schemes import BlowUp, Scheme, make_scheme
 
 if TYPE_CHECKING:
     from .problems.base import FlowProblem, FlowView
+    from .schemes.options import SchemeOptions
+    from .setup import Setup
 
 
 def build_scheme(problem: FlowProblem, case: Any) -> Scheme:
     """The case's scheme on the problem's particles at t = 0."""
     return make_scheme(problem.build(case), case.scheme_options())
+
+
+class Simulation:
+    """A scheme and its integrator on one set-up, to step by hand (tests, notebooks, studies
+    of an operator): ``Simulation(setup, options)`` or ``Simulation.from_case(case)``."""
+
+    def __init__(self, setup: Setup, options: SchemeOptions):
+        self.scheme = make_scheme(setup, options)
+        self.integrator = Integrator(self.scheme)
+
+    @classmethod
+    def from_case(cls, case: Any) -> Simulation:
+        from . import problems
+
+        return cls(problems.get(case.problem).build(case), case.scheme_options())
+
+    @property
+    def t(self) -> float:
+        return self.integrator.t
+
+    @property
+    def step_count(self) -> int:
+        return self.integrator.step_count
+
+    def step(self, t_out: float) -> float:
+        return self.integrator.step(t_out)
+
+    def advance_to(self, t_out: float, on_step=None) -> None:
+        self.integrator.advance_to(t_out, on_step)
+
+    def view(self, t_hat: float | None = None) -> FlowView:
+        """The particles now (boundary placed at the current time)."""
+        t = self.integrator.t
+        return view(self.scheme, t, t if t_hat is None else t_hat, self.integrator.step_count)
 
 
 def view(scheme: Scheme, t: float, t_hat: float, step: int) -> FlowView:
@@ -42,8 +78,8 @@ def view(scheme: Scheme, t: float, t_hat: float, step: int) -> FlowView:
 def run_flow(problem: FlowProblem, case: Any, progress: ProgressCallback | None = None) -> Result:
     """Run one flow case to each of its output times; see :func:`engine.run`."""
     wall0 = time.perf_counter()
-    scheme = build_scheme(problem, case)
-    integ = Integrator(scheme)
+    sim = Simulation(problem.build(case), case.scheme_options())
+    scheme, integ = sim.scheme, sim.integrator
     tscale = problem.time_scale(case)
     outs = [t * tscale for t in case.outputs]
     t_end = outs[-1]
@@ -94,7 +130,9 @@ def run_flow(problem: FlowProblem, case: Any, progress: ProgressCallback | None 
         }
         diag_s += time.perf_counter() - d0
         snaps.append(
-            Snapshot(step=integ.step_count, time=integ.t, t_hat=t_hat, fields=fields, observables=obs)
+            Snapshot(
+                step=integ.step_count, time=integ.t, t_hat=t_hat, fields=fields, observables=obs
+            )
         )
         rows.append(
             {

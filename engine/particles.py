@@ -161,9 +161,7 @@ class NeighbourLists:
 def support_rows(particles: ParticleSet) -> Rows:
     """Fresh rows at the kernel support 2h (for diagnostics: never the scheme's own list)."""
     p = particles
-    nb = build_neighbours(
-        p.x, p.z, 2.0 * p.h, nquery=p.nf, box=p.box.lengths, origin=p.box.origin
-    )
+    nb = build_neighbours(p.x, p.z, 2.0 * p.h, nquery=p.nf, box=p.box.lengths, origin=p.box.origin)
     return Rows(nb.start, nb.idx, nb.ninner, *p.box.lengths)
 
 

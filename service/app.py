@@ -5,7 +5,7 @@ Routes (all but ``/health`` need ``Authorization: Bearer <WENOSPH_TOKEN>`` when 
     GET    /                               landing page (links)
     GET    /health                         liveness, workers seen, queue length
     GET    /conformance                    OGC conformance classes
-    GET    /processes                      reconstruction, vortex, study
+    GET    /processes                      every registered problem, and study
     GET    /processes/{id}                 a process and its input schema (from the engine)
     POST   /processes/{id}/execution       {"inputs": {...}} -> 201, Location: /jobs/{jobID}
     GET    /jobs                           ?status=&processID=&limit=&offset=, numberMatched
@@ -44,9 +44,12 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
 import engine
-from engine import PROBLEMS, case_schema
+from engine import case_schema, process_names
+from engine import problems as registry
+from engine.case import model_of
+from wenosph.output import files
 
-from . import files, jobs
+from . import jobs
 from .errors import (
     NO_SUCH_JOB,
     NO_SUCH_PROCESS,
@@ -73,12 +76,15 @@ from .settings import Settings, get_settings
 
 log = logging.getLogger("wenosph.api")
 
-TITLES = {
-    "reconstruction": "Reconstruction of sin(pi x) sin(pi y) by corrected SPH or MLS (Fig. 2)",
-    "vortex": "2-D weakly compressible vortex: standard SPH or ALE Riemann SPH (Figs. 3-6)",
-    "study": "Convergence study: a reconstruction or vortex case over several resolutions",
-}
+STUDY_TITLE = "Convergence study: a case of any problem over several resolutions"
 JSON = "application/json"
+#: the processes: every problem the engine's registry knows, then ``study``
+PROCESSES = process_names()
+
+
+def title(process: str) -> str:
+    return STUDY_TITLE if process == registry.STUDY else registry.get(process).title
+
 
 # ---- dependencies -------------------------------------------------------------------------
 
@@ -174,8 +180,8 @@ def _file_infos(request: Request, job_id: str, folder: Path) -> list[FileInfo]:
 def _process(request: Request, problem: str) -> ProcessSummary:
     return ProcessSummary(
         id=problem,
-        title=TITLES[problem],
-        description=(PROBLEMS[problem].__doc__ or "").strip(),
+        title=title(problem),
+        description=(model_of(problem).__doc__ or "").strip(),
         version=engine.__version__,
         links=[
             Link(
@@ -211,6 +217,8 @@ def execute_schema(problem: str) -> dict[str, Any]:
 
 public = APIRouter()
 api = APIRouter()
+#: the process ids as a type, for the job list's filter (built from the registry)
+ProcessID = Literal[tuple(PROCESSES)]  # type: ignore[valid-type]
 
 
 @public.get("/health", response_model=Health, tags=["service"])
@@ -256,17 +264,17 @@ def conformance() -> dict[str, list[str]]:
 
 @api.get("/processes", response_model=ProcessList, tags=["processes"])
 def list_processes(request: Request) -> ProcessList:
-    return ProcessList(processes=[_process(request, p) for p in PROBLEMS])
+    return ProcessList(processes=[_process(request, p) for p in PROCESSES])
 
 
 @api.get("/processes/{process_id}", response_model=Process, tags=["processes"])
 def get_process(request: Request, process_id: str) -> Process:
     """A process with each input's schema, taken from the engine's own validation."""
-    if process_id not in PROBLEMS:
+    if process_id not in PROCESSES:
         raise Problem(
             404,
             "No such process",
-            f"unknown process {process_id!r}; one of {', '.join(PROBLEMS)}",
+            f"unknown process {process_id!r}; one of {', '.join(PROCESSES)}",
             type=NO_SUCH_PROCESS,
         )
     schema = inline_refs(case_schema(process_id))
@@ -335,7 +343,7 @@ def _execute_route(problem: str):
     return route
 
 
-for _problem in PROBLEMS:
+for _problem in PROCESSES:
     api.add_api_route(
         f"/processes/{_problem}/execution",
         _execute_route(_problem),
@@ -358,7 +366,7 @@ def execute_unknown(process_id: str) -> None:
     raise Problem(
         404,
         "No such process",
-        f"unknown process {process_id!r}; one of {', '.join(PROBLEMS)}",
+        f"unknown process {process_id!r}; one of {', '.join(PROCESSES)}",
         type=NO_SUCH_PROCESS,
     )
 
@@ -369,7 +377,7 @@ def list_jobs(
     svc: ServiceDep,
     status: Annotated[list[Status] | None, Query(description="filter by status")] = None,
     processID: Annotated[
-        list[Literal["reconstruction", "vortex", "study"]] | None,
+        list[ProcessID] | None,
         Query(description="filter by process"),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
@@ -467,8 +475,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="wenosph job service",
         version=engine.__version__,
         description=(
-            "A subset of OGC API - Processes for the wenosph engine: submit a reconstruction, "
-            "vortex or study case, poll the job, fetch error tables (CSV, JSON), HDF5 (H5MD) "
+            "A subset of OGC API - Processes for the wenosph engine: submit a case of any of its "
+            f"problems ({', '.join(PROCESSES)}), poll the job, fetch error tables (CSV, JSON), "
+            "HDF5 (H5MD) "
             "and PNG plots. Errors are problem details naming the field."
         ),
         docs_url=None,

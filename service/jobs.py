@@ -13,9 +13,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from engine import PROBLEMS, CaseError, case_hash, load_case
+from engine import CaseError, case_hash, load_case, process_names
+from engine import problems as registry
+from wenosph.output import files
 
-from . import files
 from .errors import QUEUE_FULL, SIZE_LIMIT, Problem, invalid
 from .settings import Settings
 from .store import Job, JobCreate, Store
@@ -107,16 +108,16 @@ def _kind(v: Any) -> str:
 def check_budget(case: Any, settings: Settings) -> None:
     """422 with the limit if a case exceeds the service's size budget."""
     size = case.size()
-    if case.problem == "study":
+    if case.problem == registry.STUDY:
         where = "inputs.values"
     else:
-        where = "inputs.n" if case.problem == "reconstruction" else "inputs.resolution"
+        where = f"inputs.{registry.get(case.problem).resolution_key}"
     checks = [
         ("particles", size["particles"], settings.max_particles, where),
         ("steps", size["steps"], settings.max_steps, "inputs.outputs"),
         ("runs", size.get("runs", 1), settings.max_runs, "inputs.values"),
     ]
-    if case.problem == "study":
+    if case.problem == registry.STUDY:
         checks[1] = ("steps", size["steps"], settings.max_steps, "inputs.values")
     for name, value, limit, fld in checks:
         if value > limit:
@@ -134,7 +135,7 @@ def check_budget(case: Any, settings: Settings) -> None:
 
 def submit(svc: Service, process: str, body: bytes) -> Job:
     """Validate, check the budgets, answer from an identical earlier job or queue a new one."""
-    if process not in PROBLEMS:
+    if process not in process_names():
         raise KeyError(process)
     case = parse_execute(process, body)
     check_budget(case, svc.settings)

@@ -37,7 +37,7 @@ FINAL = ("successful", "failed", "dismissed")
 
 
 class JobBase(SQLModel):
-    process: str = Field(index=True, description="process id: reconstruction, vortex or study")
+    process: str = Field(index=True, description="process id: a problem of the registry, or study")
     name: str = Field(description="the case's name")
     spec: str = Field(description="the validated case as JSON")
     spec_hash: str = Field(index=True, description="engine.case_hash of the validated case")

@@ -35,7 +35,8 @@ from typing import Any
 
 from sqlalchemy.exc import OperationalError
 
-from . import files
+from wenosph.output import files
+
 from .settings import Settings, get_settings
 from .store import Job, Store, new_worker_id
 
@@ -78,19 +79,6 @@ class Heartbeat(threading.Thread):
     def stop(self) -> None:
         self.done.set()
         self.join()
-
-
-def _dask_run(spec: dict[str, Any], numba_threads: int) -> Any:
-    """One run of a study on a Dask worker (threads set explicitly: no oversubscription)."""
-    import numba
-
-    from engine import load_case, run
-
-    numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
-    t0 = time.perf_counter()
-    r = run(load_case(spec))
-    r.timings.setdefault("total", time.perf_counter() - t0)
-    return r
 
 
 class JobWorker:
@@ -307,38 +295,21 @@ class JobWorker:
         return self._dask_client
 
     def _run_study_dask(self, job: Job, study: Any, progress: Callable, cancelled: Callable):
-        from distributed import wait
+        from engine import DaskExecutor, run_study
 
-        from engine import Progress, RunCancelled, aggregate
-
-        client = self._dask()
-        runs = study.expand()
         where = self.settings.dask_scheduler or "an in-process LocalCluster"
-        log.info("job %s: %d runs sent to Dask (%s)", job.id, len(runs), where)
-        threads = self.settings.dask_numba_threads
-        futures = [
-            client.submit(
-                _dask_run,
-                case.model_dump(mode="json"),
-                threads,
-                key=f"wenosph-{job.id}-{job.attempts}-{k}",
-                pure=False,
-            )
-            for k, (_, _, case) in enumerate(runs)
-        ]
-        try:
-            pending = set(futures)
-            while pending:
-                done, pending = wait(list(pending), timeout=0.5, return_when="FIRST_COMPLETED")
-                n = len(futures) - len(pending)
-                msg = f"{n} of {len(futures)} runs done on Dask"
-                if progress(Progress(n, 0.0, 0.0, n / len(futures), msg)) or cancelled():
-                    raise RunCancelled(msg)
-            results = client.gather(futures)  # raises a run's own error (RunFailed ...)
-        except BaseException:
-            client.cancel(futures)
-            raise
-        return aggregate(study, [(lab, v, r) for (lab, v, _), r in zip(runs, results, strict=True)])
+        log.info("job %s: %d runs sent to Dask (%s)", job.id, len(study.expand()), where)
+        executor = DaskExecutor(
+            self._dask(),
+            numba_threads=self.settings.dask_numba_threads,
+            key_prefix=f"wenosph-{job.id}-{job.attempts}",
+        )
+
+        def watched(p: Any) -> bool:
+            return bool(progress(p)) or cancelled()
+
+        # a run's own error (RunFailed ...) is raised by the executor
+        return run_study(study, watched, executor)
 
     def close(self) -> None:
         if self._dask_client is not None:

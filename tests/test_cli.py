@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from service.cli import main
-from service.reproduce import reproduce
+from wenosph.cli import main
+from wenosph.reproduce import reproduce
 
 
 def test_run_writes_table_plot_and_hdf5(tmp_path, capsys):

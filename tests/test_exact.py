@@ -3,17 +3,16 @@
 import numpy as np
 
 from engine import load_case
-from engine.exact import density_np, pressure_np, u_theta_np
-from engine.problems.vortex import pressure_scale, time_scale, u_ref
+from engine.problems.vortex import density, pressure, pressure_scale, time_scale, u_ref, u_theta
 
-PAR = (1.0, 1.0, 1.01, 0.1)  # c0, rho0, rhoM, r0
+CASE = load_case({"problem": "vortex", "resolution": 20})  # c0 1, rho0 1, rhoM 1.01, r0 0.1
 
 
 def fields(x, z):
     r = np.hypot(x, z)
-    rho = density_np(r, *PAR)
-    ut = u_theta_np(r, *PAR)
-    return rho, -ut * z / r, ut * x / r, pressure_np(r, *PAR)
+    rho = density(r, CASE)
+    ut = u_theta(r, CASE)
+    return rho, -ut * z / r, ut * x / r, pressure(r, CASE)
 
 
 def residual(x, z, e):
@@ -48,15 +47,15 @@ def test_steady_euler_residual_falls_at_second_order():
 
 def test_radial_balance_and_scales():
     r = np.linspace(0.01, 0.7, 500)
-    rho = density_np(r, *PAR)
-    ut = u_theta_np(r, *PAR)
-    dpdr = np.gradient(pressure_np(r, *PAR), r, edge_order=2)
+    rho = density(r, CASE)
+    ut = u_theta(r, CASE)
+    dpdr = np.gradient(pressure(r, CASE), r, edge_order=2)
     np.testing.assert_allclose((rho * ut**2 / r)[1:-1], dpdr[1:-1], rtol=1e-3, atol=1e-7)
     # u_theta peaks at about r0 (0.0997 m with the square root; 0.0498 m without it)
     fine = np.linspace(0.05, 0.15, 100001)
-    assert abs(fine[np.argmax(u_theta_np(fine, *PAR))] - 0.0997) < 5e-4
+    assert abs(fine[np.argmax(u_theta(fine, CASE))] - 0.0997) < 5e-4
     case = load_case({"problem": "vortex", "resolution": 20})
-    assert u_ref(case) == u_theta_np(0.1, *PAR)
+    assert u_ref(case) == u_theta(0.1, CASE)
     np.testing.assert_allclose(u_ref(case), 0.0733583, rtol=1e-6)
     np.testing.assert_allclose(pressure_scale(case), 5.38145e-3, rtol=1e-5)
     np.testing.assert_allclose(0.37 * time_scale(case), 0.504373, rtol=1e-6)

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 import engine
-from engine.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
-from engine.neighbours import build_neighbours
-from engine.norms import orders
+from engine.numerics.containers import FitParams, Points, Rows
+from engine.numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
+from engine.numerics.neighbours import build_neighbours
+from engine.numerics.norms import orders
 from tests.conftest import perturbed_lattice
 
 VARIANTS = [
@@ -25,19 +26,10 @@ def _fit(x, z, V, f, nb, h, L, variant):
     C = np.zeros((n, f.shape[1], 5))
     rc = np.zeros(n)
     fit_neighbourhood(
-        x,
-        z,
-        V,
+        Points(x, z, V),
         f,
-        nb.start,
-        nb.idx,
-        n,
-        h,
-        L,
-        L,
-        FIT_CODES[fit],
-        FORM_CODES[form],
-        WEIGHT_CODES[weight],
+        Rows(nb.start, nb.idx, nb.ninner, L, L),
+        FitParams(h, FIT_CODES[fit], FORM_CODES[form], WEIGHT_CODES[weight]),
         C,
         rc,
     )

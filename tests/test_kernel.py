@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from engine.kernel import d2w_dr2, dw_dr, dw_dr_over_r, grad_w, hessian_w, w
+from engine.numerics.kernel import d2w_dr2, dw_dr, dw_dr_over_r, grad_w, hessian_w, w
 
 
 @njit

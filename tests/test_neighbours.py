@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from engine.neighbours import brute_force_neighbours, build_neighbours
+from engine.numerics.neighbours import brute_force_neighbours, build_neighbours
 
 
 def rows(nb):

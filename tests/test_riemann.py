@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from engine.riemann import SPEED_C0, SPEED_MAX, physical_flux_dot, rusanov_dot_py
+from engine.numerics.riemann import SPEED_C0, SPEED_MAX, physical_flux_dot, rusanov_dot_py
 
 C0, RHO0 = 1.0, 1.0
 

@@ -7,13 +7,21 @@ import pytest
 from numba import njit
 
 import engine
-from engine.integrator import _Solver
-from engine.kernel import w as _w
-from engine.muscl import LIMITER_MINMOD, LIMITER_VANLEER, limit, sph_gradients
-from engine.neighbours import build_neighbours
-from engine.problems.vortex import build_solver, diagnostics, time_scale
-from engine.riemann import SPEED_C0, SPEED_MAX
-from engine.schemes import RECON_CONSTANT, RECON_MUSCL, rsph_rates, sph_rates
+from engine.driver import Simulation
+from engine.integrator import landing_dt
+from engine.numerics.containers import Points, Rows, RSPHParams, SPHParams, no_faces
+from engine.numerics.kernel import w as _w
+from engine.numerics.muscl import LIMITER_MINMOD, LIMITER_VANLEER, limit, sph_gradients
+from engine.numerics.neighbours import build_neighbours
+from engine.numerics.riemann import SPEED_C0, SPEED_MAX
+from engine.problems import get
+from engine.problems.vortex import time_scale
+from engine.schemes.rsph import RECON_CONSTANT, RECON_MUSCL, Recon, RSPHRates, RSPHState, rsph_rates
+from engine.schemes.sph import SPHRates, SPHState, sph_rates
+
+
+def rows_of(nb):
+    return Rows(nb.start, nb.idx, nb.ninner, 0.0, 0.0)
 
 
 @njit
@@ -27,7 +35,7 @@ def _limit(a, b, kind):
 
 
 def dW(r, h):
-    """dW/dr of the cubic spline written out again (SPEC 1)."""
+    """dW/dr of the cubic spline written out again (docs/spec.md 1)."""
     aD = 10 / (7 * np.pi * h * h)
     q = r / h
     if q <= 1:
@@ -58,26 +66,13 @@ def test_standard_sph_rates_against_oracle(rng):
     m = rho * (h / 2) ** 2 * rng.uniform(0.9, 1.1, N)
     c0, rho0, alpha = 1.0, 1.0, 0.3
     nb = build_neighbours(x, z, 2 * h)
-    out = [np.zeros(N) for _ in range(4)]
+    out = SPHRates(*[np.zeros(N) for _ in range(4)])
     sph_rates(
-        x,
-        z,
-        rho,
-        vx,
-        vz,
-        m,
-        N,
-        nb.start,
-        nb.idx,
-        nb.ninner,
-        h,
-        0.0,
-        0.0,
-        c0,
-        rho0,
-        alpha,
-        True,
-        *out,
+        Points(x, z, m / rho),
+        SPHState(rho, vx, vz, m),
+        rows_of(nb),
+        SPHParams(h, c0, rho0, alpha, True),
+        out,
     )
     p = c0**2 * (rho - rho0)
     R = np.where(p > 0, 0.01, -0.2) * p / rho**2
@@ -96,8 +91,8 @@ def test_standard_sph_rates_against_oracle(rng):
             Pi = -alpha * c0 * h * (vab @ rab) / (r * r + 0.01 * h * h) / (0.5 * (rho[a] + rho[b]))
         T = (W(r, h) / W(h / 1.5, h)) ** 4 * (R[a] + R[b])
         acc += -m[b] * ((p[a] + p[b]) / (rho[a] * rho[b]) + Pi + T) * gW
-    assert out[0][a] == pytest.approx(rho[a] * drho, rel=1e-12)
-    np.testing.assert_allclose([out[1][a], out[2][a]], acc, rtol=1e-12)
+    assert out.drho[a] == pytest.approx(rho[a] * drho, rel=1e-12)
+    np.testing.assert_allclose([out.dvx[a], out.dvz[a]], acc, rtol=1e-12)
 
 
 def _flux(Qs, v0, g, c0=1.0, rho0=1.0):
@@ -118,32 +113,17 @@ def test_rsph_rates_against_oracle(rng, recon, speed):
     v0x, v0z = 0.03 * rng.standard_normal((2, N))
     nb = build_neighbours(x, z, 2 * h)
     grad = np.zeros((N, 3, 2))
-    sph_gradients(x, z, V, Q, nb.start, nb.idx, nb.ninner, N, h, 0.0, 0.0, grad)
-    out = [np.zeros(N) for _ in range(4)]
+    pts = Points(x, z, V)
+    sph_gradients(pts, Q, rows_of(nb), h, grad)
+    out = RSPHRates(*[np.zeros(N) for _ in range(4)])
     rsph_rates(
-        x,
-        z,
-        V,
-        Q,
-        v0x,
-        v0z,
-        N,
-        nb.start,
-        nb.idx,
-        nb.ninner,
-        h,
-        0.0,
-        0.0,
-        recon,
-        np.zeros((N, 3, 5)),
-        grad,
-        LIMITER_MINMOD,
-        1.0,
-        1.0,
-        speed,
-        np.zeros(4),
-        False,
-        *out,
+        pts,
+        RSPHState(Q, v0x, v0z),
+        rows_of(nb),
+        Recon(np.zeros((N, 3, 5)), grad),
+        no_faces(),
+        RSPHParams(h, 1.0, 1.0, recon, LIMITER_MINMOD, speed),
+        out,
     )
 
     def minmod(p, q):
@@ -189,15 +169,16 @@ def test_verlet_skin_equals_rebuilding_every_stage(spec):
     t_out = 0.2 * time_scale(case)
     runs = []
     for skin in (None, 0.0):
-        s = build_solver(case)
+        sim = Simulation.from_case(case)
         if skin is not None:
-            s.skin = 0.0  # rebuild at every stage
-        s.advance_to(t_out)
-        runs.append((s, diagnostics(case, s)[1]))
+            sim.scheme.lists.skin = 0.0  # rebuild at every stage
+        sim.advance_to(t_out)
+        runs.append((sim.scheme, get("vortex").diagnostics(case, sim.view())[1]))
     (a, oa), (b, ob) = runs
-    assert a.rebuilds < b.rebuilds // 3  # the skin does save rebuilds
-    np.testing.assert_allclose(a.density()[: a.nf], b.density()[: b.nf], rtol=0, atol=1e-14)
-    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-14)
+    assert a.lists.version < b.lists.version // 3  # the skin does save rebuilds
+    da, db = a.primitive()[0], b.primitive()[0]
+    np.testing.assert_allclose(da[: a.nf], db[: b.nf], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(a.particles.x, b.particles.x, rtol=0, atol=1e-14)
     assert oa["p_l2_rms"] == pytest.approx(ob["p_l2_rms"], rel=1e-10)
 
 
@@ -205,7 +186,7 @@ def test_landing_takes_equal_steps_no_longer_than_dt_cfl():
     t, t_out, dt_cfl = 0.3, 1.0, 0.15
     steps = []
     while t < t_out:
-        dt, last = _Solver.landing_dt(t, t_out, dt_cfl)
+        dt, last = landing_dt(t, t_out, dt_cfl)
         steps.append(dt)
         t = t_out if last else t + dt
     assert len(steps) == math.ceil(0.7 / 0.15) and all(s <= dt_cfl for s in steps)
@@ -228,8 +209,8 @@ def test_time_integration_is_second_order(spec):
         case = engine.load_case(
             {"problem": "vortex", "resolution": 10, "outputs": [0.3], "cfl": cfl, **spec}
         )
-        s = build_solver(case)
-        s.advance_to(0.3 * time_scale(case))
-        out[cfl] = s.density()[: s.nf].copy()
+        sim = Simulation.from_case(case)
+        sim.advance_to(0.3 * time_scale(case))
+        out[cfl] = sim.scheme.primitive()[0][: sim.scheme.nf].copy()
     d = [np.abs(out[c] - out[0.05]).max() for c in (0.4, 0.2, 0.1)]
     assert 3.0 < d[0] / d[1] < 7.0 and 3.0 < d[1] / d[2] < 7.0, d

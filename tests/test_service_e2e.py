@@ -75,7 +75,7 @@ def running_with_progress(info: dict) -> bool:
 
 def test_vortex_end_to_end(tmp_path: Path, workers) -> None:
     """A small vortex run: submit, poll, fetch JSON, CSV, every PNG and the HDF5 file."""
-    from engine import exact
+    from engine.problems import vortex
     from engine.problems.vortex import pressure_scale
 
     s = fast_settings(tmp_path / "data", reuse=False)
@@ -107,11 +107,11 @@ def test_vortex_end_to_end(tmp_path: Path, workers) -> None:
     with h5py.File(h5, "r") as f:
         fluid = f["particles/fluid"]
         assert fluid["p_hat"]["value"].shape == (2, res["summary"]["particles_fluid"])
-        assert f["particles/dummy/x/value"].shape[1] == res["summary"]["particles_dummy"]
+        assert f["particles/boundary/x/value"].shape[1] == res["summary"]["particles_boundary"]
         for k, row in enumerate(table):
             x, z = fluid["x"]["value"][k], fluid["z"]["value"][k]
             V, p_hat = fluid["V"]["value"][k], fluid["p_hat"]["value"][k]
-            p_ex = exact.pressure_np(np.hypot(x, z), case.c0, case.rho0, case.rho_max, case.r0)
+            p_ex = vortex.pressure(np.hypot(x, z), case)
             e = p_hat - p_ex / pressure_scale(case)
             assert math.sqrt(np.sum(V * e**2) / np.sum(V)) == pytest.approx(
                 row["p_l2_rms"], rel=1e-10
@@ -224,7 +224,7 @@ def _free_port() -> int:
 def _serve(tmp_path: Path, s, port: int, k: int) -> subprocess.Popen:
     log = open(tmp_path / f"serve-{k}.log", "w")  # noqa: SIM115 - the process holds it
     p = subprocess.Popen(
-        [sys.executable, "-m", "service.cli", "serve"],
+        [sys.executable, "-m", "wenosph", "serve"],
         env=worker_env(s, WENOSPH_PORT=str(port)),
         cwd=ROOT,
         stdout=log,

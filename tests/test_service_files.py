@@ -1,4 +1,4 @@
-"""Result files without the service: JSON, CSV, PNG and H5MD written by service.files."""
+"""Result files without the service: JSON, CSV, PNG and H5MD written by wenosph.output.files."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pytest
 from matplotlib.image import imread
 
 import engine
-from service.files import atomic_path, clone_folder, list_files, write_result
-from service.hdf5 import read_h5md
+from wenosph.output.files import atomic_path, clone_folder, list_files, write_result
+from wenosph.output.hdf5 import read_h5md
 
 
 def csv_rows(path: Path) -> list[dict[str, str]]:
@@ -94,7 +94,7 @@ def test_h5md_layout(tmp_path: Path, recon_result) -> None:
 
 def test_h5md_splits_kinds_and_pads(tmp_path: Path, recon_result) -> None:
     """Generic over fields: a ``kind`` field splits fluid and dummy groups."""
-    from service.hdf5 import write_h5md
+    from wenosph.output.hdf5 import write_h5md
 
     r = recon_result
     snaps = []
@@ -110,10 +110,10 @@ def test_h5md_splits_kinds_and_pads(tmp_path: Path, recon_result) -> None:
     fake = engine.Result(case=r.case, summary={}, table=[], snapshots=snaps)
     write_h5md(fake, tmp_path / "v.h5")
     d = read_h5md(tmp_path / "v.h5")
-    assert set(d["particles"]) == {"fluid", "dummy"}
+    assert set(d["particles"]) == {"fluid", "boundary"}
     assert "kind" not in d["particles"]["fluid"]
     assert d["particles"]["fluid"]["rho"].shape == (2, 5)
-    assert d["particles"]["dummy"]["x"].shape == (2, 3)
+    assert d["particles"]["boundary"]["x"].shape == (2, 3)
     np.testing.assert_array_equal(d["particles"]["fluid"]["velocity"][1, :, 1], np.ones(5))
     np.testing.assert_array_equal(d["step"], [0, 10])
     np.testing.assert_array_equal(d["observables"]["mass"], [1.0, 2.0])
@@ -175,16 +175,16 @@ def vortex_result():
 
 
 def test_vortex_h5md(tmp_path: Path, vortex_result) -> None:
-    from engine import exact
+    from engine.problems import vortex
     from engine.problems.vortex import pressure_scale
-    from service.hdf5 import write_h5md
+    from wenosph.output.hdf5 import write_h5md
 
     r = vortex_result
     case = r.case
     write_h5md(r, tmp_path / "v.h5")
-    nf, nd = r.summary["particles_fluid"], r.summary["particles_dummy"]
+    nf, nd = r.summary["particles_fluid"], r.summary["particles_boundary"]
     with h5py.File(tmp_path / "v.h5", "r") as f:
-        fluid, dummy = f["particles/fluid"], f["particles/dummy"]
+        fluid, dummy = f["particles/fluid"], f["particles/boundary"]
         assert list(fluid["box"].attrs["boundary"]) == ["none", "none"]
         fields = {"x", "z", "V", "rho", "vx", "vz", "p_hat", "grad_c", "dvol"}
         assert fields | {"position", "velocity", "box"} == set(fluid)
@@ -199,7 +199,7 @@ def test_vortex_h5md(tmp_path: Path, vortex_result) -> None:
         # the norm recomputed from the stored fields (fluid only, volume-weighted RMS)
         x, z = fluid["x"]["value"][-1], fluid["z"]["value"][-1]
         V, p_hat = fluid["V"]["value"][-1], fluid["p_hat"]["value"][-1]
-    p_exact = exact.pressure_np(np.hypot(x, z), case.c0, case.rho0, case.rho_max, case.r0)
+    p_exact = vortex.pressure(np.hypot(x, z), case)
     e = p_hat - p_exact / pressure_scale(case)
     assert math.sqrt(np.sum(V * e**2) / np.sum(V)) == pytest.approx(
         r.summary["p_l2_rms"], rel=1e-10
@@ -211,7 +211,7 @@ def test_xdmf_view_points_at_the_hdf5_datasets(tmp_path: Path, vortex_result) ->
     was checked by hand with VTK's vtkXdmfReader: both frames, both groups, fields equal)."""
     import xml.etree.ElementTree as ET
 
-    from service.files import write_hdf5
+    from wenosph.output.files import write_hdf5
 
     out = write_hdf5(vortex_result, tmp_path / "result.h5")
     assert set(out) == {"result.h5", "result.xdmf"}
@@ -222,7 +222,7 @@ def test_xdmf_view_points_at_the_hdf5_datasets(tmp_path: Path, vortex_result) ->
         for k, frame in enumerate(frames):
             assert float(frame.find("Time").get("Value")) == vortex_result.snapshots[k].time
             grids = {g.get("Name"): g for g in frame.findall("Grid")}
-            assert list(grids) == ["fluid", "dummy"]
+            assert list(grids) == ["fluid", "boundary"]
             for name, g in grids.items():
                 n = int(g.find("Topology").get("NumberOfElements"))
                 assert n == f[f"particles/{name}/x/value"].shape[1]

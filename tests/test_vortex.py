@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import engine
-from engine.exact import params, rotate
+from engine.driver import Simulation
 from engine.integrator import BlowUp
-from engine.norms import observed_order
-from engine.problems.vortex import build_solver, count_lattice, lattice, time_scale
+from engine.numerics.norms import observed_order
+from engine.problems.vortex import count_lattice, lattice, rotate, time_scale
 
 
 def vortex(**kw):
@@ -52,8 +52,7 @@ def test_outputs_are_hit_exactly_and_lagrangian_particles_move():
     np.testing.assert_allclose(rr, np.hypot(I[nf:], K[nf:]) * case.dx, rtol=1e-13)
     # ... and at the output time, not at the last stage's (t + dt/2)
     x0, z0 = I[nf:] * case.dx, K[nf:] * case.dx
-    xt, zt = np.empty_like(x0), np.empty_like(z0)
-    rotate(x0, z0, params(case.c0, case.rho0, case.rho_max, case.r0), r.snapshots[-1].time, xt, zt)
+    xt, zt = rotate(x0, z0, r.snapshots[-1].time, case)
     np.testing.assert_allclose(f["x"][nf:], xt, rtol=0, atol=1e-15)
     np.testing.assert_allclose(f["z"][nf:], zt, rtol=0, atol=1e-15)
 
@@ -93,14 +92,14 @@ def test_run_asked_to_stop_stops_within_one_step():
 
 
 def test_blow_up_names_step_and_time():
-    s = build_solver(vortex(resolution=10))
+    s = Simulation.from_case(vortex(resolution=10))
     s.step(1.0)
-    s.m[5] = np.nan
+    s.scheme.m[5] = np.nan
     with pytest.raises(BlowUp, match=r"predictor of step 2 from t = "):
         s.step(1.0)
-    s = build_solver(vortex(resolution=10))
+    s = Simulation.from_case(vortex(resolution=10))
     s.step(1.0)
-    s.Px[3] = 1e3  # an exploding velocity, detected after the step that carries it
+    s.scheme.Px[3] = 1e3  # an exploding velocity, detected after the step that carries it
     with pytest.raises(BlowUp, match=r"step 2"):
         s.step(1.0)
 
@@ -149,7 +148,7 @@ def test_diagnostics_at_t0_are_exact():
 
 @pytest.mark.slow
 def test_eulerian_weno_order_at_fine_resolutions():
-    # SPEC: between the two finest resolutions, both at R/dx >= 80, at least 2.2 (paper ~2.7)
+    # docs/spec.md 4: between the two finest resolutions, both at R/dx >= 80, at least 2.2 (paper ~2.7)
     e80, e160 = (p_err(resolution=n, transport="eulerian") for n in (80, 160))
     p = observed_order(e80, e160, 1 / 80, 1 / 160)
     assert p >= 2.2, (e80, e160, p)
@@ -172,7 +171,7 @@ def test_study_and_reconstruction_honour_a_stop_request():
 
 
 def test_shifting_moves_particles_off_their_lagrangian_paths():
-    # ALE shifting (SPEC 5): v0 = v - A h |v| grad C. A = 0 is exactly Lagrangian; a large A
+    # ALE shifting (docs/spec.md 5): v0 = v - A h |v| grad C. A = 0 is exactly Lagrangian; a large A
     # moves the particles away from the Lagrangian trajectories and evens out grad C
     base = {"resolution": 16, "outputs": [0.5]}
     lag = engine.run(vortex(**base)).snapshots[-1]

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 import engine
-from engine.neighbours import build_neighbours
-from engine.problems.vortex import build_solver
-from engine.weno import REUSE_NONE, sectors_py, weno_coefficients
+from engine.driver import Simulation
+from engine.numerics.containers import Points, Rows, WenoParams
+from engine.numerics.neighbours import build_neighbours
+from engine.numerics.weno import REUSE_NONE, sectors_py, weno_coefficients
 from tests.conftest import perturbed_lattice
 
 
@@ -67,31 +68,14 @@ def _weno(x, z, V, Q, nb, h, L, lam_l=1.0, fit=0):
     C = np.zeros((n, Q.shape[1], 5))
     fb = np.zeros(n, np.int8)
     nfail = weno_coefficients(
-        x,
-        z,
-        V,
+        Points(x, z, V),
         Q,
-        nb.start,
-        nb.idx,
-        nb.ninner,
-        n,
-        h,
-        L,
-        L,
-        fit,
-        0,
-        0,
-        1e5,
-        lam_l,
-        1e-14,
-        4.0,
-        True,
+        Rows(nb.start, nb.idx, nb.ninner, L, L),
+        WenoParams(h, fit, 0, 0, 1e5, lam_l, 1e-14, 4.0, True),
+        (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1))),
         C,
         fb,
         8,
-        REUSE_NONE,
-        np.zeros((1, 1, 1, 1)),
-        np.zeros((1, 1)),
     )
     return C, nfail
 
@@ -159,14 +143,17 @@ def test_eulerian_matrix_reuse_gives_the_same_coefficients():
     # Eulerian runs keep each stencil's inverse (fixed particles): the coefficients must be
     # those of a fresh factorisation, to round-off, at every later stage
     case = engine.load_case({"problem": "vortex", "resolution": 12, "transport": "eulerian"})
-    s = build_solver(case)
-    s.step(1.0)  # stage 1 stores, stages 2-3 reuse
-    s.step(1.0)
+    sim = Simulation.from_case(case)
+    sim.step(1.0)  # stage 1 stores, stages 2-3 reuse
+    sim.step(1.0)
+    s = sim.scheme
     assert s._stored
     reused = s.C.copy()
-    fresh = build_solver(case)
-    fresh._weno_reuse = lambda: REUSE_NONE  # never store or reuse
+    fresh = Simulation.from_case(case)
+    none = fresh.scheme._cache
+    fresh.scheme._weno_cache = lambda: none  # never store or reuse
     fresh.step(1.0)
     fresh.step(1.0)
-    np.testing.assert_allclose(reused, fresh.C, rtol=1e-12, atol=1e-16)
-    assert np.array_equal(s.x, fresh.x) and s.fallbacks == fresh.fallbacks == 0
+    np.testing.assert_allclose(reused, fresh.scheme.C, rtol=1e-12, atol=1e-16)
+    assert np.array_equal(s.particles.x, fresh.scheme.particles.x)
+    assert s.fallbacks == fresh.scheme.fallbacks == 0

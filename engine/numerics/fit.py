@@ -1,4 +1,4 @@
-"""Polynomial coefficients by corrected SPH and by moving least squares (paper 2.4, 3.1; docs/spec.md 3.4).
+"""Polynomial coefficients by corrected SPH and by MLS (paper 2.4, 3.1; docs/spec.md 3.4).
 
 The local polynomial of particle i (eq. 11) is, in the stencil's scaled coordinates
 xi = x / h_s (docs/spec.md 3.3: keeps the systems well conditioned as dx -> 0),

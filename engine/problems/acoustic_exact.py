@@ -175,13 +175,17 @@ def _hankel_integral(rho: npt.ArrayLike, tau: float, order: int) -> np.ndarray:
     panels = np.maximum(MIN_PANELS, np.ceil(Q_MAX * (omega + 1.0) / PHASE_PER_PANEL)).astype(int)
     starts = np.flatnonzero(np.r_[True, panels[1:] != panels[:-1]])
     ends = np.r_[starts[1:], flat.size]
+    most = _q_rule(int(panels[-1]))[0].size  # nodes of the finest rule needed
+    buffer = np.empty(max(most, min(CHUNK_ELEMENTS, flat.size * most)))
     for a, b in zip(starts, ends, strict=True):
         q, wq = _q_rule(int(panels[a]))
         weight = 0.5 * wq * np.exp(-0.25 * q * q) * trig(q * tau) * q
         chunk = max(1, CHUNK_ELEMENTS // q.size)
         for i in range(a, b, chunk):
             j = min(i + chunk, b)
-            out[order_idx[i:j]] = bessel(np.multiply.outer(sorted_rho[i:j], q)) @ weight
+            arg = buffer[: (j - i) * q.size].reshape(j - i, q.size)
+            np.multiply.outer(sorted_rho[i:j], q, out=arg)
+            out[order_idx[i:j]] = bessel(arg, out=arg) @ weight
     return out.reshape(rho.shape)
 
 
@@ -226,7 +230,7 @@ def pressure(r: npt.ArrayLike, t: float, eps: float, s: float, c0: float) -> np.
     Returns
     -------
     numpy.ndarray
-        p(r, t), of the shape of ``r`` (0-d for a scalar r).
+        p(r, t), of the shape of ``r`` (a NumPy scalar for a scalar r).
     """
     r, t = _check(r, t, s=s, c0=c0)
     if t == 0.0:
@@ -266,7 +270,7 @@ def radial_velocity(
     Returns
     -------
     numpy.ndarray
-        v_r(r, t), of the shape of ``r`` (0-d for a scalar r).
+        v_r(r, t), of the shape of ``r`` (a NumPy scalar for a scalar r).
     """
     r, t = _check(r, t, s=s, c0=c0, rho0=rho0)
     if t == 0.0:

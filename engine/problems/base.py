@@ -27,7 +27,7 @@ it with the integrator onto each output time and collects the result.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -66,7 +66,8 @@ class Description:
     corners (x0, z0, x1, z1) of the region the particles fill. ``length_scale`` and
     ``length_label`` non-dimensionalise coordinates in plots (x / r0 -> x_hat); ``time_label``
     names the output time unit. ``fields`` and ``observables`` map names to descriptions;
-    ``convergence_axis`` is ``resolution`` (plot errors against the resolution key) or ``dx``.
+    ``convergence_axis`` is ``resolution`` (plot errors against the resolution key) or ``dx``;
+    ``reference_order`` the slope of the dashed line in convergence plots.
     """
 
     problem: str
@@ -84,7 +85,7 @@ class Description:
     resolution_label: str = "resolution"
     error_label: str = "error"
     has_exact: bool = False
-    summary_keys: tuple[str, ...] = field(default_factory=tuple)
+    reference_order: float = 3.0
 
 
 #: fields every flow problem writes (all particles, fluid first; ``kind`` 0 fluid, 1 boundary)

@@ -69,6 +69,9 @@ class ReconstructionCase(ProblemCase):
     def dx(self) -> float:
         return L / self.n
 
+    def label(self) -> str:
+        return f"{self.fit}, {self.layout}"
+
 
 def exact(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """f = sin(pi x) sin(pi y), eq. (20)."""

@@ -18,8 +18,8 @@ library)::
 :func:`write_xdmf` adds an XDMF view of the same file for ParaView (checked with VTK's
 vtkXdmfReader, ParaView's "Xdmf Reader").
 
-``<group>`` is ``fluid`` and, when a snapshot has a ``kind`` field (0 fluid, 1 dummy), also
-``dummy``: the particles are split by kind, and ``kind`` itself is not stored. Within a group the
+``<group>`` is ``fluid`` and, when a snapshot has a ``kind`` field (0 fluid, 1 boundary), also
+``boundary``: the particles are split by kind, and ``kind`` itself is not stored. Within a group the
 ``step`` and ``time`` datasets are written once and hard-linked into every element, as H5MD
 allows. Each field's ``value`` has shape (frames, N) (N the group's particle count); if a group's
 count changes between snapshots, shorter frames are padded with NaN (or -1 for integers) and a
@@ -36,17 +36,30 @@ from typing import Any
 import h5py
 import numpy as np
 
+from engine import problems as registry
+
 H5MD_VERSION = (1, 1)
-GROUPS = {0: "fluid", 1: "dummy"}
+GROUPS = {0: "fluid", 1: "boundary"}
 # vector elements the H5MD convention names, from scalar fields of the snapshots
 VECTORS = {"position": ("x", "z"), "velocity": ("vx", "vz")}
 
 
-def _box(case: Any) -> tuple[list[str], np.ndarray | None]:
-    """Boundary conditions of the simulation box and its edges (periodic boxes only)."""
-    if getattr(case, "problem", None) == "reconstruction":
-        return ["periodic", "periodic"], np.array([2.0, 2.0])  # the periodic square [-1, 1]^2
-    return ["none", "none"], None
+def _box(case: Any) -> tuple[list[str], np.ndarray | None, np.ndarray]:
+    """Boundary conditions of the box, its edges (periodic directions) and the particles' extent.
+
+    From the problem's own description (:meth:`engine.problems.Problem.describe`); H5MD's
+    ``edges`` is written when a direction is periodic (an open direction gets the extent's
+    length there, as the standard asks for a box of dimension entries).
+    """
+    d = registry.get(case.problem).describe(case)
+    lengths = (d.box.Lx, d.box.Lz)
+    ext = np.array(d.extent, dtype=np.float64)
+    boundary = ["periodic" if L > 0 else "none" for L in lengths]
+    if not any(L > 0 for L in lengths):
+        return boundary, None, ext
+    span = (ext[2] - ext[0], ext[3] - ext[1])
+    edges = np.array([L if L > 0 else s for L, s in zip(lengths, span, strict=True)])
+    return boundary, edges, ext
 
 
 def _groups(fields: Mapping[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
@@ -143,7 +156,8 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
         particles = f.create_group("particles", track_order=True)
         per_snap = [_groups(s.fields) for s in snaps]
         names = list(dict.fromkeys(g for gs in per_snap for g in gs))
-        boundary, edges = _box(result.case)
+        boundary, edges, extent = _box(result.case)
+        field_docs = registry.get(result.case.problem).describe(result.case).fields
         for gname in names:
             grp = particles.create_group(gname, track_order=True)
             box = grp.create_group("box")
@@ -151,6 +165,7 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
             box.attrs["boundary"] = np.array(boundary, dtype=h5py.string_dtype())
             if edges is not None:
                 box.create_dataset("edges", data=edges)
+            box.attrs["extent"] = extent
             # step and time of this group's frames, shared by its elements
             hidden = grp.create_group("_time")
             step_ds = hidden.create_dataset("step", data=steps)
@@ -162,7 +177,9 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
                 stacked[k], c = _stack([gs.get(gname, {}).get(k) for gs in per_snap])
                 counts = c if counts is None else np.maximum(counts, c)
             for k, v in stacked.items():
-                _element(grp, k, v, step_ds, time_ds)
+                el = _element(grp, k, v, step_ds, time_ds)
+                if k in field_docs:
+                    el.attrs["description"] = field_docs[k]
             for vec, (a, b) in VECTORS.items():
                 if a in stacked and b in stacked and vec not in stacked:
                     _element(
@@ -178,6 +195,7 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
         otime = obs.create_dataset("_time", data=times)
         _element(obs, "t_hat", np.array([s.t_hat for s in snaps], dtype=np.float64), ostep, otime)
         onames = list(dict.fromkeys(k for s in snaps for k in s.observables))
+        obs_docs = registry.get(result.case.problem).describe(result.case).observables
         for k in onames:
             vals = np.array(
                 [
@@ -186,7 +204,9 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
                 ],
                 dtype=np.float64,
             )
-            _element(obs, k, vals, ostep, otime)
+            el = _element(obs, k, vals, ostep, otime)
+            if k in obs_docs:
+                el.attrs["description"] = obs_docs[k]
         del obs["_step"], obs["_time"]
 
         par = f.create_group("parameters")

@@ -10,9 +10,14 @@ from tqdm import tqdm
 import engine
 
 
-def run_case_file(path: Path, out: Path | None = None, quiet: bool = False) -> int:
-    """Validate ``path``, run it, write table, plots and HDF5 into ``out`` (default out/<name>)."""
-    from .files import write_result
+def run_case_file(
+    path: Path, out: Path | None = None, quiet: bool = False, dask: str | None = None
+) -> int:
+    """Validate ``path``, run it, write table, plots and HDF5 into ``out`` (default out/<name>).
+
+    With ``dask`` (a scheduler address) a study's runs go to that Dask cluster, one task each.
+    """
+    from .output.files import write_result
 
     try:
         case = engine.load_case(path)
@@ -25,6 +30,14 @@ def run_case_file(path: Path, out: Path | None = None, quiet: bool = False) -> i
             print(f"  {key}: {msg}", file=sys.stderr)
         return 2
     folder = out if out is not None else Path("out") / case.name
+    executor = None
+    if dask:
+        if case.problem != "study":
+            print("wenosph: --dask runs studies only; running this case here", file=sys.stderr)
+        else:
+            from distributed import Client
+
+            executor = engine.DaskExecutor(Client(dask, timeout="30s"))
     folder.mkdir(parents=True, exist_ok=True)
     with tqdm(
         total=1000,
@@ -40,10 +53,16 @@ def run_case_file(path: Path, out: Path | None = None, quiet: bool = False) -> i
             bar.update(int(1000 * p.fraction) - bar.n)
 
         try:
-            result = engine.run(case, progress)
+            if executor is not None:
+                result = engine.run_study(case, progress, executor)
+            else:
+                result = engine.run(case, progress)
         except engine.RunFailed as e:
             print(f"wenosph: run failed: {e}", file=sys.stderr)
             return 1
+        finally:
+            if executor is not None:
+                executor.client.close()
         bar.update(1000 - bar.n)
     files = write_result(result, folder)
     if not quiet:

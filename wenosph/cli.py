@@ -1,4 +1,8 @@
-"""The ``wenosph`` command line: run a case, reproduce the paper, serve the API, run a worker."""
+"""The ``wenosph`` command line: run a case, reproduce the paper, serve the API, run a worker.
+
+``run`` and ``reproduce`` need no server (:mod:`wenosph.local`, :mod:`wenosph.reproduce`);
+``serve`` and ``worker`` start the HTTP job service (:mod:`service`).
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,9 @@ from pathlib import Path
 def _cmd_run(args: argparse.Namespace) -> int:
     from .local import run_case_file
 
-    return run_case_file(Path(args.case), Path(args.out) if args.out else None, quiet=args.quiet)
+    return run_case_file(
+        Path(args.case), Path(args.out) if args.out else None, quiet=args.quiet, dask=args.dask
+    )
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -20,13 +26,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from .app import serve
+    from service.app import serve
 
     return serve(host=args.host, port=args.port)
 
 
 def _cmd_worker(args: argparse.Namespace) -> int:
-    from .worker import main as worker_main
+    from service.worker import main as worker_main
 
     return worker_main()
 
@@ -37,6 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a case or study file locally and write table and plots")
     r.add_argument("case", help="case file (TOML), e.g. cases/fig2_reconstruction.toml")
+    r.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run a study's runs on the Dask cluster at ADDRESS (e.g. tcp://127.0.0.1:8786)",
+    )
     r.add_argument("--out", help="output folder (default: out/<case name>)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)

@@ -27,6 +27,9 @@ from tqdm import tqdm
 import engine
 from engine.problems.reconstruction import coefficient_timings
 
+from .output.files import atomic_path, write_csv
+from .output.plots import convergence, line_points, line_profile, particle_map, run_label
+
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
 PAPER = {
@@ -94,8 +97,8 @@ class Runner:
     def run(self, case, cache: bool = True):
         """One case (a study goes run by run through the cache), with a progress bar."""
         if case.problem == "study":
-            results = [(lab, v, self.run(c, cache)) for lab, v, c in case.expand()]
-            return engine.aggregate(case, results)
+            runner = engine.LocalExecutor(lambda c, _progress: self.run(c, cache))
+            return engine.run_study(case, None, runner)
         if cache:
             hit = self.cache.get(case)
             if hit is not None:
@@ -123,16 +126,18 @@ def _toml(path: Path) -> dict[str, Any]:
 
 
 def _save_fig(fig, path: Path) -> None:
-    from .files import atomic_path
-
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
 
 
 def _csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    from .files import write_csv
-
     write_csv(path, rows)
+
+
+def _plot_spec(case, stem: str):
+    """The problem's own figure called ``stem`` (:meth:`engine.problems.Problem.describe`)."""
+    d = engine.problems.get(case.problem).describe(case)
+    return next(p for p in d.plots if p.stem == stem)
 
 
 def _fmt(v: Any, spec: str = ".4g") -> str:
@@ -153,8 +158,6 @@ def _md_table(rows: list[dict[str, Any]], keys: list[str], spec: str = ".4g") ->
 
 
 def fig2(rn: Runner, item: Item) -> str:
-    from .plots import convergence
-
     study = rn.load(item.files[0], item.quick)
     res = rn.run(study)
     _save_fig(convergence(res), rn.out / "fig2.png")
@@ -210,39 +213,40 @@ def fig2(rn: Runner, item: Item) -> str:
 
 
 def fig3(rn: Runner, item: Item) -> str:
-    from .vortex_plots import _label, pressure_profile, profile_points
-
     runs = []
     rows = []
     for f in item.files:
         case = rn.load(f, item.quick)
         r = rn.run(case)
-        runs.append((_label(case), case, r.snapshots[-1]))
+        runs.append((run_label(case), case, r.snapshots[-1]))
         s = r.summary
-        x, p = profile_points(case, r.snapshots[-1])
+        x, p = line_points(case, r.snapshots[-1], "p_hat", "x")
         centre = float(p[abs(x).argmin()]) if len(p) else float("nan")
         rows.append(
             {
-                "scheme": _label(case),
+                "scheme": run_label(case),
                 "R/dx": case.resolution,
                 "p_l2_rms": s["p_l2_rms"],
                 "p_linf": s["p_linf"],
                 "p_hat_at_centre": centre,
             }
         )
-    _save_fig(pressure_profile(runs), rn.out / "fig3.png")
+    case0 = runs[0][1]
+    title = (
+        rf"$\hat p$ on $\hat z = 0$ at $\hat t$ = {runs[0][2].t_hat:g}, "
+        f"R/dx = {case0.resolution}"
+    )
+    _save_fig(line_profile(runs, "p_hat", r"$\hat p$", "x", title), rn.out / "fig3.png")
     _csv(rn.out / "fig3.csv", rows)
     return "![Fig. 3](fig3.png)\n\n" + _md_table(rows, list(rows[0]))
 
 
 def fig4_fig6(rn: Runner, item: Item) -> str:
-    from .vortex_plots import gradc_map, volume_map
-
     case = rn.load(item.files[0], item.quick)
     r = rn.run(case)
     snap = r.snapshots[-1]
-    _save_fig(gradc_map(case, snap), rn.out / "fig4.png")
-    _save_fig(volume_map(case, snap), rn.out / "fig6.png")
+    _save_fig(particle_map(case, snap, _plot_spec(case, "grad_c")), rn.out / "fig4.png")
+    _save_fig(particle_map(case, snap, _plot_spec(case, "volume_variation")), rn.out / "fig6.png")
     rows = [
         {
             "t_hat": s.t_hat,
@@ -263,8 +267,6 @@ def fig4_fig6(rn: Runner, item: Item) -> str:
 
 
 def fig5(rn: Runner, item: Item) -> str:
-    from .plots import convergence
-
     study = rn.load(item.files[0], item.quick)
     res = rn.run(study)
     _save_fig(convergence(res), rn.out / "fig5.png")
@@ -334,8 +336,6 @@ def table2(rn: Runner, item: Item) -> str:
 
 
 def sph_tensile(rn: Runner, item: Item) -> str:
-    from .plots import convergence
-
     study = rn.load(item.files[0], item.quick)
     res = rn.run(study)
     _save_fig(convergence(res), rn.out / "extra_sph_tensile.png")
@@ -345,8 +345,6 @@ def sph_tensile(rn: Runner, item: Item) -> str:
 
 
 def shifting(rn: Runner, item: Item) -> str:
-    from .plots import convergence
-
     study = rn.load(item.files[0], item.quick)
     res = rn.run(study)
     _save_fig(convergence(res), rn.out / "extra_shifting.png")
@@ -357,7 +355,7 @@ def shifting(rn: Runner, item: Item) -> str:
 
 def recon_vortex(rn: Runner, item: Item) -> str:
     """WENO reconstruction error of the exact vortex state at the pair midpoints."""
-    from engine.norms import observed_order
+    from engine.numerics.norms import observed_order
     from engine.problems.vortex import midpoint_reconstruction_error, steady_residual
 
     values = [16, 24, 32] if rn.quick else [20, 40, 80, 160, 240, 320]
@@ -508,8 +506,6 @@ QUICK_NOTE = "QUICK MODE (low-resolution smoke check): not the paper's resolutio
 
 
 def _write_report(path: Path, sections: dict, quick: bool) -> None:
-    from .files import atomic_path
-
     v = engine.result.versions()
     head = [
         "# wenosph reproduction of Antona et al. (Water 2021)",
