@@ -76,7 +76,9 @@ class FlowCase(ProblemCase, SchemeOptions):
 
     @model_validator(mode="after")
     def _check_outputs(self) -> FlowCase:
-        errs = []
+        errs = list(self.case_errors())
+        if errs:
+            raise CaseError(errs)  # the output limit may depend on the keys found wrong
         hi = self.output_limit()
         for k, t in enumerate(self.outputs):
             if not (math.isfinite(t) and 0.0 <= t <= hi):
@@ -90,6 +92,10 @@ class FlowCase(ProblemCase, SchemeOptions):
     def output_limit(self) -> float:
         """The largest allowed output time of this case (a problem may make it depend on keys)."""
         return self.max_output
+
+    def case_errors(self) -> list[tuple[str, str]]:
+        """A problem's checks across keys, as (key, message) pairs (none by default)."""
+        return []
 
 
 def allowed(model: type[BaseModel], key: str) -> str:

@@ -34,7 +34,7 @@ import threading
 import time
 from contextlib import asynccontextmanager
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, FastAPI, Query, Request
 from fastapi.encoders import jsonable_encoder
@@ -57,6 +57,7 @@ from .errors import (
     UNAUTHORIZED,
     Problem,
     install,
+    invalid,
 )
 from .schemas import (
     RESULTS_REL,
@@ -78,8 +79,6 @@ log = logging.getLogger("wenosph.api")
 
 STUDY_TITLE = "Convergence study: a case of any problem over several resolutions"
 JSON = "application/json"
-#: the processes: every problem the engine's registry knows, then ``study``
-PROCESSES = process_names()
 
 
 def title(process: str) -> str:
@@ -217,8 +216,11 @@ def execute_schema(problem: str) -> dict[str, Any]:
 
 public = APIRouter()
 api = APIRouter()
-#: the process ids as a type, for the job list's filter (built from the registry)
-ProcessID = Literal[tuple(PROCESSES)]  # type: ignore[valid-type]
+
+
+def processes(request: Request) -> list[str]:
+    """This application's processes: the registry's problems when it was created, and study."""
+    return request.app.state.processes
 
 
 @public.get("/health", response_model=Health, tags=["service"])
@@ -264,17 +266,17 @@ def conformance() -> dict[str, list[str]]:
 
 @api.get("/processes", response_model=ProcessList, tags=["processes"])
 def list_processes(request: Request) -> ProcessList:
-    return ProcessList(processes=[_process(request, p) for p in PROCESSES])
+    return ProcessList(processes=[_process(request, p) for p in processes(request)])
 
 
 @api.get("/processes/{process_id}", response_model=Process, tags=["processes"])
 def get_process(request: Request, process_id: str) -> Process:
     """A process with each input's schema, taken from the engine's own validation."""
-    if process_id not in PROCESSES:
+    if process_id not in processes(request):
         raise Problem(
             404,
             "No such process",
-            f"unknown process {process_id!r}; one of {', '.join(PROCESSES)}",
+            f"unknown process {process_id!r}; one of {', '.join(processes(request))}",
             type=NO_SUCH_PROCESS,
         )
     schema = inline_refs(case_schema(process_id))
@@ -343,30 +345,34 @@ def _execute_route(problem: str):
     return route
 
 
-for _problem in PROCESSES:
-    api.add_api_route(
-        f"/processes/{_problem}/execution",
-        _execute_route(_problem),
-        methods=["POST"],
-        name=f"execute_{_problem}",
-        status_code=201,
-        response_model=StatusInfo,
-        tags=["processes"],
-        openapi_extra={
-            "requestBody": {
-                "required": True,
-                "content": {JSON: {"schema": execute_schema(_problem)}},
-            }
-        },
-    )
+def execute_router(names: list[str]) -> APIRouter:
+    """One execute route per process (each with its own request schema in the OpenAPI)."""
+    router = APIRouter()
+    for name in names:
+        router.add_api_route(
+            f"/processes/{name}/execution",
+            _execute_route(name),
+            methods=["POST"],
+            name=f"execute_{name}",
+            status_code=201,
+            response_model=StatusInfo,
+            tags=["processes"],
+            openapi_extra={
+                "requestBody": {
+                    "required": True,
+                    "content": {JSON: {"schema": execute_schema(name)}},
+                }
+            },
+        )
+    return router
 
 
 @api.post("/processes/{process_id}/execution", tags=["processes"], include_in_schema=False)
-def execute_unknown(process_id: str) -> None:
+def execute_unknown(request: Request, process_id: str) -> None:
     raise Problem(
         404,
         "No such process",
-        f"unknown process {process_id!r}; one of {', '.join(PROCESSES)}",
+        f"unknown process {process_id!r}; one of {', '.join(processes(request))}",
         type=NO_SUCH_PROCESS,
     )
 
@@ -377,13 +383,17 @@ def list_jobs(
     svc: ServiceDep,
     status: Annotated[list[Status] | None, Query(description="filter by status")] = None,
     processID: Annotated[
-        list[ProcessID] | None,
-        Query(description="filter by process"),
+        list[str] | None,
+        Query(description="filter by process (a process id of GET /processes)"),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0)] = 0,
 ) -> JobList:
     """Jobs, newest first; ``numberMatched`` counts every job matching the filters."""
+    known = processes(request)
+    bad = [p for p in processID or () if p not in known]
+    if bad:
+        raise invalid([("processID", f"unknown process {bad[0]!r}; one of {', '.join(known)}")])
     rows, total = svc.store.jobs(status or (), processID or (), limit, offset)
     links = [Link(href=str(request.url), rel="self", type=JSON, title="this page")]
     if offset + len(rows) < total:
@@ -465,6 +475,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The API on one data directory (settings from the environment unless given)."""
     settings = settings or get_settings()
     service = jobs.Service(settings)
+    names = process_names()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -476,7 +487,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=engine.__version__,
         description=(
             "A subset of OGC API - Processes for the wenosph engine: submit a case of any of its "
-            f"problems ({', '.join(PROCESSES)}), poll the job, fetch error tables (CSV, JSON), "
+            f"problems ({', '.join(names)}), poll the job, fetch error tables (CSV, JSON), "
             "HDF5 (H5MD) "
             "and PNG plots. Errors are problem details naming the field."
         ),
@@ -486,8 +497,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.service = service
+    app.state.processes = names
     install(app)
     app.include_router(public)
+    # the execute routes first: the catch-all POST /processes/{id}/execution answers the rest
+    app.include_router(execute_router(names), dependencies=[Depends(require_token)])
     app.include_router(api, dependencies=[Depends(require_token)])
     return app
 

@@ -77,7 +77,7 @@ def test_study_errors_name_the_run():
 def test_good_cases_and_files(tmp_path):
     c = load_case({"problem": "vortex", "resolution": 20})
     assert c.scheme == "rsph" and c.reconstruction == "weno" and c.outputs == (0.37,)
-    assert c.size()["fluid"] == 1257  # ARCHITECTURE's table
+    assert c.size()["fluid"] == 1257  # docs/architecture.md's size table
     assert c.size()["particles"] > c.size()["fluid"]  # dummies count toward the budget
     p = tmp_path / "my-case.toml"
     p.write_text('problem = "reconstruction"\nn = 16\n')

@@ -17,6 +17,7 @@ with warnings.catch_warnings():
 
 from service_helpers import fast_settings, submit
 
+import engine
 from service.app import create_app
 from service.worker import JobWorker
 
@@ -56,7 +57,8 @@ def run_queued(settings, n: int = 1) -> None:
 def test_landing_processes_and_schema(client) -> None:
     assert any(link["rel"] == "service-desc" for link in client.get("/").json()["links"])
     ids = [p["id"] for p in client.get("/processes").json()["processes"]]
-    assert ids == ["reconstruction", "vortex", "study"]
+    assert ids == [*engine.problems.names(), "study"]
+    assert {"acoustic_pulse", "reconstruction", "vortex"} <= set(ids)
     d = client.get("/processes/vortex").json()
     assert d["inputs"]["resolution"]["schema"]["minimum"] == 4
     assert d["inputs"]["resolution"]["minOccurs"] == 1

@@ -24,7 +24,9 @@ def test_lattice_membership_in_integers():
     r2 = I * I + K * K
     assert nf == count_lattice(39)
     assert np.all(r2[:nf] <= 39**2) and np.all(r2[nf:] > 39**2) and np.all(r2[nf:] <= 47**2)
-    assert count_lattice(20) == 1257 and count_lattice(40) == 5025  # ARCHITECTURE's table
+    assert (
+        count_lattice(20) == 1257 and count_lattice(40) == 5025
+    )  # docs/architecture.md's size table
 
 
 def test_eulerian_positions_and_volumes_stay_fixed():
@@ -148,7 +150,7 @@ def test_diagnostics_at_t0_are_exact():
 
 @pytest.mark.slow
 def test_eulerian_weno_order_at_fine_resolutions():
-    # docs/spec.md 4: between the two finest resolutions, both at R/dx >= 80, at least 2.2 (paper ~2.7)
+    # docs/spec.md 4: between the two finest resolutions, both at R/dx >= 80: >= 2.2 (paper ~2.7)
     e80, e160 = (p_err(resolution=n, transport="eulerian") for n in (80, 160))
     p = observed_order(e80, e160, 1 / 80, 1 / 160)
     assert p >= 2.2, (e80, e160, p)

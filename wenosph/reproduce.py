@@ -28,7 +28,15 @@ import engine
 from engine.problems.reconstruction import coefficient_timings
 
 from .output.files import atomic_path, write_csv
-from .output.plots import convergence, line_points, line_profile, particle_map, run_label
+from .output.plots import (
+    convergence,
+    line_points,
+    line_profile,
+    observable_plot,
+    particle_map,
+    radial_profile,
+    run_label,
+)
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 
@@ -387,6 +395,56 @@ def recon_vortex(rn: Runner, item: Item) -> str:
     return _md_table(rows, keys)
 
 
+def acoustic(rn: Runner, item: Item) -> str:
+    """The acoustic pulse: error, dissipation and dispersion of every scheme (docs/spec.md 7.1)."""
+    from engine.numerics.norms import observed_order
+
+    study = rn.load(item.files[0], item.quick)
+    res = rn.run(study)
+    _save_fig(convergence(res), rn.out / "acoustic_convergence.png")
+    amp = observable_plot(res, "amplitude_ratio", "ring peak amplitude / exact")
+    _save_fig(amp, rn.out / "acoustic_amplitude.png")
+    n_prof = study.values[-2]
+    runs = [(lab, r.case, r.snapshots[-1]) for lab, v, r in res.runs if v == n_prof]
+    t_hat = runs[0][2].t_hat
+    title = f"p / eps against r at t_hat = {t_hat:g}, L/dx = {n_prof} (means over bins of dx)"
+    prof = radial_profile(runs, "p_hat", r"$p / \epsilon$", title=title, binned=True)
+    _save_fig(prof, rn.out / "acoustic_profiles.png")
+    keys = [
+        "series",
+        "resolution",
+        "p_l2_rms",
+        "order",
+        "amplitude_ratio",
+        "energy_ratio",
+        "peak_shift",
+        "seconds",
+    ]
+    _csv(rn.out / "acoustic.csv", res.table)
+    # is the amplitude small enough? halve it at the finest resolution (WENO Eulerian)
+    fine = study.values[-1]
+    ref = next(r for lab, v, r in res.runs if v == fine and lab == "RSPH WENO Eulerian")
+    half = rn.run(ref.case.model_copy(update={"amplitude": 0.5 * ref.case.amplitude}))
+    e1, e2 = ref.summary["p_l2_rms"], half.summary["p_l2_rms"]
+    amp_err = {
+        lab: [1.0 - r["amplitude_ratio"] for r in res.table if r["series"] == lab]
+        for lab in study.labels()
+    }
+    lines = [
+        "![convergence](acoustic_convergence.png) ![amplitude](acoustic_amplitude.png)",
+        "![profiles](acoustic_profiles.png)\n",
+        _md_table(res.table, keys),
+        "",
+        f"- Amplitude {ref.case.amplitude:g} halved at L/dx = {fine} (WENO Eulerian): RMS "
+        f"error {e1:.6g} -> {e2:.6g}, relative change {e2 / e1 - 1:+.2e} (the pulse is linear).",
+    ]
+    for lab, errs in amp_err.items():
+        if len(errs) >= 2 and errs[-2] > 0 and errs[-1] > 0:
+            p = observed_order(errs[-2], errs[-1], 2.0, 1.0)
+            lines.append(f"- {lab}: amplitude error order {p:.2f} between the two finest.")
+    return "\n".join(lines)
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -445,6 +503,13 @@ def items() -> list[Item]:
             ["extra_shifting.toml"],
             {"values": [16, 24, 32]},
             shifting,
+        ),
+        Item(
+            "acoustic",
+            "Beyond the paper: the acoustic pulse, each scheme's dissipation and dispersion",
+            ["acoustic_pulse.toml"],
+            {"values": [16, 24, 32], "base": {"problem": "acoustic_pulse", "outputs": [2.0]}},
+            acoustic,
         ),
         Item(
             "recon_vortex",

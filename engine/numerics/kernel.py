@@ -1,6 +1,6 @@
 """Cubic spline kernel in 2-D (Monaghan & Lattanzio 1985, as used by DualSPHysics).
 
-With q = r / h, support 2h and the 2-D normalisation aD = 10 / (7 pi h^2) (SPEC 1):
+With q = r / h, support 2h and the 2-D normalisation aD = 10 / (7 pi h^2) (docs/spec.md 1):
 
     W(r)      = aD (1 - 1.5 q^2 + 0.75 q^3)        0 <= q <= 1
               = aD / 4 (2 - q)^3                    1 <  q <= 2

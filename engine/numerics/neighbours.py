@@ -28,9 +28,9 @@ import numpy as np
 from numba import njit, prange
 
 _CELL_MARGIN = 1.0 + 1e-9
-#: pairs at |r_ij| <= radius (1 + 1e-9) count as inside: on a lattice, nodes exactly on a stencil
-#: radius would otherwise be kept or dropped by the round-off in r_j - r_i (as SPEC 3.3 says of
-#: sector edges); squared, the margin is 2e-9
+#: pairs at |r_ij| <= radius (1 + 1e-9) count as inside: on a lattice, nodes exactly on a
+#: stencil radius would otherwise be kept or dropped by the round-off in r_j - r_i (as
+#: docs/spec.md 3.3 says of sector edges); squared, the margin is 2e-9
 EDGE2 = 1.0 + 2e-9
 
 

@@ -6,7 +6,7 @@ Rusanov flux (10) of a pair with transport velocity v0bar_ij = (v0_i + v0_j) / 2
     F_ij = 1/2 [F(Q_L) + F(Q_R)] - (c_ij / 2) (Q_R - Q_L) (x) n_ij,
 
 n_ij the unit vector from i to j. Equations (5) need only its contraction with
-g = grad_i W_ij. With w = v - v0bar (SPEC 3.2):
+g = grad_i W_ij. With w = v - v0bar (docs/spec.md 3.2):
 
     F_ij . g = 1/2 sum_{L,R} [ rho (w . g) ; rho v (w . g) + p g ] - (c_ij/2) (Q_R - Q_L) (n . g)
 

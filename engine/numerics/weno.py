@@ -1,4 +1,4 @@
-"""Polynomial WENO reconstruction on particles (paper 2.3, eqs. 11-16; SPEC 3.3).
+"""Polynomial WENO reconstruction on particles (paper 2.3, eqs. 11-16; docs/spec.md 3.3).
 
 For every particle i and each conserved component q of Q = (rho, rho u, rho w):
 

@@ -77,7 +77,7 @@ NODES_PER_PANEL = 32
 PHASE_PER_PANEL = 56.0
 #: Fewest panels on [0, Q_MAX] (resolves the Gaussian envelope when rho + |tau| is small).
 MIN_PANELS = 2
-#: Bound on the number of Bessel evaluations held in memory at once (8 bytes each, a few arrays).
+#: Bound on the Bessel evaluations held in memory at once (one reused float64 buffer, 16 MB).
 CHUNK_ELEMENTS = 1 << 21
 
 #: Gauss-Legendre nodes per panel in r for the energy integral, and the largest panel width / s.
@@ -129,17 +129,24 @@ def _hankel_integral(rho: npt.ArrayLike, tau: float, order: int) -> np.ndarray:
     *Oscillation.* For large arguments
     ``J_n(q rho) ~ cos(q rho - n pi/2 - pi/4) sqrt(2/(pi q rho))``, so the integrand is a sum
     of oscillations ``exp(+-i q (rho + tau))`` and ``exp(+-i q (rho - tau))`` under a smooth
-    envelope: its highest frequency in q is
-    ``omega = rho + |tau|``, i.e. the number of periods on [0, Q] is ``Q omega / (2 pi)``, 83 for
-    ``omega = 40``. An n-node Gauss-Legendre rule on a panel integrates ``exp(i omega q)`` to
-    machine precision once the phase across the panel, ``omega h``, is below about ``2 n``
-    (asymptotically Gauss needs pi nodes per period). [0, Q] is therefore split into
-    ``m = max(2, ceil(Q (omega + 1) / 56))`` equal panels of 32 nodes each: at most 56 radians of
-    phase per panel (~3.6 nodes per period), with the ``+ 1`` and the minimum of 2 panels
-    covering the bandwidth of the Gaussian envelope when omega is small. Measured against a
-    converged rule (400 panels of 40 nodes) the error is below 2e-15 for every
-    ``rho + |tau| <= 100``; the threshold of failure is at about 70 radians per panel (2e-14),
-    so 56 leaves a margin of 25 % in phase.
+    envelope: its highest frequency in q is ``omega = rho + |tau|`` (= (r + c0 |t|) / s), i.e.
+    ``Q omega / (2 pi)`` periods on [0, Q], 83 for ``omega = 40``. An n-node Gauss-Legendre rule
+    integrates ``exp(i omega q)`` over a panel of width h to rounding once the phase ``omega h``
+    is below about ``2 n`` (Gauss needs asymptotically pi nodes per period). [0, Q] is therefore
+    split into ``m = max(2, ceil(Q (omega + 1) / 56))`` equal panels of 32 nodes: at most 56
+    radians of phase per panel (3.6 nodes per period), the ``+ 1`` and the minimum of 2 panels
+    covering the bandwidth of the Gaussian envelope when omega is small. That is
+    ``32 m`` nodes, 320 for ``omega = 40``.
+
+    *Accuracy (measured).* Against 30-digit mpmath quadrature at 40 random points with
+    ``rho + tau <= 47``: at most 3.3e-16; against a rule with 3.5 times the nodes
+    (48 per panel, 24 rad per panel) on ``rho + |tau| <= 100``: at most 3e-15. Scanning the phase
+    per panel with 32 nodes, the error is ~4e-16 up to 64 rad, 3e-14 at 72 and 1e-11 at 80, so
+    56 keeps a margin of 30 % in phase. The Bessel functions (SciPy's Cephes ``j0``, ``j1``) are
+    accurate to ~1e-16 absolute.
+
+    *Cost.* Dominated by the Bessel evaluations, ~40 ns each: about 1 s per 100,000 points with
+    ``r + c0 t <= 40 s``; memory is bounded by chunking (below).
 
     *Vectorisation.* Points are sorted by rho and grouped by their panel count, so every point
     uses the rule its own omega requires; each group is evaluated in chunks of at most

@@ -7,6 +7,8 @@ A problem is an instance of a :class:`Problem` subclass, exported by its module 
   ``problem: Literal[name]``; flow problems' cases are :class:`~engine.spec.FlowCase` s);
 * ``resolution_key`` (the integer key a convergence study sweeps), ``primary_error`` and
   ``norms`` (norm name -> observable key: what a study's orders are computed from);
+* ``example`` - a small valid case (seconds to run): the generic tests run it through the
+  engine, the writers, the plots and the service, and the API shows it as an example;
 * ``describe(case)`` -> :class:`Description`: box, dimension, fields and observables it writes,
   plots - everything writers and plots need;
 * ``size(case)`` -> particles and time steps (budgets, progress weights);
@@ -109,6 +111,7 @@ class Problem:
     resolution_key: ClassVar[str] = "resolution"
     primary_error: ClassVar[str]
     norms: ClassVar[dict[str, str]] = {}
+    example: ClassVar[dict[str, Any]] = {}
 
     def describe(self, case: Any) -> Description:
         raise NotImplementedError

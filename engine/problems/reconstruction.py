@@ -203,6 +203,7 @@ class Reconstruction(Problem):
     resolution_key = "n"
     primary_error = "l2"
     norms = {"rms": "l2"}
+    example = {"n": 16}
 
     def run(self, case, progress=None) -> Result:
         return run_reconstruction(case, progress)

@@ -38,13 +38,13 @@ import math
 from typing import Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field
 
 from ..boundary import FixedDummies, MovingDummies
 from ..numerics.norms import integral_l2, linf, rms
 from ..particles import Box, Fluid, lattice_count
 from ..setup import Setup
-from ..spec import CaseError, FlowCase
+from ..spec import FlowCase
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
 
@@ -63,16 +63,13 @@ class VortexCase(FlowCase):
     radius: float = Field(0.7, gt=0.0, le=1e4, description="domain radius R, m")
     dummy_layers: int = Field(8, ge=8, le=32, description="rings of dummies, in dx (>= 4h)")
 
-    @model_validator(mode="after")
-    def _check(self) -> VortexCase:
+    def case_errors(self) -> list[tuple[str, str]]:
         errs = []
         if self.rho_max <= self.rho0:
             errs.append(("rho_max", f"must be greater than rho0 = {self.rho0}"))
         if self.radius <= self.r0:
             errs.append(("radius", f"must be greater than r0 = {self.r0}"))
-        if errs:
-            raise CaseError(errs)
-        return self
+        return errs
 
     @property
     def dx(self) -> float:
@@ -166,6 +163,7 @@ class Vortex(FlowProblem):
     resolution_key = "resolution"
     primary_error = "p_l2_rms"
     norms = {"rms": "p_l2_rms", "integral": "p_l2_integral"}
+    example = {"resolution": 8, "outputs": [0.0, 0.05]}
 
     def build(self, case: VortexCase) -> Setup:
         n = case.resolution

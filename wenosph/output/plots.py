@@ -214,6 +214,32 @@ def radial_profile(
     return fig
 
 
+def observable_plot(result: Any, key: str, label: str, log: bool = False) -> Figure:
+    """An observable of a study's last output against the resolution, one curve per series."""
+    study = result.case
+    fig = new_figure()
+    ax = fig.add_subplot()
+    for k, lab in enumerate(study.labels()):
+        rows = [r for r in result.table if r["series"] == lab]
+        xs = [r[study.parameter] for r in rows]
+        ys = [np.nan if r.get(key) is None else r[key] for r in rows]
+        ax.plot(xs, ys, marker=_MARKERS[k % len(_MARKERS)], mfc="none", label=lab)
+    ax.set_xscale("log")
+    if log:
+        ax.set_yscale("log")
+    from matplotlib.ticker import NullFormatter
+
+    ax.set_xticks(list(study.values), [str(v) for v in study.values])
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    base = registry.get(study.base["problem"])
+    ax.set_xlabel(base.describe(study.expand()[0][2]).resolution_label)
+    ax.set_ylabel(label)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(study.name, fontsize=9)
+    return fig
+
+
 def particle_map(case: Any, snap: Any, spec: Any) -> Figure:
     """Fluid particles at their positions coloured by ``spec.field`` (Figs. 4 and 6 style)."""
     desc = describe(case)
