@@ -58,3 +58,15 @@ def test_help(argv):
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 0
+
+
+def test_reproduce_quick_acoustic_item(tmp_path):
+    # the acoustic pulse through the paper's reproduction (quick: L/dx 16-32, t_hat 2)
+    out = tmp_path / "rep"
+    assert reproduce(out, quick=True, only=["acoustic"], quiet=True) == 0
+    report = (out / "report.md").read_text()
+    assert "acoustic pulse" in report and "halved" in report
+    for f in ("acoustic_convergence.png", "acoustic_amplitude.png", "acoustic_profiles.png"):
+        assert (out / f).stat().st_size > 0, f
+    rows = (out / "acoustic.csv").read_text().splitlines()
+    assert len(rows) == 1 + 7 * 3  # header, seven series x three resolutions

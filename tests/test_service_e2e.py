@@ -132,7 +132,7 @@ def test_dismiss_running_vortex_within_a_few_steps(tmp_path: Path, workers) -> N
         assert info["message"].startswith("step ") and "t_hat" in info["message"]
         assert c.delete(f"/jobs/{job}").json()["status"] == "dismissed"
         step_then = int(re.match(r"step (\d+)", info["message"]).group(1))
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 120  # only a hung worker gets here
         while (
             m := re.search(rf"job {job} stopped \(stopped at step (\d+)", workers.log(w))
         ) is None:
@@ -152,17 +152,16 @@ def test_dismiss_running_job(tmp_path: Path, workers) -> None:
     with TestClient(create_app(s)) as c:
         job = submit(c, "study", long_study(values=16, series=4))["jobID"]
         info = wait_status(c, job, until=running_with_progress)
-        assert "run " in info["message"]
-        t0 = time.monotonic()
+        run_then = int(re.search(r"run (\d+)/", info["message"]).group(1))
         r = c.delete(f"/jobs/{job}")
         assert r.status_code == 200 and r.json()["status"] == "dismissed"
-        # the worker notices at its next progress write and stops within a run or two
-        deadline = time.monotonic() + 30
-        while f"job {job} stopped" not in workers.log(w):
+        # the worker notices at its next progress write and stops within a run or two: counted
+        # in runs, not seconds (a loaded machine only slows both down alike)
+        deadline = time.monotonic() + 120  # only a hung worker gets here
+        while (m := re.search(rf"job {job} stopped \(.*?run (\d+)/", workers.log(w))) is None:
             assert time.monotonic() < deadline, workers.log(w)
             time.sleep(0.05)
-        stopped_after = time.monotonic() - t0
-        assert stopped_after < 10, stopped_after
+        assert int(m.group(1)) - run_then <= 2, (run_then, m.group(0))
         assert c.get(f"/jobs/{job}").json()["status"] == "dismissed"
         assert not (s.jobs_dir / job).exists()
         assert list(s.tmp_dir.iterdir()) == []

@@ -91,14 +91,16 @@ def test_expired_lease_requeues_then_fails(tmp_path: Path) -> None:
 
 
 def test_renewed_lease_is_not_swept(tmp_path: Path) -> None:
+    # no race with the clock: the renewal extends the lease far beyond the sleep, and the sleep
+    # outlasts the first lease (a loaded machine can only make it longer)
     store = Store(tmp_path / "db")
     new(store)
-    a = store.claim("w", 0.3)
-    for _ in range(4):
-        time.sleep(0.1)
-        assert store.renew(a, 0.3, 10, "step 1")
-        assert store.sweep() == ([], [])
-    assert store.get(a.id).progress == 10
+    a = store.claim("w", 0.05)
+    assert store.renew(a, 3600, 10, "step 1")
+    time.sleep(0.1)
+    assert store.sweep() == ([], [])
+    j = store.get(a.id)
+    assert j.status == "running" and j.progress == 10 and j.message == "step 1"
 
 
 def test_dismissed_jobs_are_never_claimed_and_stop_running_ones(tmp_path: Path) -> None:

@@ -438,9 +438,10 @@ def acoustic(rn: Runner, item: Item) -> str:
         f"- Amplitude {ref.case.amplitude:g} halved at L/dx = {fine} (WENO Eulerian): RMS "
         f"error {e1:.6g} -> {e2:.6g}, relative change {e2 / e1 - 1:+.2e} (the pulse is linear).",
     ]
+    n1, n2 = study.values[-2], study.values[-1]
     for lab, errs in amp_err.items():
         if len(errs) >= 2 and errs[-2] > 0 and errs[-1] > 0:
-            p = observed_order(errs[-2], errs[-1], 2.0, 1.0)
+            p = observed_order(errs[-2], errs[-1], 1.0 / n1, 1.0 / n2)
             lines.append(f"- {lab}: amplitude error order {p:.2f} between the two finest.")
     return "\n".join(lines)
 

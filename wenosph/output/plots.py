@@ -175,9 +175,17 @@ def _resolution(case) -> str:
 
 
 def radial_profile(
-    runs: list[tuple[str, Any, Any]], field: str, label: str, title: str = ""
+    runs: list[tuple[str, Any, Any]],
+    field: str,
+    label: str,
+    title: str = "",
+    binned: bool = False,
 ) -> Figure:
-    """``field`` of every fluid particle against its radius, for several runs, with the exact."""
+    """``field`` of every fluid particle against its radius, for several runs, with the exact.
+
+    ``binned``: each run as a line through its means over radial bins one spacing wide (many
+    runs on one figure stay readable), instead of one dot per particle.
+    """
     fig = new_figure((6.4, 4.4))
     ax = fig.add_subplot()
     case0, snap0 = runs[0][1], runs[0][2]
@@ -190,19 +198,33 @@ def radial_profile(
         fluid = f["kind"] == 0 if "kind" in f else np.ones(f[field].shape, bool)
         r = np.hypot(f["x"][fluid], f["z"][fluid])
         rmax = max(rmax, float(r.max()) if r.size else 0.0)
-        ax.plot(
-            r / L,
-            f[field][fluid],
-            _MARKERS[k % len(_MARKERS)],
-            ms=1.5,
-            alpha=0.5,
-            mec="none",
-            label=lab or run_label(case),
-        )
+        v = f[field][fluid]
+        if binned:
+            edges = np.arange(0.0, r.max() + case.dx, case.dx)
+            which = np.digitize(r, edges)
+            cnt = np.bincount(which, minlength=edges.size + 1)
+            ok = cnt > 0
+            mean_v = np.bincount(which, weights=v, minlength=edges.size + 1)[ok] / cnt[ok]
+            mean_r = np.bincount(which, weights=r, minlength=edges.size + 1)[ok] / cnt[ok]
+            ax.plot(mean_r / L, mean_v, lw=1.0, label=lab or run_label(case))
+        else:
+            ax.plot(
+                r / L,
+                v,
+                _MARKERS[k % len(_MARKERS)],
+                ms=1.5,
+                alpha=0.5,
+                mec="none",
+                label=lab or run_label(case),
+            )
     rr = np.linspace(0.0, rmax, 1201)
     ex = problem.exact(case0, rr, np.zeros_like(rr), snap0.time)
     if field in ex:
         ax.plot(rr / L, ex[field], "k-", lw=1.0, label="exact")
+        # show where the exact solution lives (a pulse fills a small part of its box)
+        big = np.flatnonzero(np.abs(ex[field]) > 1e-3 * np.abs(ex[field]).max())
+        if big.size and rr[big[-1]] < 0.8 * rmax:
+            ax.set_xlim(0.0, 1.25 * rr[big[-1]] / L)
     ax.set_xlabel("r" if L == 1.0 else f"r / {L:g}")
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
