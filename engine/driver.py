@@ -159,6 +159,7 @@ def run_flow(problem: FlowProblem, case: Any, progress: ProgressCallback | None 
         "steps": integ.step_count,
         "neighbours_mean": scheme.lists.mean_neighbours,
         "rebuilds": scheme.lists.version,
+        **scheme.stats(),
         **rows[-1],
     }
     return Result(case=case, summary=summary, table=rows, snapshots=snaps, timings=timings)

@@ -9,7 +9,13 @@ import engine
 from engine.driver import Simulation
 from engine.numerics.containers import Points, Rows, WenoParams
 from engine.numerics.neighbours import build_neighbours
-from engine.numerics.weno import REUSE_NONE, sectors_py, weno_coefficients
+from engine.numerics.weno import (
+    REUSE_NONE,
+    adaptive_coefficients,
+    central_coefficients,
+    sectors_py,
+    weno_coefficients,
+)
 from tests.conftest import perturbed_lattice
 
 
@@ -71,7 +77,8 @@ def _weno(x, z, V, Q, nb, h, L, lam_l=1.0, fit=0):
         Points(x, z, V),
         Q,
         Rows(nb.start, nb.idx, nb.ninner, L, L),
-        WenoParams(h, fit, 0, 0, 1e5, lam_l, 1e-14, 4.0, True),
+        np.arange(n, dtype=np.int64),
+        WenoParams(h, fit, 0, 0, 1e5, lam_l, 1e-14, 4.0, True, 0, 0.3),
         (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1))),
         C,
         fb,
@@ -157,3 +164,138 @@ def test_eulerian_matrix_reuse_gives_the_same_coefficients():
     np.testing.assert_allclose(reused, fresh.scheme.C, rtol=1e-12, atol=1e-16)
     assert np.array_equal(s.particles.x, fresh.scheme.particles.x)
     assert s.fallbacks == fresh.scheme.fallbacks == 0
+
+
+# ---- the fast path, the central-only and the adaptive options (engine/numerics/weno.py) ------
+
+
+def _fields(x, z, L, kind):
+    k = 2 * math.pi / L
+    if kind == "smooth":
+        return np.stack(
+            [1 + 0.1 * np.sin(k * x) * np.cos(k * z), np.cos(k * z), 0.3 * np.sin(2 * k * x)], 1
+        )
+    a = math.radians(30.0)
+    step = np.where((x - 0.5) * math.cos(a) + (z - 0.5) * math.sin(a) > 0, 1.0, 0.0)
+    return np.stack([1 + step, step * np.sin(k * z), -step], 1)
+
+
+@pytest.mark.parametrize("kind", ["smooth", "jump"])
+def test_fast_path_equals_the_generic_path(rng, kind):
+    # three components take the vectorised fast path; one component at a time the generic loop
+    # (engine.numerics.fit.add_csph_pair): the same sums in the same order, the pair terms from
+    # r_ij computed in another order (dx / h against dx * (1 / h)): equal to round-off. (The
+    # fast path's own bits are those of the scalar loop it replaced: the vortex regression
+    # numbers of tests/test_regression.py did not change in any printed digit.)
+    n, L = 30, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.2, rng)
+    h = 2 * dx
+    nb = build_neighbours(x, z, 4 * h, inner=2 * h, box=(L, L))
+    V = np.full(x.size, dx * dx) * rng.uniform(0.9, 1.1, x.size)
+    Q = _fields(x, z, L, kind)
+    fast, _ = _weno(x, z, V, Q, nb, h, L)
+    scale = np.abs(fast).max()
+    for q in range(3):
+        one, _ = _weno(x, z, V, Q[:, q : q + 1].copy(), nb, h, L)
+        # systems with rcond ~0.3 amplify the pair terms' 1e-16 by little: 1e-12 of the scale
+        np.testing.assert_allclose(fast[:, q], one[:, 0], rtol=0, atol=1e-12 * scale)
+
+
+def test_fast_path_equals_the_generic_path_on_the_vortex():
+    case = engine.load_case({"problem": "vortex", "resolution": 16})
+    s = Simulation.from_case(case).scheme
+    s.rates(0.0)
+    p = s.particles
+    nb = s.lists.nb
+    for q in range(3):
+        C = np.zeros((s.nf, 1, 5))
+        fb = np.zeros(s.nf, np.int8)
+        weno_coefficients(
+            Points(p.x, p.z, p.V),
+            s.Q[:, q : q + 1].copy(),
+            Rows(nb.start, nb.idx, nb.ninner, 0.0, 0.0),
+            np.arange(s.nf, dtype=np.int64),
+            s.weno,
+            (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1))),
+            C,
+            fb,
+            8,
+        )
+        np.testing.assert_allclose(C[:, 0], s.C[:, q], rtol=0, atol=1e-12 * np.abs(s.C).max())
+
+
+def test_central_option_is_the_central_fit_exactly(rng):
+    # stencils = central gives the coefficients WENO gives with zero lateral weights
+    n, L = 24, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.2, rng)
+    h = 2 * dx
+    nb = build_neighbours(x, z, 4 * h, inner=2 * h, box=(L, L))
+    V = np.full(x.size, dx * dx)
+    Q = _fields(x, z, L, "jump")
+    ref, _ = _weno(x, z, V, Q, nb, h, L, lam_l=0.0)
+    C = np.zeros_like(ref)
+    central_coefficients(
+        Points(x, z, V),
+        Q,
+        Rows(nb.start, nb.idx, nb.ninner, L, L),
+        WenoParams(h, 0, 0, 0, 1e5, 1.0, 1e-14, 4.0, True, 1, 0.3),
+        C,
+        np.zeros(x.size, np.int8),
+        np.zeros(x.size),
+        8,
+        np.zeros(3),
+    )
+    assert np.array_equal(C, ref)
+
+
+def test_adaptive_weno_at_a_jump_is_the_full_weno_where_it_matters(rng):
+    # the sensor must flag every particle whose central stencil straddles the step; there the
+    # adaptive coefficients are the full WENO's, elsewhere the data are constant in the central
+    # stencil and its fit is exact: no overshoot anywhere (full WENO: ~1e-28)
+    n, L = 40, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.2, rng)
+    h = 2 * dx
+    V = np.full(x.size, dx * dx)
+    Q = _fields(x, z, L, "jump")
+    nb4 = build_neighbours(x, z, 4 * h, inner=2 * h, box=(L, L))
+    full, _ = _weno(x, z, V, Q, nb4, h, L)
+    nb2 = build_neighbours(x, z, 2 * h, box=(L, L))
+    C = np.zeros_like(full)
+    sensor = np.zeros(x.size)
+    _, flagged = adaptive_coefficients(
+        Points(x, z, V),
+        Q,
+        Rows(nb2.start, nb2.idx, nb2.ninner, L, L),
+        WenoParams(h, 0, 0, 0, 1e5, 1.0, 1e-14, 4.0, True, 2, 0.3),
+        C,
+        np.zeros(x.size, np.int8),
+        sensor,
+        8,
+    )
+    straddles = np.array(
+        [
+            np.ptp(Q[np.r_[i, nb2.idx[nb2.start[i] : nb2.start[i + 1]]], 0]) > 0
+            for i in range(x.size)
+        ]
+    )
+    assert set(np.flatnonzero(straddles)) <= set(flagged)
+    assert np.array_equal(C[flagged], full[flagged])
+    # measured: the sensor is >= 0.46 where the step is in the central stencil, <= 0.028 on the
+    # smooth parts (component 1 is a sine beside the step), 0 where the data are constant
+    assert sensor[straddles].min() > 0.3 and sensor[~straddles].max() < 0.05
+    # the step itself (component 0): the full WENO's non-oscillatory result everywhere
+    np.testing.assert_allclose(C[:, 0], full[:, 0], rtol=0, atol=1e-12)
+    # the smooth parts: the central fit alone, within a small fraction of the full WENO's
+    assert np.abs(C - full).max() <= 1e-3 * np.abs(full).max()
+
+
+@pytest.mark.parametrize("n", [20, pytest.param(40, marks=pytest.mark.slow)])
+def test_adaptive_weno_changes_the_vortex_error_by_less_than_1e3(n):
+    # the issue's tolerance; measured relative changes 2.3e-4 (R/dx 20) and 6e-5 .. 1.3e-4
+    # (R/dx 40), with 20 % and 0.5-1.3 % of the particles flagged
+    for tr in ("eulerian", "lagrangian"):
+        spec = {"problem": "vortex", "resolution": n, "transport": tr}
+        full = engine.run(engine.load_case(spec)).summary
+        ada = engine.run(engine.load_case({**spec, "weno_stencils": "adaptive"})).summary
+        assert abs(ada["p_l2_rms"] / full["p_l2_rms"] - 1) < 1e-3, (tr, ada, full)
+        assert 0 < ada["weno_flagged_fraction"] < 0.5

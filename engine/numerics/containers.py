@@ -43,8 +43,11 @@ Faces = namedtuple("Faces", "start Q")
 FitParams = namedtuple("FitParams", "h method form weight")
 
 #: WENO (docs/spec.md 3.3): fit codes, lam_c, lam_l the linear weights, eps and power of eq.
-#: (14), scaled: sigma in the common basis x / h
-WenoParams = namedtuple("WenoParams", "h method form weight lam_c lam_l eps power scaled")
+#: (14), scaled: sigma in the common basis x / h; stencils the code of all, central or adaptive
+#: (:mod:`engine.numerics.weno`), sensor the adaptive threshold
+WenoParams = namedtuple(
+    "WenoParams", "h method form weight lam_c lam_l eps power scaled stencils sensor"
+)
 
 #: RSPH rates: recon and limiter codes, c0, rho0 of eq. (7), speed the Rusanov speed code
 RSPHParams = namedtuple("RSPHParams", "h c0 rho0 recon limiter speed")

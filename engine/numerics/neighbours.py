@@ -122,7 +122,7 @@ def _cell_range(c, nc, periodic):
 def _search(
     x,
     z,
-    nquery,
+    queries,
     cell,
     cstart,
     order,
@@ -141,10 +141,12 @@ def _search(
 ):
     r2 = radius * radius * EDGE2
     in2 = inner * inner * EDGE2
+    nquery = queries.shape[0]
     counts = np.zeros(nquery, np.int64)
     for i in prange(nquery):
-        ci = cell[i] // ncz
-        ki = cell[i] % ncz
+        p = queries[i]  # row i belongs to particle p
+        ci = cell[p] // ncz
+        ki = cell[p] % ncz
         xlo, xhi = _cell_range(ci, ncx, periodic_x)
         zlo, zhi = _cell_range(ki, ncz, periodic_z)
         front = 0
@@ -161,9 +163,9 @@ def _search(
                 c = cx * ncz + cz
                 for s in range(cstart[c], cstart[c + 1]):
                     j = order[s]
-                    if j == i:
+                    if j == p:
                         continue
-                    dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+                    dx, dz = pair_vector(x[p], z[p], x[j], z[j], Lx, Lz)
                     d2 = dx * dx + dz * dz
                     if d2 <= r2:
                         nall += 1
@@ -191,8 +193,9 @@ def build_neighbours(
     nquery: int | None = None,
     box: tuple[float, float] = (0.0, 0.0),
     origin: tuple[float, float] = (0.0, 0.0),
+    queries: np.ndarray | None = None,
 ) -> Neighbours:
-    """Neighbours of particles ``0 .. nquery-1`` among all particles.
+    """Neighbours of particles ``0 .. nquery-1`` (or of ``queries``) among all particles.
 
     Parameters
     ----------
@@ -201,6 +204,8 @@ def build_neighbours(
     inner : radius of the leading part of each row (defaults to ``radius``).
     nquery : number of leading particles to build rows for (default all): in the vortex only
         fluid particles need rows, dummies only appear as neighbours.
+    queries : instead of ``nquery``, the particles (int64 indices) to build rows for: row k
+        belongs to particle ``queries[k]`` (e.g. the few that need WENO's lateral stencils).
     box : periodic lengths (Lx, Lz); 0 for an open direction.
     origin : lower corner of the periodic box (ignored in open directions).
     """
@@ -209,9 +214,16 @@ def build_neighbours(
     n = x.shape[0]
     if z.shape != (n,):
         raise ValueError("x and z must have the same shape")
-    nquery = n if nquery is None else int(nquery)
-    if not 0 <= nquery <= n:
-        raise ValueError(f"nquery must be in [0, {n}], got {nquery}")
+    if queries is not None:
+        queries = np.ascontiguousarray(queries, dtype=np.int64)
+        if queries.ndim != 1 or (queries.size and not (0 <= queries.min() <= queries.max() < n)):
+            raise ValueError(f"queries must be particle indices in [0, {n})")
+    else:
+        nquery = n if nquery is None else int(nquery)
+        if not 0 <= nquery <= n:
+            raise ValueError(f"nquery must be in [0, {n}], got {nquery}")
+        queries = np.arange(nquery, dtype=np.int64)
+    nquery = queries.size
     if not radius > 0.0:
         raise ValueError(f"radius must be > 0, got {radius}")
     if not (np.isfinite(x).all() and np.isfinite(z).all()):
@@ -246,7 +258,7 @@ def build_neighbours(
     counts = _search(
         x,
         z,
-        nquery,
+        queries,
         cell,
         cstart,
         order,
@@ -270,7 +282,7 @@ def build_neighbours(
     _search(
         x,
         z,
-        nquery,
+        queries,
         cell,
         cstart,
         order,

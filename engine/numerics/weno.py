@@ -17,10 +17,22 @@ A stencil with fewer than 10 particles or with a reciprocal condition number bel
 weight 0. If the central stencil fails, particle i falls back to the constant reconstruction
 (C = 0) and is flagged.
 
-The three components share each stencil's matrix (one factorisation, three right-hand sides), and
-one pass over the neighbour row builds all nine systems. Weights are computed as ratios to the
-central weight, lambda_s/lambda_0 ((eps + sigma_0)/(eps + sigma_s))^4, which cannot overflow or
-underflow to 0/0 the way the raw omega~ can for large sigma.
+The three components share each stencil's matrix (one factorisation, three right-hand sides).
+Weights are computed as ratios to the central weight, lambda_s/lambda_0 ((eps + sigma_0)/(eps +
+sigma_s))^4, which cannot overflow or underflow to 0/0 the way the raw omega~ can for large sigma.
+
+Fast path (the default: reduced corrected SPH, degree 2, three components). One pass over the
+neighbour row sorts the members into their stencils (structure of arrays: each member's five
+test-function values V_j psi_k and its eight-vector [B_1..B_5, dQ_1..dQ_3]); then each stencil's
+5 x 8 system [A | b] is summed member by member in stencil order, one 8-wide vector operation
+per row (:func:`engine.numerics.simd.axpy8`). The sums are those of the scalar loop, term for
+term and in the same order, so the coefficients are bit-identical to the generic path (tested).
+
+Stencil choices (``par.stencils``): ``all`` (the paper: nine stencils), ``central`` (the central
+stencil alone: a plain third-order polynomial reconstruction, no WENO) and ``adaptive``
+(:func:`central_coefficients` computes the central fit of every particle and a smoothness sensor,
+the relative residual of that fit on its own members; only particles whose sensor exceeds
+``par.sensor`` get the nine stencils, on neighbour rows at 4h built for them alone).
 
 Sector membership: theta = atan2 mapped into [0, 2 pi), snapped to k pi/4 when within 1e-9 of it
 (lattice neighbours lie exactly on sector edges and round-off in r_j - r_i would otherwise scatter
@@ -34,7 +46,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .basis import order
+from .basis import evaluate, order
+from .containers import Rows
 from .fit import (
     FIT_CSPH,
     FORM_FULL,
@@ -46,7 +59,8 @@ from .fit import (
     solve_svd,
 )
 from .kernel import hessian_radial
-from .neighbours import EDGE2, pair_vector
+from .neighbours import EDGE2, build_neighbours, pair_vector
+from .simd import axpy8
 
 NSTENCIL = 9
 REUSE_NONE = 0
@@ -94,79 +108,73 @@ def sectors_py(dx: np.ndarray, dz: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, inline="always")
-def _acc_reduced(A, b, t, Vj, xi, ze, q, ex, ez, dq0, dq1, dq2, with_A):
-    """Add one neighbour to stencil t's reduced corrected-SPH system (unrolled 5x5 + 5x3).
+#: the smoothness sensor's floor relative to |Q_i| (a residual below it is round-off)
+SENSOR_FLOOR = 1e-12
+#: and relative to the component's range over the particles: a residual that small cannot
+#: matter, however flat (and noisy) the data are around particle i
+SENSOR_RANGE = 1e-3
+#: ``WenoParams.stencils`` codes
+STENCILS_ALL = 0
+STENCILS_CENTRAL = 1
+STENCILS_ADAPTIVE = 2
+STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": STENCILS_ADAPTIVE}
 
-    Same sums as the generic loop over :func:`engine.numerics.fit.test_functions` and
-    :func:`engine.numerics.basis.basis` (that loop serves the full form, other degrees and the
-    tests).
+
+@njit(cache=True, inline="always")
+def _member_terms(Vj, xi, ze, q, ex, ez, PB, RB, t, c, dq0, dq1, dq2):
+    """Member c of stencil t: PB[t, c] = V_j psi(xi, ze), RB[t, 8c:8c+8] = [B(xi, ze), dQ].
+
+    (xi, ze) is the scaled pair vector, q = |(xi, ze)|, (ex, ez) its direction; the test
+    functions are the kernel's gradient and Hessian at the scaled distance (h_s = 1), written
+    exactly as the generic :func:`engine.numerics.fit.add_csph_pair` computes them.
     """
     f1, hxx, hzz, hxz = hessian_radial(q, ex, ez, 1.0)
-    p0 = Vj * f1 * xi
-    p1 = Vj * f1 * ze
-    p2 = Vj * hxx
-    p3 = Vj * hzz
-    p4 = Vj * hxz
-    b0 = xi
-    b1 = ze
-    b2 = xi * xi
-    b3 = ze * ze
-    b4 = xi * ze
-    c = b[t]
-    c[0, 0] += p0 * dq0
-    c[0, 1] += p0 * dq1
-    c[0, 2] += p0 * dq2
-    c[1, 0] += p1 * dq0
-    c[1, 1] += p1 * dq1
-    c[1, 2] += p1 * dq2
-    c[2, 0] += p2 * dq0
-    c[2, 1] += p2 * dq1
-    c[2, 2] += p2 * dq2
-    c[3, 0] += p3 * dq0
-    c[3, 1] += p3 * dq1
-    c[3, 2] += p3 * dq2
-    c[4, 0] += p4 * dq0
-    c[4, 1] += p4 * dq1
-    c[4, 2] += p4 * dq2
-    if not with_A:
-        return
-    a = A[t]
-    a[0, 0] += p0 * b0
-    a[0, 1] += p0 * b1
-    a[0, 2] += p0 * b2
-    a[0, 3] += p0 * b3
-    a[0, 4] += p0 * b4
-    a[1, 0] += p1 * b0
-    a[1, 1] += p1 * b1
-    a[1, 2] += p1 * b2
-    a[1, 3] += p1 * b3
-    a[1, 4] += p1 * b4
-    a[2, 0] += p2 * b0
-    a[2, 1] += p2 * b1
-    a[2, 2] += p2 * b2
-    a[2, 3] += p2 * b3
-    a[2, 4] += p2 * b4
-    a[3, 0] += p3 * b0
-    a[3, 1] += p3 * b1
-    a[3, 2] += p3 * b2
-    a[3, 3] += p3 * b3
-    a[3, 4] += p3 * b4
-    a[4, 0] += p4 * b0
-    a[4, 1] += p4 * b1
-    a[4, 2] += p4 * b2
-    a[4, 3] += p4 * b3
-    a[4, 4] += p4 * b4
+    PB[t, c, 0] = Vj * f1 * xi
+    PB[t, c, 1] = Vj * f1 * ze
+    PB[t, c, 2] = Vj * hxx
+    PB[t, c, 3] = Vj * hzz
+    PB[t, c, 4] = Vj * hxz
+    o = 8 * c
+    RB[t, o] = xi
+    RB[t, o + 1] = ze
+    RB[t, o + 2] = xi * xi
+    RB[t, o + 3] = ze * ze
+    RB[t, o + 4] = xi * ze
+    RB[t, o + 5] = dq0
+    RB[t, o + 6] = dq1
+    RB[t, o + 7] = dq2
+
+
+@njit(cache=True, inline="always")
+def _sum_stencil(PB, RB, ACC, t, n, A, b):
+    """[A[t] | b[t]] = sum over the n members of stencil t of PB[t, c] (x) RB[t, 8c:8c+8]."""
+    acc = ACC[t]
+    for m in range(40):
+        acc[m] = 0.0
+    rb = RB[t]
+    for c in range(n):
+        o = 8 * c
+        axpy8(acc, 0, rb, o, PB[t, c, 0])
+        axpy8(acc, 8, rb, o, PB[t, c, 1])
+        axpy8(acc, 16, rb, o, PB[t, c, 2])
+        axpy8(acc, 24, rb, o, PB[t, c, 3])
+        axpy8(acc, 32, rb, o, PB[t, c, 4])
+    for k in range(5):
+        for m in range(5):
+            A[t, k, m] = acc[8 * k + m]
+        for q in range(3):
+            b[t, k, q] = acc[8 * k + 5 + q]
 
 
 @njit(cache=True)
-def _weno_one(i, pts, Q, rows, par, scratch, cache, C_out):
-    """WENO coefficients of particle i into C_out[i]; returns 1 if it fell back to constant.
+def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
+    """WENO coefficients of particle i, from row k of ``rows``, into C_out[i].
 
-    ``scratch`` is the chunk's tuple of work arrays, ``cache`` the (mode, inverses, rconds)
-    tuple of :func:`weno_coefficients`.
+    Returns 1 if the central stencil failed (constant reconstruction, C = 0). ``scratch`` is
+    the chunk's tuple of work arrays, ``cache`` the (mode, inverses, rconds) tuple of
+    :func:`weno_coefficients`, indexed by row.
     """
-    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect = scratch
+    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC = scratch
     reuse, Icache, rcache = cache
     x, z, V = pts.x, pts.z, pts.V
     start, idx = rows.start, rows.idx
@@ -180,17 +188,19 @@ def _weno_one(i, pts, Q, rows, par, scratch, cache, C_out):
     # offset of C_1 in the solution vector: the full corrected-SPH system solves for C_0 too
     osol = o if method == FIT_CSPH else 0
     ncomp = Q.shape[1]
-    # unrolled accumulation for the default (reduced corrected SPH, degree 2, three components)
+    # the fast path: reduced corrected SPH, degree 2, three components (module docstring)
     fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     # the matrices are needed unless their stored inverses are used
     build = not (method == FIT_CSPH and reuse == REUSE_READ)
-    A[:] = 0.0
-    b[:] = 0.0
+    if not fast:
+        A[:] = 0.0
+        b[:] = 0.0
     cnt[:] = 0
-    row0 = start[i]
-    nrow = start[i + 1] - row0
+    row0 = start[k]
+    nrow = start[k + 1] - row0
     c2 = 4.0 * h * h * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
     l2 = 16.0 * h * h * EDGE2  # lateral stencils: |r_ij| <= 4h
+    inv_h = 1.0 / h
     for r in range(nrow):
         j = idx[row0 + r]
         dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
@@ -201,15 +211,7 @@ def _weno_one(i, pts, Q, rows, par, scratch, cache, C_out):
             continue
         s = 1 + sector(dx, dz)
         sect[r] = s
-        cnt[s] += 1
         central = d2 <= c2
-        if central:
-            cnt[0] += 1
-        if method != FIT_CSPH:
-            if not central:
-                continue
-            sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
-            continue
         if fast:
             rr = math.sqrt(d2)
             inv_r = 1.0 / rr
@@ -218,13 +220,24 @@ def _weno_one(i, pts, Q, rows, par, scratch, cache, C_out):
             dq0 = Q[j, 0] - Q[i, 0]
             dq1 = Q[j, 1] - Q[i, 1]
             dq2 = Q[j, 2] - Q[i, 2]
-            inv_h = 1.0 / h
             xi = dx * inv_h
             ze = dz * inv_h
             q = rr * inv_h
             if central:
-                _acc_reduced(A, b, 0, V[j], xi, ze, q, ex, ez, dq0, dq1, dq2, build)
-            _acc_reduced(A, b, s, V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, dq0, dq1, dq2, build)
+                _member_terms(V[j], xi, ze, q, ex, ez, PB, RB, 0, cnt[0], dq0, dq1, dq2)
+            _member_terms(
+                V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, PB, RB, s, cnt[s], dq0, dq1, dq2
+            )
+            cnt[s] += 1
+            if central:
+                cnt[0] += 1
+            continue
+        cnt[s] += 1
+        if central:
+            cnt[0] += 1
+        if method != FIT_CSPH:
+            if central:
+                sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
             continue
         if central:
             add_csph_pair(A[0], b[0], V[j], dx / h, dz / h, Q, i, j, nc, full, psi, B, build)
@@ -234,47 +247,73 @@ def _weno_one(i, pts, Q, rows, par, scratch, cache, C_out):
         ok[t] = False
         if cnt[t] < min_stencil(nc):
             if reuse == REUSE_STORE:
-                rcache[i, t] = 0.0
+                rcache[k, t] = 0.0
             continue
+        if fast:
+            _sum_stencil(PB, RB, ACC, t, cnt[t], A, b)
         hs = h if t == 0 else 2.0 * h
-        if method == FIT_CSPH and reuse == REUSE_READ:
-            # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
-            rc = rcache[i, t]
-            if rc >= RCOND_MIN:
-                for r in range(nsys):
-                    for q in range(ncomp):
-                        acc = 0.0
-                        for k in range(nsys):
-                            acc += Icache[i, t, r, k] * b[t, k, q]
-                        sol[r, q] = acc
-        elif method == FIT_CSPH:
-            rc = solve_gj(A[t], b[t], nsys, ncomp, inv, sol)
-            if reuse == REUSE_STORE:
-                rcache[i, t] = rc
-                if rc > 0.0:
-                    Icache[i, t, :, :] = inv[:nsys, :nsys]
-        else:
-            nr = 0
-            for r in range(nrow):
-                sr = sect[r]
-                if (t == 0 and sr > NSTENCIL) or (t > 0 and (sr == t or sr == t + NSTENCIL)):
-                    j = idx[row0 + r]
-                    dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-                    mls_row(M, rhs, nr, dx / hs, dz / hs, Q, i, j, nc, par.weight, B)
-                    nr += 1
-            rc = solve_svd(M, rhs, nr, ncomp, sol)
+        rc = _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow, hs)
         if not rc >= RCOND_MIN:
             continue
         ok[t] = True
-        # to the common basis x / h: a degree-k coefficient in x / hs times (h / hs)^k
-        ratio = h / hs
-        for q in range(ncomp):
-            for m in range(nc):
-                fac = ratio ** order(m) if nc != 5 else (ratio if m < 2 else ratio * ratio)
-                Cs[t, q, m] = sol[osol + m, q] * fac
+        _to_common_basis(sol, Cs, t, osol, nc, ncomp, h / hs)
     if not ok[0]:
         C_out[i, :, :] = 0.0
         return 1
+    _combine(Cs, ok, sig, wts, par, nc, ncomp, C_out, i)
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow, hs):
+    """Stencil t's coefficients into sol (scaled basis of h_s); returns the reciprocal condition."""
+    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC = scratch
+    reuse, Icache, rcache = cache
+    if par.method == FIT_CSPH and reuse == REUSE_READ:
+        # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
+        rc = rcache[k, t]
+        if rc >= RCOND_MIN:
+            for r in range(nsys):
+                for q in range(ncomp):
+                    acc = 0.0
+                    for m in range(nsys):
+                        acc += Icache[k, t, r, m] * b[t, m, q]
+                    sol[r, q] = acc
+        return rc
+    if par.method == FIT_CSPH:
+        rc = solve_gj(A[t], b[t], nsys, ncomp, inv, sol)
+        if reuse == REUSE_STORE:
+            rcache[k, t] = rc
+            if rc > 0.0:
+                Icache[k, t, :, :] = inv[:nsys, :nsys]
+        return rc
+    x, z = pts.x, pts.z
+    row0 = rows.start[k]
+    nc = M.shape[1]
+    nr = 0
+    for r in range(nrow):
+        sr = sect[r]
+        if (t == 0 and sr > NSTENCIL) or (t > 0 and (sr == t or sr == t + NSTENCIL)):
+            j = rows.idx[row0 + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.Lx, rows.Lz)
+            mls_row(M, rhs, nr, dx / hs, dz / hs, Q, i, j, nc, par.weight, B)
+            nr += 1
+    return solve_svd(M, rhs, nr, ncomp, sol)
+
+
+@njit(cache=True, inline="always")
+def _to_common_basis(sol, Cs, t, osol, nc, ncomp, ratio):
+    """Cs[t] = stencil t's coefficients in the basis x / h: a degree-k one times (h / h_s)^k."""
+    for q in range(ncomp):
+        for m in range(nc):
+            fac = ratio ** order(m) if nc != 5 else (ratio if m < 2 else ratio * ratio)
+            Cs[t, q, m] = sol[osol + m, q] * fac
+
+
+@njit(cache=True, inline="always")
+def _combine(Cs, ok, sig, wts, par, nc, ncomp, C_out, i):
+    """Smoothness indicators (15), normalised weights (14, 16) and the combination (13)."""
+    h = par.h
     lam_c = par.lam_c
     eps = par.eps
     power = par.power
@@ -309,60 +348,225 @@ def _weno_one(i, pts, Q, rows, par, scratch, cache, C_out):
                 if ok[t]:
                     acc += wts[t] * Cs[t, q, m]
             C_out[i, q, m] = acc / tot
-    return 0
+
+
+@njit(cache=True)
+def _scratch(maxrow, nsys, ncomp, nc):
+    """One chunk's work arrays (allocated once per call and chunk, not per particle)."""
+    A = np.empty((NSTENCIL, nsys, nsys))
+    b = np.empty((NSTENCIL, nsys, ncomp))
+    inv = np.empty((nsys, nsys))
+    sol = np.empty((nsys, ncomp))
+    psi = np.empty(nsys)
+    B = np.empty(nsys)
+    cnt = np.empty(NSTENCIL, np.int64)
+    Cs = np.zeros((NSTENCIL, ncomp, nc))
+    ok = np.zeros(NSTENCIL, np.bool_)
+    sig = np.empty(NSTENCIL)
+    wts = np.empty(NSTENCIL)
+    M = np.empty((max(maxrow, 1), nc))
+    rhs = np.empty((max(maxrow, 1), ncomp))
+    sect = np.empty(max(maxrow, 1), np.int64)
+    PB = np.empty((NSTENCIL, max(maxrow, 1), 5))
+    RB = np.empty((NSTENCIL, 8 * max(maxrow, 1)))
+    ACC = np.empty((NSTENCIL, 40))
+    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC)
 
 
 @njit(cache=True, parallel=True)
-def weno_coefficients(pts, Q, rows, par, cache, C_out, fallback, nchunk):
-    """WENO polynomial coefficients of the row particles 0..nquery-1.
+def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
+    """WENO polynomial coefficients of the particles ``targets`` (nine stencils each).
 
     Parameters
     ----------
     pts : :class:`~engine.numerics.containers.Points` of all particles; Q : (n, ncomp)
         conserved variables.
-    rows : :class:`~engine.numerics.containers.Rows` at radius 4h whose first ``ninner`` slots
-        lie within 2h.
+    rows : :class:`~engine.numerics.containers.Rows` at radius 4h: row k belongs to particle
+        ``targets[k]``; its first ``ninner`` slots lie within 2h.
+    targets : (nrow,) int64 particle of each row (``arange(nf)`` for every fluid particle).
     par : :class:`~engine.numerics.containers.WenoParams`.
-    cache : (mode, Icache, rcache). mode REUSE_NONE; or, for particles that never move
-        (Eulerian transport, fixed volumes), REUSE_STORE to keep each corrected-SPH stencil's
-        inverse matrix and rcond in ``Icache`` (nquery, 9, nsys, nsys) and ``rcache``
-        (nquery, 9), then REUSE_READ to use them: only the right-hand sides are summed (the
-        matrices depend on positions and volumes alone). Ignored for MLS. Pass 1-element
-        arrays with REUSE_NONE.
-    C_out : (nquery, ncomp, nc) written, coefficients of eq. (11) in the basis x / h (nc, the
-        basis size, is the degree).
-    fallback : (nquery,) int8 written, 1 where the central stencil failed (constant used).
+    cache : (mode, Icache, rcache), indexed by row. mode REUSE_NONE; or, for particles that
+        never move (Eulerian transport, fixed volumes), REUSE_STORE to keep each corrected-SPH
+        stencil's inverse matrix and rcond in ``Icache`` (nrow, 9, nsys, nsys) and ``rcache``
+        (nrow, 9), then REUSE_READ to use them: only the right-hand sides count (the matrices
+        depend on positions and volumes alone). Ignored for MLS. Pass 1-element arrays with
+        REUSE_NONE.
+    C_out : (n, ncomp, nc) written at the targets: coefficients of eq. (11) in the basis x / h
+        (nc, the basis size, is the degree).
+    fallback : (n,) int8 written at the targets: 1 where the central stencil failed.
     nchunk : number of work chunks (each allocates its scratch once per call).
     Returns the number of fallbacks.
     """
-    nquery = rows.start.shape[0] - 1
+    start = rows.start
+    nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
     nc = C_out.shape[2]
-    full = par.form == FORM_FULL
-    nsys = nc + 1 if full else nc
+    nsys = nc + 1 if par.form == FORM_FULL else nc
     maxrow = 0
-    for i in range(nquery):
-        maxrow = max(maxrow, rows.start[i + 1] - rows.start[i])
+    for k in range(nquery):
+        maxrow = max(maxrow, start[k + 1] - start[k])
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
-        A = np.empty((NSTENCIL, nsys, nsys))
-        b = np.empty((NSTENCIL, nsys, ncomp))
-        inv = np.empty((nsys, nsys))
-        sol = np.empty((nsys, ncomp))
-        psi = np.empty(nsys)
-        B = np.empty(nsys)
-        cnt = np.empty(NSTENCIL, np.int64)
-        Cs = np.zeros((NSTENCIL, ncomp, nc))
-        ok = np.zeros(NSTENCIL, np.bool_)
-        sig = np.empty(NSTENCIL)
-        wts = np.empty(NSTENCIL)
-        M = np.empty((max(maxrow, 1), nc))
-        rhs = np.empty((max(maxrow, 1), ncomp))
-        sect = np.empty(max(maxrow, 1), np.int64)
-        scratch = (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect)
-        for i in range(c * per, min(nquery, (c + 1) * per)):
-            f = _weno_one(i, pts, Q, rows, par, scratch, cache, C_out)
+        scratch = _scratch(maxrow, nsys, ncomp, nc)
+        for k in range(c * per, min(nquery, (c + 1) * per)):
+            i = targets[k]
+            f = _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out)
             fallback[i] = f
             nfail[c] += f
     return nfail.sum()
+
+
+@njit(cache=True)
+def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
+    """The central stencil of particle i alone (its inner slots): C_out[i] and the sensor.
+
+    Returns (failed, sensor): failed 1 if the fit failed (C = 0, as the full WENO does when its
+    central stencil fails); sensor the largest over components q of the relative residual
+
+        sqrt(sum_j (dQ_j - P(r_ij))^2) / (sqrt(sum_j dQ_j^2) + floor_q + 1e-12 |Q_i|)
+
+    of the fit on its own members (0 when the fit failed: the full WENO would fall back as
+    well). ``floor`` (ncomp,) keeps flat, noisy regions from counting as rough: a residual small
+    against the component's range over the particles cannot change the reconstruction.
+    """
+    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC = scratch
+    x, z, V = pts.x, pts.z, pts.V
+    start, idx, ninner = rows.start, rows.idx, rows.ninner
+    Lx, Lz = rows.Lx, rows.Lz
+    h = par.h
+    method = par.method
+    full = par.form == FORM_FULL
+    nc = C_out.shape[2]
+    nsys = nc + 1 if full else nc
+    osol = 1 if (full and method == FIT_CSPH) else 0
+    ncomp = Q.shape[1]
+    fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
+    if not fast:
+        A[0] = 0.0
+        b[0] = 0.0
+    c2 = 4.0 * h * h * EDGE2
+    inv_h = 1.0 / h
+    row0 = start[i]
+    n = 0
+    for r in range(ninner[i]):
+        j = idx[row0 + r]
+        dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+        d2 = dx * dx + dz * dz
+        if d2 > c2:
+            sect[r] = -1
+            continue
+        sect[r] = NSTENCIL + 1  # a central member (the MLS pass and the sensor use it)
+        if fast:
+            rr = math.sqrt(d2)
+            inv_r = 1.0 / rr
+            dq0 = Q[j, 0] - Q[i, 0]
+            dq1 = Q[j, 1] - Q[i, 1]
+            dq2 = Q[j, 2] - Q[i, 2]
+            _member_terms(
+                V[j],
+                dx * inv_h,
+                dz * inv_h,
+                rr * inv_h,
+                dx * inv_r,
+                dz * inv_r,
+                PB,
+                RB,
+                0,
+                n,
+                dq0,
+                dq1,
+                dq2,
+            )
+        elif method == FIT_CSPH:
+            add_csph_pair(A[0], b[0], V[j], dx / h, dz / h, Q, i, j, nc, full, psi, B, True)
+        n += 1
+    if n < min_stencil(nc):
+        C_out[i, :, :] = 0.0
+        return 1, 0.0
+    if fast:
+        _sum_stencil(PB, RB, ACC, 0, n, A, b)
+    rc = _solve_stencil(i, i, 0, pts, Q, rows, par, scratch, cache, nsys, ncomp, ninner[i], h)
+    if not rc >= RCOND_MIN:
+        C_out[i, :, :] = 0.0
+        return 1, 0.0
+    for q in range(ncomp):
+        for m in range(nc):
+            C_out[i, q, m] = sol[osol + m, q]
+    # the sensor: the fit's relative residual on its own members
+    worst = 0.0
+    for q in range(ncomp):
+        res = 0.0
+        var = 0.0
+        for r in range(ninner[i]):
+            if sect[r] < 0:
+                continue
+            j = idx[row0 + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            dq = Q[j, q] - Q[i, q]
+            e = dq - evaluate(C_out[i, q], dx * inv_h, dz * inv_h)
+            res += e * e
+            var += dq * dq
+        den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(Q[i, q]) + 1e-300
+        ratio = math.sqrt(res) / den
+        worst = max(worst, ratio)
+    return 0, worst
+
+
+@njit(cache=True, parallel=True)
+def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
+    """The central stencil's fit of every row particle (``stencils`` central or adaptive).
+
+    ``rows`` at any radius >= 2h (only the inner slots, |r_ij| <= 2h, are used); writes C_out
+    (nrow, ncomp, nc) in the basis x / h, fallback (nrow,) and sensor (nrow,), the relative
+    residual of :func:`_central_one` with the floors ``floor`` (ncomp,). Returns the number of
+    failed fits.
+    """
+    start = rows.start
+    nquery = start.shape[0] - 1
+    ncomp = Q.shape[1]
+    nc = C_out.shape[2]
+    nsys = nc + 1 if par.form == FORM_FULL else nc
+    maxrow = 0
+    for k in range(nquery):
+        maxrow = max(maxrow, rows.ninner[k])
+    per = (nquery + nchunk - 1) // nchunk
+    nfail = np.zeros(nchunk, np.int64)
+    none = (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
+    for c in prange(nchunk):
+        scratch = _scratch(maxrow, nsys, ncomp, nc)
+        for i in range(c * per, min(nquery, (c + 1) * per)):
+            f, s = _central_one(i, pts, Q, rows, par, scratch, none, C_out, floor)
+            fallback[i] = f
+            sensor[i] = s
+            nfail[c] += f
+    return nfail.sum()
+
+
+def adaptive_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, origin=(0.0, 0.0)):
+    """Adaptive WENO: the central fit everywhere, the nine stencils where the sensor says so.
+
+    ``rows`` at radius >= 2h for every row particle (their inner slots within 2h); the particles
+    whose sensor exceeds ``par.sensor`` get rows at 4h built for them alone (exact radius) and
+    the full :func:`weno_coefficients`. Returns (fallbacks, flagged particle indices).
+    """
+    nrow = rows.start.shape[0] - 1
+    q = Q[:nrow]
+    floor = SENSOR_RANGE * (q.max(axis=0) - q.min(axis=0)) if nrow else np.zeros(Q.shape[1])
+    nfail = central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor)
+    flagged = np.flatnonzero(sensor > par.sensor).astype(np.int64)
+    if flagged.size:
+        h = par.h
+        nb = build_neighbours(
+            pts.x,
+            pts.z,
+            4.0 * h,
+            inner=2.0 * h,
+            box=(rows.Lx, rows.Lz),
+            origin=origin,
+            queries=flagged,
+        )
+        sub = Rows(nb.start, nb.idx, nb.ninner, rows.Lx, rows.Lz)
+        none = (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
+        weno_coefficients(pts, Q, sub, flagged, par, none, C_out, fallback, nchunk)
+    return nfail, flagged

@@ -157,6 +157,10 @@ class Scheme(ABC):
         for u, u0, d in zip(self.conserved(), U0, D, strict=True):
             axpy(u, u0, d, dt, f)
 
+    def stats(self) -> dict[str, float]:
+        """Scheme-specific counts for the run's summary (none by default)."""
+        return {}
+
     def timing_dict(self) -> dict[str, float]:
         tm = self.timings
         d = {

@@ -54,6 +54,18 @@ class SchemeOptions(BaseModel):
     weno_lambda: float = Field(1e5, gt=0.0, le=1e12, description="central stencil weight")
     weno_eps: float = Field(1e-14, gt=0.0, le=1.0, description="epsilon of eq. (14)")
     weno_power: float = Field(4.0, gt=0.0, le=16.0, description="power of eq. (14)")
+    weno_stencils: Literal["all", "central", "adaptive"] = Field(
+        "all",
+        description="WENO stencils: the paper's nine everywhere; the central one alone (no "
+        "WENO); or the nine only where the central fit's sensor exceeds weno_sensor",
+    )
+    weno_sensor: float = Field(
+        0.3,
+        gt=0.0,
+        le=10.0,
+        description="adaptive WENO: relative residual of the central fit on its own members "
+        "above which a particle gets the nine stencils (docs/design.md)",
+    )
 
     def scheme_options(self) -> SchemeOptions:
         """These options alone (a flow case is a SchemeOptions plus its problem's keys)."""

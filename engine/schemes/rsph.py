@@ -36,7 +36,17 @@ from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
 from ..numerics.neighbours import EDGE2, pair_vector
 from ..numerics.operators import grad_partition_vec
 from ..numerics.riemann import SPEED_CODES, rusanov_dot
-from ..numerics.weno import REUSE_NONE, REUSE_READ, REUSE_STORE, weno_coefficients
+from ..numerics.weno import (
+    REUSE_NONE,
+    REUSE_READ,
+    REUSE_STORE,
+    STENCIL_CODES,
+    STENCILS_ADAPTIVE,
+    STENCILS_ALL,
+    adaptive_coefficients,
+    central_coefficients,
+    weno_coefficients,
+)
 from .base import BlowUp, Scheme
 
 RECON_CONSTANT = 0
@@ -285,7 +295,13 @@ class RSPH(Scheme):
             o.weno_eps,
             o.weno_power,
             o.sigma == "scaled",
+            STENCIL_CODES[o.weno_stencils],
+            o.weno_sensor,
         )
+        self._stencils = STENCIL_CODES[o.weno_stencils]
+        self.sensor = np.zeros(f)
+        self._targets = np.arange(f, dtype=np.int64)
+        self.flagged = 0  # particles given the nine stencils, summed over stages (adaptive)
         self._lagrangian = o.transport in ("lagrangian", "shifting")
         self._shifting = o.transport == "shifting"
         self.shift_x = np.zeros(f)
@@ -305,8 +321,10 @@ class RSPH(Scheme):
 
     @property
     def radius_factor(self) -> float:
-        """4h for WENO's lateral stencils, else the kernel support."""
-        return 4.0 if self.options.reconstruction == "weno" else 2.0
+        """4h for WENO's lateral stencils everywhere, else the kernel support (adaptive WENO
+        builds 4h rows for the particles that need them, stage by stage)."""
+        o = self.options
+        return 4.0 if o.reconstruction == "weno" and o.weno_stencils == "all" else 2.0
 
     def conserved(self):
         return [self.particles.V, self.m, self.Px, self.Pz]
@@ -355,7 +373,7 @@ class RSPH(Scheme):
         (145 MB at R/dx = 160).
         """
         o = self.options
-        if self.moving or o.fit != "csph":
+        if self.moving or o.fit != "csph" or o.weno_stencils != "all":
             return self._cache
         if self._stored:
             return (REUSE_READ, self._cache[1], self._cache[2])
@@ -377,6 +395,12 @@ class RSPH(Scheme):
         k = -self.options.shift_coefficient * self.h
         self.shift_x *= k * speed
         self.shift_z *= k * speed
+
+    def stats(self) -> dict[str, float]:
+        if self._recon == RECON_WENO and self._stencils == STENCILS_ADAPTIVE:
+            stages = max(self.timings.stages, 1)
+            return {"weno_flagged_fraction": self.flagged / (stages * max(self.nf, 1))}
+        return {}
 
     def _fill_faces(self, t, rows) -> None:
         """The boundary's states at the midpoints of every fluid-boundary pair of the rows."""
@@ -403,13 +427,49 @@ class RSPH(Scheme):
         pts = self.particles.points()
         tm = self.timings
         t0 = time.perf_counter()
-        if self._recon == RECON_WENO:
+        if self._recon == RECON_WENO and self._stencils == STENCILS_ALL:
             cache = self._weno_cache()
             self.fallbacks += weno_coefficients(
-                pts, self.Q, rows, self.weno, cache, self.C, self.fallback, self.nchunk
+                pts,
+                self.Q,
+                rows,
+                self._targets,
+                self.weno,
+                cache,
+                self.C,
+                self.fallback,
+                self.nchunk,
             )
             if cache[0] == REUSE_STORE:
                 self._stored = True
+        elif self._recon == RECON_WENO and self._stencils == STENCILS_ADAPTIVE:
+            # the nine stencils only where the central fit's sensor asks for them, on 4h rows
+            # built for those particles alone (engine.numerics.weno.adaptive_coefficients)
+            nfail, flagged = adaptive_coefficients(
+                pts,
+                self.Q,
+                rows,
+                self.weno,
+                self.C,
+                self.fallback,
+                self.sensor,
+                self.nchunk,
+                self.particles.box.origin,
+            )
+            self.fallbacks += nfail
+            self.flagged += flagged.size
+        elif self._recon == RECON_WENO:
+            self.fallbacks += central_coefficients(
+                pts,
+                self.Q,
+                rows,
+                self.weno,
+                self.C,
+                self.fallback,
+                self.sensor,
+                self.nchunk,
+                np.zeros(3),
+            )
         elif self._recon == RECON_MUSCL:
             sph_gradients(pts, self.Q, rows, self.h, self.grad)
         t1 = time.perf_counter()
