@@ -35,6 +35,7 @@ from ..numerics.kernel import dw_dr_over_r
 from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
 from ..numerics.neighbours import EDGE2, pair_vector
 from ..numerics.operators import grad_partition_vec
+from ..numerics.pairs import build_pairs
 from ..numerics.riemann import SPEED_CODES, rusanov_dot
 from ..numerics.weno import (
     REUSE_NONE,
@@ -62,9 +63,56 @@ Recon = namedtuple("Recon", "C grad")
 RSPHRates = namedtuple("RSPHRates", "dV dm dPx dPz")
 
 
+@njit(cache=True, inline="always")
+def _pair_flux(
+    i, j, face, dx, dz, r, Q, v0x, v0z, C, grad, Qf, h, recon_code, limiter, c0, rho0, speed
+):
+    """(F_ij . g, (v0_j - v0_i) . g) of one pair, g = grad_i W_ij: eqs. (5), (6), (10)."""
+    f1 = dw_dr_over_r(r, h)
+    gx = -f1 * dx  # grad_i W_ij = W'/r (r_i - r_j)
+    gz = -f1 * dz
+    nx = dx / r
+    nz = dz / r
+    if recon_code == RECON_CONSTANT:
+        rl, mxl, mzl = Q[i, 0], Q[i, 1], Q[i, 2]
+        rr, mxr, mzr = Q[j, 0], Q[j, 1], Q[j, 2]
+    elif recon_code == RECON_MUSCL:
+        q0 = Q[j, 0] - Q[i, 0]
+        q1 = Q[j, 1] - Q[i, 1]
+        q2 = Q[j, 2] - Q[i, 2]
+        rl = Q[i, 0] + 0.5 * limit(grad[i, 0, 0] * dx + grad[i, 0, 1] * dz, q0, limiter)
+        mxl = Q[i, 1] + 0.5 * limit(grad[i, 1, 0] * dx + grad[i, 1, 1] * dz, q1, limiter)
+        mzl = Q[i, 2] + 0.5 * limit(grad[i, 2, 0] * dx + grad[i, 2, 1] * dz, q2, limiter)
+        if face >= 0:
+            rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
+        else:
+            rr = Q[j, 0] - 0.5 * limit(grad[j, 0, 0] * dx + grad[j, 0, 1] * dz, q0, limiter)
+            mxr = Q[j, 1] - 0.5 * limit(grad[j, 1, 0] * dx + grad[j, 1, 1] * dz, q1, limiter)
+            mzr = Q[j, 2] - 0.5 * limit(grad[j, 2, 0] * dx + grad[j, 2, 1] * dz, q2, limiter)
+    else:
+        hx = 0.5 * dx / h
+        hz = 0.5 * dz / h
+        rl = Q[i, 0] + evaluate(C[i, 0], hx, hz)
+        mxl = Q[i, 1] + evaluate(C[i, 1], hx, hz)
+        mzl = Q[i, 2] + evaluate(C[i, 2], hx, hz)
+        if face >= 0:
+            rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
+        else:
+            rr = Q[j, 0] + evaluate(C[j, 0], -hx, -hz)
+            mxr = Q[j, 1] + evaluate(C[j, 1], -hx, -hz)
+            mzr = Q[j, 2] + evaluate(C[j, 2], -hx, -hz)
+    vbx = 0.5 * (v0x[i] + v0x[j])
+    vbz = 0.5 * (v0z[i] + v0z[j])
+    fr, fx, fz = rusanov_dot(rl, mxl, mzl, rr, mxr, mzr, vbx, vbz, gx, gz, nx, nz, c0, rho0, speed)
+    return fr, fx, fz, (v0x[j] - v0x[i]) * gx + (v0z[j] - v0z[i]) * gz
+
+
 @njit(cache=True, parallel=True)
 def rsph_rates(pts, state, rows, recon, faces, par, out):
-    """ALE Riemann-SPH rates, eqs. (5) and (6), with the Rusanov flux (10).
+    """ALE Riemann-SPH rates, eqs. (5) and (6), with the Rusanov flux (10): the full-list form.
+
+    Every pair is visited from both of its rows (the reference the half-pair form,
+    :func:`rsph_pair_terms` and :func:`rsph_gather`, which the scheme uses, is tested against).
 
     Q_L is particle i's reconstruction at the pair midpoint, Q_R particle j's: constant (Q_i,
     Q_j), MUSCL (``recon.grad``, ``par.limiter``) or WENO (``recon.C`` in the basis x / h).
@@ -127,54 +175,152 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
             d2 = dx * dx + dz * dz
             if d2 > supp2 or d2 == 0.0:
                 continue  # outside the kernel support (Verlet skin) or coincident
-            r = math.sqrt(d2)
-            f1 = dw_dr_over_r(r, h)
-            gx = -f1 * dx  # grad_i W_ij = W'/r (r_i - r_j)
-            gz = -f1 * dz
-            nx = dx / r
-            nz = dz / r
-            if recon_code == RECON_CONSTANT:
-                rl, mxl, mzl = Q[i, 0], Q[i, 1], Q[i, 2]
-                rr, mxr, mzr = Q[j, 0], Q[j, 1], Q[j, 2]
-            elif recon_code == RECON_MUSCL:
-                q0 = Q[j, 0] - Q[i, 0]
-                q1 = Q[j, 1] - Q[i, 1]
-                q2 = Q[j, 2] - Q[i, 2]
-                rl = Q[i, 0] + 0.5 * limit(grad[i, 0, 0] * dx + grad[i, 0, 1] * dz, q0, limiter)
-                mxl = Q[i, 1] + 0.5 * limit(grad[i, 1, 0] * dx + grad[i, 1, 1] * dz, q1, limiter)
-                mzl = Q[i, 2] + 0.5 * limit(grad[i, 2, 0] * dx + grad[i, 2, 1] * dz, q2, limiter)
-                if face >= 0:
-                    rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
-                else:
-                    rr = Q[j, 0] - 0.5 * limit(grad[j, 0, 0] * dx + grad[j, 0, 1] * dz, q0, limiter)
-                    mxr = Q[j, 1] - 0.5 * limit(
-                        grad[j, 1, 0] * dx + grad[j, 1, 1] * dz, q1, limiter
-                    )
-                    mzr = Q[j, 2] - 0.5 * limit(
-                        grad[j, 2, 0] * dx + grad[j, 2, 1] * dz, q2, limiter
-                    )
-            else:
-                hx = 0.5 * dx / h
-                hz = 0.5 * dz / h
-                rl = Q[i, 0] + evaluate(C[i, 0], hx, hz)
-                mxl = Q[i, 1] + evaluate(C[i, 1], hx, hz)
-                mzl = Q[i, 2] + evaluate(C[i, 2], hx, hz)
-                if face >= 0:
-                    rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
-                else:
-                    rr = Q[j, 0] + evaluate(C[j, 0], -hx, -hz)
-                    mxr = Q[j, 1] + evaluate(C[j, 1], -hx, -hz)
-                    mzr = Q[j, 2] + evaluate(C[j, 2], -hx, -hz)
-            vbx = 0.5 * (v0x[i] + v0x[j])
-            vbz = 0.5 * (v0z[i] + v0z[j])
-            fr, fx, fz = rusanov_dot(
-                rl, mxl, mzl, rr, mxr, mzr, vbx, vbz, gx, gz, nx, nz, c0, rho0, speed
+            fr, fx, fz, fv = _pair_flux(
+                i,
+                j,
+                face,
+                dx,
+                dz,
+                math.sqrt(d2),
+                Q,
+                v0x,
+                v0z,
+                C,
+                grad,
+                Qf,
+                h,
+                recon_code,
+                limiter,
+                c0,
+                rho0,
+                speed,
             )
             Vj = V[j]
             am += Vj * fr
             ax += Vj * fx
             az += Vj * fz
-            aV += Vj * ((v0x[j] - v0x[i]) * gx + (v0z[j] - v0z[i]) * gz)
+            aV += Vj * fv
+        dV[i] = V[i] * aV
+        dm[i] = -2.0 * V[i] * am
+        dPx[i] = -2.0 * V[i] * ax
+        dPz[i] = -2.0 * V[i] * az
+
+
+@njit(cache=True, parallel=True)
+def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
+    """First pass of the half-pair rates: each pair's terms once, by the row that owns it.
+
+    F (npairs, 4) written: (F_ij . g_i, the same for the momentum components, (v0_j - v0_i) .
+    g_i) for the owner i of pair (i, j) (:mod:`engine.numerics.pairs`); 0 outside the kernel
+    support. Arguments as for :func:`rsph_rates`.
+    """
+    x = pts.x
+    z = pts.z
+    Q = state.Q
+    v0x = state.v0x
+    v0z = state.v0z
+    C = recon.C
+    grad = recon.grad
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    h = par.h
+    c0 = par.c0
+    rho0 = par.rho0
+    speed = par.speed
+    recon_code = par.recon
+    limiter = par.limiter
+    fstart = faces.start
+    Qf = faces.Q
+    ioff = pairs.ioff
+    pid = pairs.pid
+    owner = pairs.owner
+    nrow = start.shape[0] - 1
+    use_faces = fstart.shape[0] == nrow + 1
+    supp2 = 4.0 * h * h * EDGE2
+    for i in prange(nrow):
+        kf = fstart[i] if use_faces else 0
+        for r in range(ninner[i]):
+            j = idx[start[i] + r]
+            face = -1
+            if use_faces and j >= nrow:
+                face = kf
+                kf += 1
+            if not owner[ioff[i] + r]:
+                continue
+            p = pid[ioff[i] + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            d2 = dx * dx + dz * dz
+            if d2 > supp2 or d2 == 0.0:
+                F[p, 0] = 0.0
+                F[p, 1] = 0.0
+                F[p, 2] = 0.0
+                F[p, 3] = 0.0
+                continue
+            fr, fx, fz, fv = _pair_flux(
+                i,
+                j,
+                face,
+                dx,
+                dz,
+                math.sqrt(d2),
+                Q,
+                v0x,
+                v0z,
+                C,
+                grad,
+                Qf,
+                h,
+                recon_code,
+                limiter,
+                c0,
+                rho0,
+                speed,
+            )
+            F[p, 0] = fr
+            F[p, 1] = fx
+            F[p, 2] = fz
+            F[p, 3] = fv
+
+
+@njit(cache=True, parallel=True)
+def rsph_gather(pts, rows, pairs, F, out):
+    """Second pass: each particle sums its pairs' terms in its row's slot order.
+
+    The non-owner side of a pair takes the owner's terms with g_j = -g_i and F_ji = F_ij: the
+    flux terms change sign, (v0_i - v0_j) . g_j = (v0_j - v0_i) . g_i does not (eqs. 5, 6).
+    """
+    V = pts.V
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    ioff = pairs.ioff
+    pid = pairs.pid
+    owner = pairs.owner
+    dV = out.dV
+    dm = out.dm
+    dPx = out.dPx
+    dPz = out.dPz
+    for i in prange(start.shape[0] - 1):
+        aV = 0.0
+        am = 0.0
+        ax = 0.0
+        az = 0.0
+        for r in range(ninner[i]):
+            j = idx[start[i] + r]
+            p = pid[ioff[i] + r]
+            Vj = V[j]
+            if owner[ioff[i] + r]:
+                am += Vj * F[p, 0]
+                ax += Vj * F[p, 1]
+                az += Vj * F[p, 2]
+            else:
+                am -= Vj * F[p, 0]
+                ax -= Vj * F[p, 1]
+                az -= Vj * F[p, 2]
+            aV += Vj * F[p, 3]
         dV[i] = V[i] * aV
         dm[i] = -2.0 * V[i] * am
         dPx[i] = -2.0 * V[i] * ax
@@ -317,6 +463,9 @@ class RSPH(Scheme):
             )
         self.faces: Faces = no_faces()
         self._faces_version = -1
+        self._pairs_version = -1
+        self.pairs = None
+        self.F = np.zeros((0, 4))
         self.refresh()
 
     @property
@@ -420,7 +569,15 @@ class RSPH(Scheme):
         np.multiply(rho, vz, out=Qf[:, 2])
         self.timings.boundary += time.perf_counter() - t0
 
+    def _half_pairs(self, rows) -> None:
+        """Number the pairs of freshly built rows (sorting their inner parts: before any use)."""
+        if self._pairs_version != self.lists.version:
+            self.pairs = build_pairs(rows.start, rows.idx, rows.ninner)
+            self.F = np.empty((self.pairs.npairs, 4))
+            self._pairs_version = self.lists.version
+
     def compute_rates(self, t, rows):
+        self._half_pairs(rows)
         if self._shifting:
             self._update_shift(rows)
         self.refresh()
@@ -476,15 +633,18 @@ class RSPH(Scheme):
         if self._needs_faces:
             self._fill_faces(t, rows)
         t2 = time.perf_counter()
-        rsph_rates(
+        # each pair's flux once, then every particle gathers its own (engine.numerics.pairs)
+        rsph_pair_terms(
             pts,
             RSPHState(self.Q, self.v0x, self.v0z),
             rows,
             Recon(self.C, self.grad),
             self.faces,
             self.par,
-            self._out,
+            self.pairs,
+            self.F,
         )
+        rsph_gather(pts, rows, self.pairs, self.F, self._out)
         tm.reconstruction += t1 - t0
         tm.rates += time.perf_counter() - t2
 

@@ -25,6 +25,7 @@ from numba import njit, prange
 from ..numerics.containers import SPHParams
 from ..numerics.kernel import dw_dr_over_r, w
 from ..numerics.neighbours import EDGE2, pair_vector
+from ..numerics.pairs import build_pairs
 from .base import Scheme
 
 #: rho, vx, vz, m (n,) of all particles
@@ -33,9 +34,40 @@ SPHState = namedtuple("SPHState", "rho vx vz m")
 SPHRates = namedtuple("SPHRates", "drho dvx dvz visc")
 
 
+@njit(cache=True, inline="always")
+def _pair_terms(a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp, eta2, Ra):
+    """(v_ab . g_a, P_ab g_a, v_ab . r_ab / (r^2 + eta^2)) of one pair, g_a = grad_a W_ab.
+
+    P_ab = (p_a + p_b) / (rho_a rho_b) + Pi_ab + T_ab is symmetric in a and b.
+    """
+    r = math.sqrt(r2)
+    f1 = dw_dr_over_r(r, h)
+    gx = f1 * rx
+    gz = f1 * rz
+    vabx = vx[a] - vx[b]
+    vabz = vz[a] - vz[b]
+    vr = vabx * rx + vabz * rz
+    pa = c0 * c0 * (rho[a] - rho0)
+    pb = c0 * c0 * (rho[b] - rho0)
+    prs = (pa + pb) / (rho[a] * rho[b])
+    dot_rr2 = vr / (r2 + eta2)
+    if vr < 0.0:
+        mu = h * dot_rr2
+        prs += -alpha * c0 * mu / (0.5 * (rho[a] + rho[b]))
+    if tensile:
+        Rb = (0.01 if pb > 0.0 else -0.2) * pb / (rho[b] * rho[b])
+        fab = w(r, h) / wdp
+        fab *= fab
+        prs += fab * fab * (Ra + Rb)
+    return vabx * gx + vabz * gz, prs * gx, prs * gz, dot_rr2
+
+
 @njit(cache=True, parallel=True)
 def sph_rates(pts, state, rows, par, out):
-    """Standard SPH rates (module docstring) of the row particles.
+    """Standard SPH rates (module docstring) of the row particles: the full-list form.
+
+    Every pair is visited from both of its rows (the reference the half-pair form,
+    :func:`sph_pair_terms` and :func:`sph_gather`, which the scheme uses, is tested against).
 
     ``pts`` (:class:`~engine.numerics.containers.Points`: positions; volumes unused),
     ``state`` (:class:`SPHState`), ``rows`` (:class:`~engine.numerics.containers.Rows`),
@@ -83,28 +115,104 @@ def sph_rates(pts, state, rows, par, out):
             r2 = rx * rx + rz * rz
             if r2 > supp2 or r2 == 0.0:
                 continue  # outside the support (Verlet skin) or coincident
-            r = math.sqrt(r2)
-            f1 = dw_dr_over_r(r, h)
-            gx = f1 * rx
-            gz = f1 * rz
-            vabx = vx[a] - vx[b]
-            vabz = vz[a] - vz[b]
-            vr = vabx * rx + vabz * rz
-            ad += m[b] / rho[b] * (vabx * gx + vabz * gz)
-            pb = c0 * c0 * (rho[b] - rho0)
-            prs = (pa + pb) / (rho[a] * rho[b])
-            dot_rr2 = vr / (r2 + eta2)
-            if vr < 0.0:
-                mu = h * dot_rr2
-                prs += -alpha * c0 * mu / (0.5 * (rho[a] + rho[b]))
+            u, fx, fz, dot_rr2 = _pair_terms(
+                a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp, eta2, Ra
+            )
+            ad += m[b] / rho[b] * u
             vm = max(vm, dot_rr2)
-            if tensile:
-                Rb = (0.01 if pb > 0.0 else -0.2) * pb / (rho[b] * rho[b])
-                fab = w(r, h) / wdp
-                fab *= fab
-                prs += fab * fab * (Ra + Rb)
-            axx -= m[b] * prs * gx
-            azz -= m[b] * prs * gz
+            axx -= m[b] * fx
+            azz -= m[b] * fz
+        drho[a] = rho[a] * ad
+        dvx[a] = axx
+        dvz[a] = azz
+        visc[a] = vm
+
+
+@njit(cache=True, parallel=True)
+def sph_pair_terms(pts, state, rows, par, pairs, F):
+    """First pass of the half-pair rates: F[p] = (v_ab . g_a, P_ab g_a, visc) for owner a."""
+    x = pts.x
+    z = pts.z
+    rho = state.rho
+    vx = state.vx
+    vz = state.vz
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    h = par.h
+    c0 = par.c0
+    rho0 = par.rho0
+    alpha = par.alpha
+    tensile = par.tensile
+    ioff = pairs.ioff
+    pid = pairs.pid
+    owner = pairs.owner
+    eta2 = 0.01 * h * h
+    supp2 = 4.0 * h * h * EDGE2
+    wdp = w(h / 1.5, h)
+    for a in prange(start.shape[0] - 1):
+        pa = c0 * c0 * (rho[a] - rho0)
+        Ra = 0.0
+        if tensile:
+            Ra = (0.01 if pa > 0.0 else -0.2) * pa / (rho[a] * rho[a])
+        for r in range(ninner[a]):
+            if not owner[ioff[a] + r]:
+                continue
+            b = idx[start[a] + r]
+            p = pid[ioff[a] + r]
+            dx, dz = pair_vector(x[a], z[a], x[b], z[b], Lx, Lz)
+            rx = -dx  # r_ab = r_a - r_b
+            rz = -dz
+            r2 = rx * rx + rz * rz
+            if r2 > supp2 or r2 == 0.0:
+                F[p, 0] = 0.0
+                F[p, 1] = 0.0
+                F[p, 2] = 0.0
+                F[p, 3] = 0.0
+                continue
+            u, fx, fz, vm = _pair_terms(
+                a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp, eta2, Ra
+            )
+            F[p, 0] = u
+            F[p, 1] = fx
+            F[p, 2] = fz
+            F[p, 3] = vm
+
+
+@njit(cache=True, parallel=True)
+def sph_gather(state, rows, pairs, F, out):
+    """Second pass: with g_b = -g_a and v_ba = -v_ab, particle b gets m_a / rho_a (v_ab . g_a)
+    in its density rate and +m_a P_ab g_a in its acceleration (a gets -m_b P_ab g_a)."""
+    rho = state.rho
+    m = state.m
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    ioff = pairs.ioff
+    pid = pairs.pid
+    owner = pairs.owner
+    drho = out.drho
+    dvx = out.dvx
+    dvz = out.dvz
+    visc = out.visc
+    for a in prange(start.shape[0] - 1):
+        ad = 0.0
+        axx = 0.0
+        azz = 0.0
+        vm = 0.0
+        for r in range(ninner[a]):
+            b = idx[start[a] + r]
+            p = pid[ioff[a] + r]
+            ad += m[b] / rho[b] * F[p, 0]
+            if owner[ioff[a] + r]:
+                axx -= m[b] * F[p, 1]
+                azz -= m[b] * F[p, 2]
+            else:
+                axx += m[b] * F[p, 1]
+                azz += m[b] * F[p, 2]
+            vm = max(vm, F[p, 3])
         drho[a] = rho[a] * ad
         dvx[a] = axx
         dvz[a] = azz
@@ -168,6 +276,9 @@ class SPH(Scheme):
         self._out = SPHRates(*self.D, self.visc)
         o = options
         self.par = SPHParams(p.h, self.fluid.c0, self.fluid.rho0, o.alpha, o.tensile)
+        self._pairs_version = -1
+        self.pairs = None
+        self.F = np.zeros((0, 4))
 
     @property
     def moving(self) -> bool:
@@ -191,13 +302,14 @@ class SPH(Scheme):
 
     def compute_rates(self, t, rows):
         t0 = time.perf_counter()
-        sph_rates(
-            self.particles.points(),
-            SPHState(self.rho, self.vx, self.vz, self.mass),
-            rows,
-            self.par,
-            self._out,
-        )
+        if self._pairs_version != self.lists.version:
+            self.pairs = build_pairs(rows.start, rows.idx, rows.ninner)
+            self.F = np.empty((self.pairs.npairs, 4))
+            self._pairs_version = self.lists.version
+        state = SPHState(self.rho, self.vx, self.vz, self.mass)
+        # each pair's terms once, then every particle gathers its own (engine.numerics.pairs)
+        sph_pair_terms(self.particles.points(), state, rows, self.par, self.pairs, self.F)
+        sph_gather(state, rows, self.pairs, self.F, self._out)
         self.timings.rates += time.perf_counter() - t0
 
     def correct(self, U0, D, dt):

@@ -1,0 +1,97 @@
+"""Half pair lists: each interacting pair's flux computed once, gathered deterministically.
+
+The gather-form pair loops visit every pair of fluid particles twice, once from each side, and
+compute the pair's flux both times. Here every pair of the rows' inner parts (|r_ij| within the
+kernel support plus the Verlet skin) gets one id, owned by the row of its lower index (or by the
+fluid particle, for a fluid-boundary pair):
+
+    owner slot s of row i  (j > i, or j a boundary particle)  ->  pid[s] = its own new id
+    other slot s of row i  (j < i, a fluid particle)           ->  pid[s] = the id of (j, i)
+
+A scheme then computes each pair's terms once into an array indexed by the id (a parallel loop
+over rows, each writing only its own pairs), and every particle sums its pairs' terms in its own
+row's slot order (a second parallel loop, each writing only its own rates): deterministic, so 1
+and 2 threads give identical bits, and the two halves of a pair are exactly opposite (mass and
+momentum conserved to the round-off of the sums alone).
+
+To find the reverse slot, the inner part of every row is sorted by neighbour index when the
+pairs are built (then a binary search in row j finds i); inner membership is symmetric (the same
+|r_ij| from both sides), so every non-owner slot has its owner. Pair ids are stored per inner
+slot in the compact numbering ``ioff[i] + r`` (r < ninner[i]): 4 bytes per pair and side.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, prange
+
+#: ioff (nrow + 1,) int64: row i's inner slots are ioff[i]:ioff[i+1] in ``pid``; pid
+#: (ioff[-1],) int32: the pair id of each inner slot; owner (ioff[-1],) bool: whether the
+#: slot's row owns the pair; npairs: the number of pairs
+Pairs = namedtuple("Pairs", "ioff pid owner npairs")
+
+
+@njit(cache=True, parallel=True)
+def sort_inner(start, idx, ninner):
+    """Sort each row's inner slots by neighbour index, in place."""
+    for i in prange(start.shape[0] - 1):
+        s0 = start[i]
+        idx[s0 : s0 + ninner[i]].sort()
+
+
+@njit(cache=True)
+def _find(idx, lo, hi, target):
+    """Slot of ``target`` in the sorted idx[lo:hi], or -1."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        v = idx[mid]
+        if v < target:
+            lo = mid + 1
+        elif v > target:
+            hi = mid
+        else:
+            return mid
+    return -1
+
+
+@njit(cache=True)
+def _build(start, idx, ninner):
+    nrow = start.shape[0] - 1
+    ioff = np.zeros(nrow + 1, np.int64)
+    for i in range(nrow):
+        ioff[i + 1] = ioff[i] + ninner[i]
+    total = ioff[nrow]
+    pid = np.full(total, -1, np.int32)
+    owner = np.zeros(total, np.bool_)
+    n = 0
+    for i in range(nrow):
+        s0 = start[i]
+        for r in range(ninner[i]):
+            j = idx[s0 + r]
+            if j > i or j >= nrow:
+                pid[ioff[i] + r] = n
+                owner[ioff[i] + r] = True
+                n += 1
+    missing = 0
+    for i in range(nrow):
+        s0 = start[i]
+        for r in range(ninner[i]):
+            j = idx[s0 + r]
+            if j < i:
+                t = _find(idx, start[j], start[j] + ninner[j], i)
+                if t < 0:
+                    missing += 1
+                else:
+                    pid[ioff[i] + r] = pid[ioff[j] + (t - start[j])]
+    return ioff, pid, owner, n, missing
+
+
+def build_pairs(start: np.ndarray, idx: np.ndarray, ninner: np.ndarray) -> Pairs:
+    """Sort the rows' inner parts (in place) and number their pairs; see the module docstring."""
+    sort_inner(start, idx, ninner)
+    ioff, pid, owner, n, missing = _build(start, idx, ninner)
+    if missing:
+        raise RuntimeError(f"{missing} pair slots without a reverse: inner parts not symmetric")
+    return Pairs(ioff, pid, owner, int(n))
