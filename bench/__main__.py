@@ -1,0 +1,443 @@
+"""The benchmark suite: every figure of docs/performance.md, measured side by side in one run.
+
+    python -m bench                 # everything (about 10 minutes on 2 cores)
+    python -m bench --quick         # small sizes (a smoke check, about a minute)
+    python -m bench --only table1 threads
+
+Sections (``--only`` picks some): ``machine`` (CPU, measured dgemm peak), ``compile`` (cold and
+warm Numba compilation, in fresh processes), ``table1`` (per-step time of every scheme relative
+to standard SPH at R/dx 80, Lagrangian and Eulerian, exact and adaptive WENO), ``table2`` (the
+paper's equal-error comparison: standard SPH at R/dx 160 against WENO at R/dx 52),
+``throughput`` (particle-steps and pair interactions per second at R/dx 40, 80, 160),
+``threads`` (1 against 2 threads), ``memory`` (peak resident memory per particle at R/dx 160, a
+fresh process per scheme) and ``gflops`` (the exact WENO reconstruction's achieved GFLOP/s
+against the measured peak).
+
+Times are wall-clock seconds per step of the time loop (compilation excluded: every variant runs
+once first), the minimum over interleaved rounds: the machine is shared, and only ratios measured
+side by side in one run mean something. Nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+import engine
+from engine.driver import Simulation
+from engine.problems import get
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: the schemes of Table 1 and the throughput table (label -> case overrides)
+SCHEMES = {
+    "standard SPH": {"scheme": "sph", "alpha": 0.05},
+    "MUSCL": {"reconstruction": "muscl"},
+    "WENO": {"reconstruction": "weno"},
+    "WENO adaptive": {"reconstruction": "weno", "weno_stencils": "adaptive"},
+    "MUSCL Eulerian": {"reconstruction": "muscl", "transport": "eulerian"},
+    "WENO Eulerian": {"reconstruction": "weno", "transport": "eulerian"},
+    "WENO adaptive Eulerian": {
+        "reconstruction": "weno",
+        "transport": "eulerian",
+        "weno_stencils": "adaptive",
+    },
+}
+PAPER_TABLE1 = {"MUSCL": 2.5, "WENO": 10.9}
+
+
+def vortex(resolution: int, t_hat: float, **kw):
+    return engine.load_case(
+        {"problem": "vortex", "resolution": resolution, "outputs": [t_hat], **kw}
+    )
+
+
+def per_step(case, rounds: int = 2) -> tuple[float, dict]:
+    """Minimum over rounds of the time loop's seconds per step, and the last summary."""
+    best, summary = float("inf"), {}
+    for _ in range(rounds):
+        r = engine.run(case)
+        best = min(best, r.timings["loop"] / max(1, r.summary["steps"]))
+        summary = r.summary
+    return best, summary
+
+
+def interleaved(cases: dict, rounds: int) -> dict[str, float]:
+    """Per-step times of several cases, run round by round (noise hits them alike)."""
+    for c in cases.values():  # compile and warm every variant first
+        engine.run(c.model_copy(update={"outputs": (0.005,)}))
+    best = {k: float("inf") for k in cases}
+    for _ in range(rounds):
+        for k, c in cases.items():
+            best[k] = min(best[k], per_step(c, 1)[0])
+    return best
+
+
+def table(rows: list[dict], keys: list[str]) -> str:
+    def cell(v):
+        if isinstance(v, float):
+            return f"{v:.3g}"
+        return str(v)
+
+    out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    out += ["| " + " | ".join(cell(r.get(k, "")) for k in keys) + " |" for r in rows]
+    return "\n".join(out)
+
+
+# ---- sections ---------------------------------------------------------------------------------
+
+
+def machine(args) -> str:
+    """CPU, threads and the measured double-precision peak (NumPy's dgemm, all threads)."""
+    n = 1000 if args.quick else 3000
+    a = np.random.default_rng(0).standard_normal((n, n))
+    a @ a
+    t = min(_timed(lambda: a @ a) for _ in range(3))
+    peak = 2.0 * n**3 / t / 1e9
+    args.peak = peak
+    cpu = _cpu_name()
+    return (
+        f"- CPU: {cpu}, {os.cpu_count()} cores, Numba {numba.__version__} with "
+        f"{numba.get_num_threads()} threads, NumPy {np.__version__}, Python "
+        f"{platform.python_version()}\n"
+        f"- measured peak: dgemm {n} x {n} reaches {peak:.1f} GFLOP/s"
+    )
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _timed(f) -> float:
+    t0 = time.perf_counter()
+    f()
+    return time.perf_counter() - t0
+
+
+COMPILE_SNIPPET = """
+import time
+t0 = time.perf_counter()
+import engine
+for spec in ({"scheme": "sph"}, {"reconstruction": "muscl"}, {"reconstruction": "weno"},
+             {"reconstruction": "weno", "weno_stencils": "adaptive"}):
+    engine.run(engine.load_case({"problem": "vortex", "resolution": 10, "outputs": [0.01],
+                                 **spec}))
+print(time.perf_counter() - t0)
+"""
+
+
+def compile_times(args) -> str:
+    """Import and first runs of every scheme in fresh processes: an empty cache, then a warm one."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(ROOT))
+        out = []
+        for label in ("cold (empty cache)", "warm (cached)"):
+            t = subprocess.run(
+                [sys.executable, "-c", COMPILE_SNIPPET],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout.split()[-1]
+            out.append({"cache": label, "seconds": float(t)})
+    return (
+        "import + the first run of SPH, MUSCL, WENO and adaptive WENO (R/dx 10), fresh process:\n\n"
+        + table(out, ["cache", "seconds"])
+    )
+
+
+def table1(args) -> str:
+    n = 40 if args.quick else 80
+    cases = {k: vortex(n, 0.05 if args.quick else 0.1, **v) for k, v in SCHEMES.items()}
+    t = interleaved(cases, 1 if args.quick else 2)
+    ref = t["standard SPH"]
+    rows = [
+        {
+            "scheme": k,
+            "s per step": v,
+            "ratio to SPH": v / ref,
+            "paper": PAPER_TABLE1.get(k, ""),
+        }
+        for k, v in t.items()
+    ]
+    args.table1 = t
+    return f"R/dx = {n}, t_hat 0.1, min of interleaved rounds:\n\n" + table(
+        rows, ["scheme", "s per step", "ratio to SPH", "paper"]
+    )
+
+
+def table2(args) -> str:
+    """Standard SPH (alpha 0.6) at R/dx 160 against WENO at R/dx 52 to t_hat 0.37: Table 2."""
+    n_sph, n_weno = (48, 16) if args.quick else (160, 52)
+    sph = vortex(n_sph, 0.37, scheme="sph", alpha=0.6)
+    rows = []
+    r = engine.run(sph.model_copy(update={"outputs": (0.005,)}))
+    rs = engine.run(sph)
+    rows.append(
+        {
+            "run": f"standard SPH alpha 0.6, R/dx {n_sph}",
+            "p_l2_rms": rs.summary["p_l2_rms"],
+            "loop s": rs.timings["loop"],
+            "time ratio": 1.0,
+        }
+    )
+    for label, kw in (("WENO", {}), ("WENO adaptive", {"weno_stencils": "adaptive"})):
+        c = vortex(n_weno, 0.37, reconstruction="weno", **kw)
+        engine.run(c.model_copy(update={"outputs": (0.005,)}))
+        r = engine.run(c)
+        rows.append(
+            {
+                "run": f"{label}, R/dx {n_weno}",
+                "p_l2_rms": r.summary["p_l2_rms"],
+                "loop s": r.timings["loop"],
+                "time ratio": r.timings["loop"] / rs.timings["loop"],
+            }
+        )
+    return "paper: 0.020532 vs 0.020878, time ratio 0.75\n\n" + table(
+        rows, ["run", "p_l2_rms", "loop s", "time ratio"]
+    )
+
+
+def _pairs_in_support(sim: Simulation) -> int:
+    """Ordered pairs (i, j) of the fluid's rows within the kernel support 2h."""
+    s = sim.scheme
+    p = s.particles
+    rows = s.lists.current()
+    h2 = (2.0 * p.h) ** 2 * (1 + 2e-9)
+    count = 0
+    for i in range(s.nf):
+        sl = rows.idx[rows.start[i] : rows.start[i] + rows.ninner[i]]
+        d2 = (p.x[sl] - p.x[i]) ** 2 + (p.z[sl] - p.z[i]) ** 2
+        count += int(np.count_nonzero(d2 <= h2))
+    return count
+
+
+def throughput(args) -> str:
+    res = (20, 40) if args.quick else (40, 80, 160)
+    rows = []
+    for label in ("standard SPH", "MUSCL", "WENO", "WENO adaptive"):
+        for n in res:
+            case = vortex(n, 0.02, **SCHEMES[label])
+            t, summ = per_step(case, 1 if args.quick else 2)
+            sim = Simulation.from_case(case)
+            sim.scheme.rates(0.0)
+            pairs = _pairs_in_support(sim)
+            nf = summ["particles_fluid"]
+            rows.append(
+                {
+                    "scheme": label,
+                    "R/dx": n,
+                    "fluid": nf,
+                    "s per step": t,
+                    "particle-steps/s": nf / t,
+                    "pair interactions/s": 2 * pairs / t,  # two stages per step
+                }
+            )
+    return (
+        "pair interactions: ordered pairs within 2h, two stages a step (each stage evaluates "
+        "every pair's flux or force once per side in the gather form; the half pair list "
+        "computes it once):\n\n"
+        + table(
+            rows,
+            ["scheme", "R/dx", "fluid", "s per step", "particle-steps/s", "pair interactions/s"],
+        )
+    )
+
+
+def threads(args) -> str:
+    n = 40 if args.quick else 80
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        return "only one Numba thread available"
+    old = numba.get_num_threads()
+    rows = []
+    try:
+        for label in ("standard SPH", "MUSCL", "WENO", "WENO adaptive"):
+            case = vortex(n, 0.05, **SCHEMES[label])
+            t = {}
+            for k in (1, 2):
+                numba.set_num_threads(k)
+                per_step(case.model_copy(update={"outputs": (0.005,)}), 1)
+                t[k] = per_step(case, 2)[0]
+            rows.append(
+                {
+                    "scheme": label,
+                    "1 thread s": t[1],
+                    "2 threads s": t[2],
+                    "speed-up": t[1] / t[2],
+                    "efficiency": t[1] / (2 * t[2]),
+                }
+            )
+    finally:
+        numba.set_num_threads(old)
+    return f"R/dx = {n}, per step:\n\n" + table(
+        rows, ["scheme", "1 thread s", "2 threads s", "speed-up", "efficiency"]
+    )
+
+
+MEMORY_SNIPPET = """
+import json, resource, sys
+import engine
+from engine.driver import Simulation
+spec = json.loads(sys.argv[1])
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+sim = Simulation.from_case(engine.load_case(spec))
+for _ in range(2):
+    sim.step(1.0)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"base_kb": base, "peak_kb": peak, "n": sim.scheme.particles.n,
+                  "nf": sim.scheme.nf}))
+"""
+
+
+def memory(args) -> str:
+    n = 40 if args.quick else 160
+    rows = []
+    for label, kw in SCHEMES.items():
+        spec = {"problem": "vortex", "resolution": n, **kw}
+        out = subprocess.run(
+            [sys.executable, "-c", MEMORY_SNIPPET, json.dumps(spec)],
+            env=dict(os.environ, PYTHONPATH=str(ROOT)),
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.split("\n")
+        d = json.loads([x for x in out if x.startswith("{")][-1])
+        grown = (d["peak_kb"] - d["base_kb"]) * 1024
+        rows.append(
+            {
+                "scheme": label,
+                "particles": d["n"],
+                "peak MB": d["peak_kb"] / 1024,
+                "grown MB": grown / 2**20,
+                "bytes per particle": grown / d["n"],
+            }
+        )
+    return (
+        f"R/dx = {n}, peak resident set after set-up and two steps, above the process's size "
+        "once the engine is imported (fresh process per scheme; particles: fluid and dummies):\n\n"
+        + table(rows, ["scheme", "particles", "peak MB", "grown MB", "bytes per particle"])
+    )
+
+
+def gflops(args) -> str:
+    """The exact WENO reconstruction alone: flops counted from the stencils, time measured."""
+    from engine.numerics.weno import weno_coefficients
+
+    n = 40 if args.quick else 80
+    sim = Simulation.from_case(vortex(n, 0.1, reconstruction="weno"))
+    s = sim.scheme
+    s.rates(0.0)
+    pts = s.particles.points()
+    rows = s.lists.current()
+    targets = np.arange(s.nf, dtype=np.int64)
+    cache = s._cache
+    flops = weno_flops(s)
+    out = []
+    old = numba.get_num_threads()
+    try:
+        for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(k)
+
+            def once():
+                weno_coefficients(pts, s.Q, rows, targets, s.weno, cache, s.C, s.fallback, s.nchunk)
+
+            once()
+            t = min(_timed(once) for _ in range(5))
+            out.append(
+                {
+                    "threads": k,
+                    "seconds": t,
+                    "GFLOP/s": flops / t / 1e9,
+                    "of peak": flops / t / 1e9 / getattr(args, "peak", float("nan")),
+                }
+            )
+    finally:
+        numba.set_num_threads(old)
+    return (
+        f"R/dx = {n}, {s.nf} particles, {flops / s.nf:.0f} flops a particle (counted: "
+        "engine/bench formula in bench/__main__.py:weno_flops), one call of "
+        "weno_coefficients:\n\n" + table(out, ["threads", "seconds", "GFLOP/s", "of peak"])
+    )
+
+
+def weno_flops(s) -> float:
+    """Floating-point operations of one exact WENO reconstruction of every fluid particle.
+
+    Counted per stencil member: the pair vector, distance and direction (9), the kernel's
+    gradient and Hessian (20), the member terms (10 products) and its 5 x 8 row sums (80: one
+    multiply and one add each), for the lateral stencil and, within 2h, for the central one too;
+    the sector test (about 8); per stencil the Gauss-Jordan inverse with norms (2 n^3 + 4 n^2 =
+    350 for n = 5) and three solves (3 x 2 n^2 = 150); per component the nine indicators,
+    weights and the combination (9 x (10 + 6) + 5 x 18 = 234).
+    """
+    p = s.particles
+    rows = s.lists.current()
+    h = p.h
+    lateral = central = 0
+    for i in range(s.nf):
+        sl = rows.idx[rows.start[i] : rows.start[i + 1]]
+        d2 = (p.x[sl] - p.x[i]) ** 2 + (p.z[sl] - p.z[i]) ** 2
+        lateral += int(np.count_nonzero(d2 <= 16 * h * h))
+        central += int(np.count_nonzero(d2 <= 4 * h * h))
+    per_member = 9 + 20 + 10 + 80
+    return (
+        lateral * (per_member + 8) + central * (per_member - 9) + s.nf * (9 * (350 + 150) + 3 * 234)
+    )
+
+
+SECTIONS = {
+    "machine": ("The machine", machine),
+    "compile": ("Compilation", compile_times),
+    "table1": ("Table 1: time per step relative to standard SPH", table1),
+    "table2": ("Table 2: equal-error comparison", table2),
+    "throughput": ("Throughput", throughput),
+    "threads": ("1 against 2 threads", threads),
+    "memory": ("Peak memory per particle", memory),
+    "gflops": ("The exact WENO reconstruction against the peak", gflops),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m bench",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("--quick", action="store_true", help="small sizes: a smoke check")
+    ap.add_argument("--only", nargs="*", choices=list(SECTIONS), help="only these sections")
+    args = ap.parse_args(argv)
+    chosen = args.only or list(SECTIONS)
+    if "gflops" in chosen and "machine" not in chosen:
+        chosen.insert(0, "machine")
+    print(
+        f"# wenosph benchmarks ({'quick' if args.quick else 'full'}), engine "
+        f"{engine.__version__}, {time.strftime('%Y-%m-%d %H:%M')}\n",
+        flush=True,
+    )
+    for key in chosen:
+        title, fn = SECTIONS[key]
+        t0 = time.perf_counter()
+        text = fn(args)
+        print(f"## {title}\n\n{text}\n\n_({time.perf_counter() - t0:.0f} s)_\n", flush=True)
+    get("vortex")  # the registry is what every case above went through
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
