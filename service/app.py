@@ -14,7 +14,9 @@ Routes (all but ``/health`` need ``Authorization: Bearer <WENOSPH_TOKEN>`` when 
     GET    /jobs/{jobID}/files             the job's files
     GET    /jobs/{jobID}/files/{name}      one file (JSON, CSV, PNG, HDF5)
     DELETE /jobs/{jobID}                   dismiss: stop, and remove files
-    GET    /docs, /openapi.json            interactive documentation
+    GET    /docs, /redoc, /openapi.json    interactive documentation (offline: service.docs)
+    GET    /jobs/events, /jobs/{id}/events server-sent events (service.events)
+    GET    /ui/...                         the web pages (service.web)
 
 Routes are thin: validation and budgets live in :mod:`service.jobs`, rows in
 :mod:`service.store`, files in :mod:`service.files`. Jobs run in separate worker processes
@@ -38,8 +40,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, FastAPI, Query, Request
 from fastapi.encoders import jsonable_encoder
-from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.responses import FileResponse, JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
@@ -456,18 +457,6 @@ def get_file(svc: ServiceDep, job: JobDep, name: str) -> FileResponse:
     )
 
 
-@api.get("/openapi.json", include_in_schema=False)
-def openapi(request: Request) -> JSONResponse:
-    return JSONResponse(request.app.openapi())
-
-
-@api.get("/docs", include_in_schema=False)
-def docs(request: Request) -> HTMLResponse:
-    return get_swagger_ui_html(
-        openapi_url=str(request.url_for("openapi")), title="wenosph job service"
-    )
-
-
 # ---- the application ------------------------------------------------------------------------
 
 
@@ -503,6 +492,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # the execute routes first: the catch-all POST /processes/{id}/execution answers the rest
     app.include_router(execute_router(names), dependencies=[Depends(require_token)])
     app.include_router(api, dependencies=[Depends(require_token)])
+    # the web pages, the event streams and /docs, /redoc, /openapi.json (service.web)
+    from . import web
+
+    web.install(app)
     return app
 
 
@@ -593,7 +586,8 @@ def serve(host: str | None = None, port: int | None = None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM)
     }
     try:
-        uvicorn.run(app, host=host, port=port, log_level="info")
+        # open event streams end with the server: at most a few seconds' wait on shutdown
+        uvicorn.run(app, host=host, port=port, log_level="info", timeout_graceful_shutdown=3)
     finally:
         workers.stop()
         for sig, handler in previous.items():

@@ -1,0 +1,513 @@
+"""The web interface: server-rendered pages (Jinja2) over the same job table and files.
+
+    GET  /ui/                        job list: status, live progress bars, filters, paging
+    GET  /ui/jobs/{jobID}            a job: spec, error table, every plot inline, files, dismiss
+    POST /ui/jobs/{jobID}/dismiss    dismiss it (form button)
+    GET  /ui/jobs/{jobID}/files/{n}  one of its files (plots inline, the rest as downloads)
+    GET  /ui/processes               the processes, each with its submission form
+    GET  /ui/processes/{id}          the form, generated from the process's input schema
+    POST /ui/processes/{id}          submit it; errors are shown next to their fields
+    GET  /ui/login, POST /ui/login   the token, kept as a session cookie (:mod:`service.auth`)
+    POST /ui/logout
+    GET  /ui/static/{name}           the stylesheet and the one small script (live progress)
+
+A browser asking for ``/`` (Accept: text/html) is sent to ``/ui/``; other clients get the JSON
+landing page as before. Validation, budgets and dismissal are those of the JSON API
+(:mod:`service.jobs`); live progress comes from the event streams (:mod:`service.events`).
+Everything a user wrote is escaped by the templates (Jinja2 autoescape); the pages load nothing
+from another host, and work without JavaScript (they then refresh while a job runs).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qs, urlencode
+
+import jinja2
+from fastapi import APIRouter, FastAPI, Request
+from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
+from starlette.concurrency import run_in_threadpool
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+import engine
+from engine import case_schema
+from engine import problems as registry
+from wenosph.output import files
+
+from . import auth, docs, events, jobs
+from .errors import Problem
+from .schemas import inline_refs, status_info
+from .store import FINAL, STATUSES
+
+HERE = Path(__file__).resolve().parent
+STATIC = {"style.css": "text/css", "live.js": "text/javascript"}
+PAGE_SIZE = 20
+
+env = jinja2.Environment(
+    loader=jinja2.FileSystemLoader(HERE / "templates"),
+    autoescape=True,  # every value a user wrote is escaped
+    undefined=jinja2.StrictUndefined,
+    trim_blocks=True,
+    lstrip_blocks=True,
+)
+
+
+def _number(v: Any) -> str:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return "" if v is None else str(v)
+    if isinstance(v, float):
+        return f"{v:.4g}" if math.isfinite(v) else str(v)
+    return str(v)
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
+    return str(n)
+
+
+env.filters["number"] = _number
+env.filters["size"] = _size
+
+
+def render(request: Request, name: str, status_code: int = 200, **ctx: Any) -> HTMLResponse:
+    ctx.setdefault("title", "wenosph")
+    html = env.get_template(name).render(
+        request=request,
+        token_required=auth.token_required(request),
+        logged_in=auth.token_required(request) and auth.authorized(request),
+        version=engine.__version__,
+        **ctx,
+    )
+    return HTMLResponse(html, status_code=status_code, headers={"Cache-Control": "no-store"})
+
+
+class NeedLogin(Exception):
+    pass
+
+
+def _guard(request: Request) -> None:
+    if not auth.authorized(request):
+        raise NeedLogin()
+
+
+def _svc(request: Request) -> jobs.Service:
+    return request.app.state.service
+
+
+def _process_title(process: str) -> str:
+    if process == registry.STUDY:
+        return "Convergence study: a case of any problem over several resolutions"
+    return registry.get(process).title
+
+
+# ---- forms from the input schema ----------------------------------------------------------
+
+
+@dataclass
+class FormField:
+    """One input of a process, as a form control."""
+
+    name: str
+    label: str
+    help: str
+    widget: str  # select, integer, number, text, list, json, boolean
+    options: list[str] = field(default_factory=list)
+    value: str = ""
+    required: bool = False
+    limits: str = ""
+    error: str = ""
+
+
+def _scalar_type(prop: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """The JSON type of a property (the non-null branch of an optional one)."""
+    if "anyOf" in prop:
+        branches = [b for b in prop["anyOf"] if b.get("type") != "null"]
+        if len(branches) == 1:
+            return branches[0].get("type", "string"), {**prop, **branches[0]}
+        return "json", prop
+    return prop.get("type", "json"), prop
+
+
+def _limits(p: dict[str, Any]) -> str:
+    lo = (
+        f"> {p['exclusiveMinimum']:g}"
+        if "exclusiveMinimum" in p
+        else (f">= {p['minimum']:g}" if "minimum" in p else "")
+    )
+    hi = (
+        f"< {p['exclusiveMaximum']:g}"
+        if "exclusiveMaximum" in p
+        else (f"<= {p['maximum']:g}" if "maximum" in p else "")
+    )
+    return ", ".join(x for x in (lo, hi) if x)
+
+
+def _shown(value: Any, widget: str) -> str:
+    if value is None:
+        return ""
+    if widget == "boolean":
+        return "true" if value else "false"
+    if widget == "list":
+        return ", ".join(_number(v) if isinstance(v, float) else str(v) for v in value)
+    if widget == "json":
+        return json.dumps(value, indent=1)
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def form_fields(process: str) -> list[FormField]:
+    """The process's inputs (``problem`` aside) as form fields, defaults filled in."""
+    schema = inline_refs(case_schema(process))
+    required = set(schema.get("required", []))
+    out = []
+    for name, prop in schema["properties"].items():
+        if name == "problem":
+            continue
+        kind, p = _scalar_type(prop)
+        if "enum" in p:
+            widget = "select"
+        elif kind in ("integer", "number", "boolean"):
+            widget = kind
+        elif kind == "string":
+            widget = "text"
+        elif kind == "array" and p.get("items", {}).get("type") in ("number", "integer"):
+            widget = "list"
+        else:
+            widget = "json"
+        f = FormField(
+            name=name,
+            label=p.get("title", name),
+            help=p.get("description", ""),
+            widget=widget,
+            options=[str(o) for o in p.get("enum", [])],
+            required=name in required and "default" not in prop,
+            limits=_limits(p),
+        )
+        if widget == "list":
+            f.limits = _limits(p.get("items", {}))
+            f.help = (f.help + "; " if f.help else "") + "comma-separated"
+        if widget == "json":
+            f.help = (f.help + "; " if f.help else "") + "JSON"
+        f.value = _shown(prop.get("default"), widget) if "default" in prop else ""
+        out.append(f)
+    return out
+
+
+def _parse(f: FormField, raw: str) -> tuple[bool, Any, str]:
+    """(present, value, error) for one field's text; a value the form cannot read is passed on
+    as text, for the engine's validation to name."""
+    raw = raw.strip()
+    if raw == "":
+        return False, None, ""
+    try:
+        if f.widget == "integer":
+            return True, int(raw), ""
+        if f.widget == "number":
+            return True, float(raw), ""
+        if f.widget == "boolean":
+            return True, {"true": True, "false": False}.get(raw.lower(), raw), ""
+        if f.widget == "list":
+            parts = [x for x in raw.replace(";", ",").replace(" ", ",").split(",") if x]
+            return True, [int(x) if x.lstrip("+-").isdigit() else float(x) for x in parts], ""
+        if f.widget == "json":
+            return True, json.loads(raw), ""
+    except json.JSONDecodeError as e:
+        return False, None, f"not valid JSON: {e.msg} at line {e.lineno}, column {e.colno}"
+    except ValueError:
+        if f.widget == "list":
+            return False, None, "a comma-separated list of numbers"
+        return True, raw, ""
+    return True, raw, ""
+
+
+def _field_of(path: str, names: set[str]) -> str | None:
+    parts = path.split(".")
+    if parts and parts[0] == "inputs":
+        parts = parts[1:]
+    return parts[0] if parts and parts[0] in names else None
+
+
+# ---- routes --------------------------------------------------------------------------------
+
+router = APIRouter(prefix="/ui", include_in_schema=False)
+
+
+@router.get("/static/{name}", name="ui_static")
+def static(name: str) -> FileResponse:
+    if name not in STATIC:
+        raise Problem(404, "Not found", f"no file {name!r}")
+    return FileResponse(HERE / "static" / name, media_type=STATIC[name])
+
+
+@router.get("/login", name="ui_login")
+def login_form(request: Request, next: str = "/ui/") -> Response:
+    return render(request, "login.html", title="Log in", next=auth.safe_next(next), error="")
+
+
+@router.post("/login")
+async def login(request: Request) -> Response:
+    form = parse_qs((await request.body()).decode("utf-8", "replace"))
+    token = form.get("token", [""])[-1]
+    nxt = auth.safe_next(form.get("next", ["/ui/"])[-1])
+    if not auth.token_required(request):
+        return RedirectResponse(nxt, status_code=303)
+    if not auth.same_origin(request) or not auth.check_token(request, token):
+        return render(
+            request, "login.html", 401, title="Log in", next=nxt, error="wrong token; try again"
+        )
+    r = RedirectResponse(nxt, status_code=303)
+    secret = request.app.state.service.settings.token.get_secret_value()
+    r.set_cookie(
+        auth.COOKIE,
+        auth.session_value(secret),
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+        path="/",
+    )
+    return r
+
+
+@router.post("/logout")
+def logout(request: Request) -> Response:
+    r = RedirectResponse("/ui/login" if auth.token_required(request) else "/ui/", status_code=303)
+    r.delete_cookie(auth.COOKIE, path="/")
+    return r
+
+
+@router.get("/", name="ui_jobs")
+def job_list(
+    request: Request,
+    status: str = "",
+    process: str = "",
+    offset: int = 0,
+) -> Response:
+    _guard(request)
+    svc = _svc(request)
+    svc.maybe_sweep()
+    names = request.app.state.processes
+    statuses = [status] if status in STATUSES else []
+    procs = [process] if process in names else []
+    offset = max(0, offset)
+    rows, total = svc.store.jobs(statuses, procs, PAGE_SIZE, offset)
+    query = {k: v for k, v in (("status", status), ("process", process)) if v}
+
+    def page(off: int) -> str:
+        return "/ui/?" + urlencode({**query, "offset": off})
+
+    prev = page(max(0, offset - PAGE_SIZE)) if offset > 0 else None
+    nxt = page(offset + PAGE_SIZE) if offset + len(rows) < total else None
+    stream = "/jobs/events?" + urlencode(
+        [("since", f"{time.time():.3f}")]
+        + [("status", s) for s in statuses]
+        + [("processID", p) for p in procs]
+    )
+    return render(
+        request,
+        "jobs.html",
+        title="Jobs",
+        jobs=[status_info(j, []) for j in rows],
+        total=total,
+        first=offset + 1 if rows else 0,
+        last=offset + len(rows),
+        prev=prev,
+        next=nxt,
+        status=status if statuses else "",
+        process=process if procs else "",
+        statuses=STATUSES,
+        processes=names,
+        stream=stream,
+        live=any(j.status not in FINAL for j in rows),
+    )
+
+
+def _job(request: Request, job_id: str) -> Any:
+    job = _svc(request).store.get(job_id)
+    if job is None:
+        raise Problem(404, "No such job", f"there is no job {job_id!r}")
+    return job
+
+
+@router.get("/jobs/{job_id}", name="ui_job")
+def job_page(request: Request, job_id: str) -> Response:
+    _guard(request)
+    svc = _svc(request)
+    svc.maybe_sweep()
+    job = _job(request, job_id)
+    folder = svc.job_dir(job.id)
+    result: dict[str, Any] = {}
+    listing: list[Path] = []
+    if job.status == "successful" and (folder / "result.json").is_file():
+        try:
+            result = json.loads((folder / "result.json").read_text())
+            listing = files.list_files(folder)
+        except (OSError, ValueError):
+            result, listing = {}, []
+    table = result.get("table") or []
+    columns = list(dict.fromkeys(k for r in table for k in r))
+    summary = {
+        k: v for k, v in (result.get("summary") or {}).items() if not isinstance(v, dict | list)
+    }
+    return render(
+        request,
+        "job.html",
+        title=f"Job {job.name}",
+        job=status_info(job, []),
+        final=job.status in FINAL,
+        spec=json.dumps(job.case_spec(), indent=2),
+        table=table,
+        columns=columns,
+        summary=summary,
+        timings=result.get("timings") or {},
+        plots=[p.name for p in listing if p.suffix == ".png"],
+        files=[(p.name, p.stat().st_size) for p in listing],
+    )
+
+
+@router.post("/jobs/{job_id}/dismiss", name="ui_dismiss")
+async def dismiss(request: Request, job_id: str) -> Response:
+    _guard(request)
+    if not auth.same_origin(request):
+        raise Problem(403, "Forbidden", "a form of another site cannot dismiss jobs here")
+    job = _job(request, job_id)
+    await run_in_threadpool(jobs.dismiss, _svc(request), job.id)
+    return RedirectResponse(f"/ui/jobs/{job.id}", status_code=303)
+
+
+@router.get("/jobs/{job_id}/files/{name}", name="ui_file")
+def job_file(request: Request, job_id: str, name: str) -> Response:
+    if not auth.authorized(request):
+        raise auth.unauthorized()
+    job = _job(request, job_id)
+    folder = _svc(request).job_dir(job.id)
+    match = (
+        [p for p in files.list_files(folder) if p.name == name]
+        if job.status == "successful"
+        else []
+    )
+    if not match:
+        raise Problem(404, "No such file", f"job {job.id} has no file {name!r}")
+    p = match[0]
+    return FileResponse(
+        p,
+        media_type=files.MEDIA_TYPES.get(p.suffix, "application/octet-stream"),
+        filename=name,
+        content_disposition_type="inline" if p.suffix == ".png" else "attachment",
+    )
+
+
+@router.get("/processes", name="ui_processes")
+def process_list(request: Request) -> Response:
+    _guard(request)
+    procs = [(p, _process_title(p)) for p in request.app.state.processes]
+    return render(request, "processes.html", title="Submit a job", processes=procs)
+
+
+def _form(request: Request, process: str, fields: list[FormField], errors: list[str], code: int):
+    return render(
+        request,
+        "submit.html",
+        code,
+        title=f"Submit {process}",
+        process=process,
+        process_title=_process_title(process),
+        fields=fields,
+        errors=errors,
+    )
+
+
+def _known_process(request: Request, process: str) -> None:
+    if process not in request.app.state.processes:
+        raise Problem(404, "No such process", f"unknown process {process!r}")
+
+
+@router.get("/processes/{process}", name="ui_submit")
+def submit_form(request: Request, process: str) -> Response:
+    _guard(request)
+    _known_process(request, process)
+    return _form(request, process, form_fields(process), [], 200)
+
+
+@router.post("/processes/{process}")
+async def submit(request: Request, process: str) -> Response:
+    _guard(request)
+    _known_process(request, process)
+    if not auth.same_origin(request):
+        raise Problem(403, "Forbidden", "a form of another site cannot submit jobs here")
+    body = await request.body()
+    if len(body) > jobs.MAX_BODY:
+        raise Problem(413, "Request too large", f"the body exceeds {jobs.MAX_BODY} bytes")
+    form = parse_qs(body.decode("utf-8", "replace"), keep_blank_values=True)
+    fields = form_fields(process)
+    inputs: dict[str, Any] = {}
+    for f in fields:
+        f.value = form.get(f.name, [""])[-1]
+        present, value, f.error = _parse(f, f.value)
+        if present:
+            inputs[f.name] = value
+    request_body = json.dumps({"inputs": inputs}).encode()
+    general: list[str] = []
+    try:
+        job = await run_in_threadpool(jobs.submit, _svc(request), process, request_body)
+    except Problem as p:
+        names = {f.name for f in fields}
+        by_name = {f.name: f for f in fields}
+        for where, message in p.errors or []:
+            name = _field_of(where, names)
+            if name is None:
+                general.append(f"{where}: {message}")
+            elif not by_name[name].error:
+                by_name[name].error = message
+        if not p.errors:
+            general.append(f"{p.title}: {p.detail}")
+        return _form(request, process, fields, general, p.status)
+    if any(f.error for f in fields):  # the engine took the rest; show what the form could not read
+        return _form(request, process, fields, general, 422)
+    return RedirectResponse(f"/ui/jobs/{job.id}", status_code=303)
+
+
+# ---- installation ---------------------------------------------------------------------------
+
+
+class BrowserLanding:
+    """Send a browser asking for ``/`` to the job list; every other client gets the JSON."""
+
+    def __init__(self, app: ASGIApp):
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and scope["path"] == "/" and scope["method"] in ("GET", "HEAD"):
+            accept = dict(scope["headers"]).get(b"accept", b"").decode("latin-1")
+            if "text/html" in accept and b"f=json" not in scope.get("query_string", b""):
+                await RedirectResponse("/ui/", status_code=303)(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+
+async def _need_login(request: Request, exc: NeedLogin) -> Response:
+    target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
+    return RedirectResponse("/ui/login?" + urlencode({"next": target}), status_code=303)
+
+
+def install(app: FastAPI) -> None:
+    """Add the web pages, the event streams and the offline documentation to ``app``."""
+    before = len(app.router.routes)
+    app.include_router(events.router)
+    # /jobs/events must come before the API's /jobs/{job_id}
+    added = app.router.routes[before:]
+    del app.router.routes[before:]
+    app.router.routes[:0] = added
+    app.include_router(docs.router)
+    app.include_router(router)
+    app.add_exception_handler(NeedLogin, _need_login)
+    app.add_middleware(BrowserLanding)
+    app.openapi = lambda: docs.openapi_for(app)  # type: ignore[method-assign]
