@@ -1,0 +1,302 @@
+"""The web pages, the event streams and the offline documentation (service.web, events, docs).
+
+TestClient for the pages, a real uvicorn server (in a thread) and an in-process worker for the
+event streams, read with httpx and with curl as a user would.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import threading
+import warnings
+from pathlib import Path
+
+import httpx
+import pytest
+from service_helpers import fast_settings, submit, wait_status
+from web_helpers import read_events, threaded_server
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    from fastapi.testclient import TestClient
+
+from service.app import create_app
+from service.worker import JobWorker
+
+HOSTILE = '<script>alert("x")</script><img src=x onerror=alert(1)>'
+
+
+def small_study(label: str = "s0") -> dict:
+    return {
+        "name": "web-study",
+        "base": {"problem": "reconstruction"},
+        "values": [16, 24],
+        "series": [{"label": label, "overrides": {}}],
+    }
+
+
+@pytest.fixture
+def settings(tmp_path: Path):
+    return fast_settings(tmp_path / "data")
+
+
+@pytest.fixture
+def client(settings):
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+def run_queue(settings, jobs: int = 1) -> None:
+    """Run queued jobs in this process (one worker, no subprocess)."""
+    w = JobWorker(settings)
+    assert w.loop(max_jobs=jobs) == jobs
+
+
+def test_a_browser_is_sent_to_the_pages_and_curl_keeps_the_json(client) -> None:
+    html = {"Accept": "text/html,application/xhtml+xml"}
+    r = client.get("/", headers=html, follow_redirects=False)
+    assert r.status_code == 303 and r.headers["location"] == "/ui/"
+    assert client.get("/").json()["title"] == "wenosph job service"
+    assert client.get("/?f=json", headers={"Accept": "text/html"}).status_code == 200
+    page = client.get("/ui/")
+    assert page.status_code == 200 and "text/html" in page.headers["content-type"]
+    assert "No jobs" in page.text
+
+
+def test_pages_escape_everything_a_user_wrote(client, settings) -> None:
+    job = submit(client, "study", small_study(HOSTILE))
+    run_queue(settings)
+    assert wait_status(client, job["jobID"])["status"] == "successful"
+    for url in ("/ui/", f"/ui/jobs/{job['jobID']}"):
+        text = client.get(url).text
+        assert "<script>alert" not in text and "<img src=x" not in text, url
+    page = client.get(f"/ui/jobs/{job['jobID']}").text
+    assert "&lt;script&gt;alert(&#34;x&#34;)&lt;/script&gt;" in page  # the spec and the table
+    assert f'src="/ui/jobs/{job["jobID"]}/files/convergence.png"' in page
+    # a rejected value is shown back in its field, escaped, with the engine's message beside it
+    r = client.post("/ui/processes/vortex", data={"name": '"><script>x()</script>'})
+    assert r.status_code == 422
+    assert "<script>x()" not in r.text and "&#34;&gt;&lt;script&gt;x()" in r.text
+    assert re.search(r'id="error-name">String should match pattern', r.text)
+
+
+def field_error(html: str, name: str) -> str | None:
+    """The error shown inside the field's own block of the form."""
+    block = re.search(
+        rf'<div class="field invalid" id="field-{name}">(.*?)</div>', html, flags=re.S
+    )
+    if block is None:
+        return None
+    m = re.search(rf'<span class="error" id="error-{name}">([^<]*)</span>', block.group(1))
+    return m.group(1) if m else None
+
+
+def test_forms_come_from_the_input_schema(client) -> None:
+    procs = client.get("/ui/processes").text
+    for p in ("vortex", "reconstruction", "acoustic_pulse", "study"):
+        assert f'href="/ui/processes/{p}"' in procs
+    form = client.get("/ui/processes/vortex").text
+    # defaults filled in: enum as a select, numbers, the output times as a list
+    assert re.search(r'<option value="weno" selected>weno</option>', form)
+    assert re.search(r'id="in-cfl" name="cfl" value="0.2"', form)
+    assert re.search(r'id="in-tensile" name="tensile">\s*<option value="true" selected>', form)
+    assert "(&gt; 0, &lt;= 1)" in form  # the allowed range beside the field
+    study = client.get("/ui/processes/study").text
+    assert '<textarea id="in-base" name="base"' in study
+
+
+def test_form_errors_are_shown_next_to_their_fields(client) -> None:
+    r = client.post("/ui/processes/vortex", data={"resolution": "2", "cfl": "2", "outputs": "0.37"})
+    assert r.status_code == 422
+    assert "greater than or equal to 4" in field_error(r.text, "resolution")
+    assert "less than or equal to 1" in field_error(r.text, "cfl")
+    assert field_error(r.text, "scheme") is None
+    assert 'value="2"' in r.text  # what the user typed stays in the field
+    r = client.post("/ui/processes/study", data={"base": "{not json", "values": "16, 24"})
+    assert r.status_code == 422 and "not valid JSON" in field_error(r.text, "base")
+    r = client.post("/ui/processes/study", data={"base": '{"problem": "reconstruction"}'})
+    assert r.status_code == 422 and field_error(r.text, "values")
+    # the size budget is a field error too
+    r = client.post("/ui/processes/vortex", data={"resolution": "1000", "outputs": "0.37"})
+    assert r.status_code == 422 and "exceeds the limit" in field_error(r.text, "resolution")
+
+
+def test_form_submits_a_job(client, settings) -> None:
+    r = client.post(
+        "/ui/processes/vortex",
+        data={"name": "vortex12", "resolution": "12", "outputs": "0.05, 0.1"},
+        follow_redirects=False,
+    )
+    assert r.status_code == 303, r.text
+    job_id = r.headers["location"].rsplit("/", 1)[-1]
+    info = client.get(f"/jobs/{job_id}").json()
+    assert info["name"] == "vortex12" and info["status"] == "accepted"
+    spec = json.loads(client.app.state.service.store.get(job_id).spec)
+    assert spec["resolution"] == 12 and spec["outputs"] == [0.05, 0.1] and spec["cfl"] == 0.2
+    page = client.get(f"/ui/jobs/{job_id}").text
+    assert f'data-events="/jobs/{job_id}/events"' in page and "Dismiss (stop it)" in page
+    # dismiss from the page: back to the job, now dismissed
+    r = client.post(f"/ui/jobs/{job_id}/dismiss", follow_redirects=False)
+    assert r.status_code == 303
+    assert client.get(f"/jobs/{job_id}").json()["status"] == "dismissed"
+    # another site's form cannot dismiss or submit
+    evil = {"Origin": "http://attacker.example"}
+    assert client.post(f"/ui/jobs/{job_id}/dismiss", headers=evil).status_code == 403
+    assert client.post("/ui/processes/vortex", headers=evil).status_code == 403
+
+
+def test_job_list_filters_and_pages(client) -> None:
+    for k in range(23):
+        submit(client, "reconstruction", {"name": f"r{k}", "n": 16 + k})
+    submit(client, "vortex", {"name": "v0", "resolution": 12, "outputs": [0.05]})
+    page = client.get("/ui/").text
+    assert page.count("<tr data-job=") == 20 and "jobs 1&ndash;20 of 24" in page
+    assert 'rel="next"' in page and 'rel="prev"' not in page
+    page2 = client.get("/ui/?offset=20").text
+    assert page2.count("<tr data-job=") == 4 and 'rel="prev"' in page2
+    only = client.get("/ui/?process=vortex").text
+    assert only.count("<tr data-job=") == 1 and ">v0<" in only
+    assert "processID=vortex" in only  # the live stream has the same filter
+    none = client.get("/ui/?status=failed").text
+    assert "No jobs match these filters" in none
+    assert "<progress" in page and 'data-events="/jobs/events?since=' in page
+
+
+def test_token_login_cookie_and_bearer(tmp_path: Path) -> None:
+    settings = fast_settings(tmp_path / "data", token="s3cret-token")
+    with TestClient(create_app(settings)) as c:
+        r = c.get("/ui/jobs/x", follow_redirects=False)
+        assert r.status_code == 303 and r.headers["location"] == "/ui/login?next=%2Fui%2Fjobs%2Fx"
+        assert (
+            c.get("/docs", headers={"Accept": "text/html"}, follow_redirects=False)
+            .headers["location"]
+            .startswith("/ui/login")
+        )
+        assert c.get("/openapi.json").status_code == 401
+        assert c.get("/jobs/events").status_code == 401
+        # the assets of the documentation are public: they are the libraries
+        assert c.get("/docs/static/swagger-ui-bundle.js").status_code == 200
+        bad = c.post("/ui/login", data={"token": "wrong", "next": "/ui/"})
+        assert bad.status_code == 401 and "wrong token" in bad.text
+        r = c.post(
+            "/ui/login", data={"token": "s3cret-token", "next": "//evil/"}, follow_redirects=False
+        )
+        assert r.status_code == 303 and r.headers["location"] == "/ui/"  # never another site
+        cookie = r.headers["set-cookie"]
+        assert "HttpOnly" in cookie and "SameSite=strict" in cookie.replace("Strict", "strict")
+        assert "s3cret-token" not in cookie
+        assert c.get("/ui/").status_code == 200
+        assert c.get("/openapi.json").status_code == 200
+        assert "Log out" in c.get("/ui/").text
+        # the JSON API itself still wants the bearer header, never the cookie
+        assert c.get("/jobs").status_code == 401
+        assert c.get("/jobs", headers={"Authorization": "Bearer s3cret-token"}).status_code == 200
+        c.post("/ui/logout")
+        assert c.get("/ui/", follow_redirects=False).status_code == 303
+        # the bearer header opens the pages and the documentation too
+        hdr = {"Authorization": "Bearer s3cret-token"}
+        assert c.get("/docs", headers=hdr).status_code == 200
+        assert c.get("/ui/", headers=hdr).status_code == 200
+
+
+def local_urls_only(html: str) -> list[str]:
+    return [
+        u
+        for u in re.findall(r'(?:src|href|url)\s*[=:]\s*["\']([^"\']+)["\']', html)
+        if re.match(r"(https?:)?//", u) and not u.startswith("http://testserver/")
+    ]
+
+
+def test_docs_work_offline(client) -> None:
+    for page in ("/docs", "/redoc"):
+        html = client.get(page).text
+        assert local_urls_only(html) == [], page
+        assert "fonts.googleapis" not in html
+        for asset in re.findall(r"http://testserver(/docs/static/[\w.-]+)", html):
+            r = client.get(asset)
+            assert r.status_code == 200 and len(r.content) > 1000, asset
+    assert "SwaggerUIBundle" in client.get("/docs/static/swagger-ui-bundle.js").text
+    for page in ("/ui/", "/ui/processes/vortex"):
+        assert local_urls_only(client.get(page).text) == [], page
+
+
+def test_openapi_declares_problem_responses_and_security_only_with_a_token(tmp_path) -> None:
+    def doc(**over):
+        with TestClient(create_app(fast_settings(tmp_path / "d", **over))) as c:
+            h = {"Authorization": "Bearer t0k"} if over else {}
+            return c.get("/openapi.json", headers=h).json()
+
+    def problem(op, code):
+        content = op["responses"][code]["content"]
+        assert list(content) == ["application/problem+json"], (code, content)
+        return content["application/problem+json"]["schema"]["$ref"]
+
+    open_ = doc()
+    assert "securitySchemes" not in open_["components"]
+    assert "Problem" in open_["components"]["schemas"]
+    assert "HTTPValidationError" not in open_["components"]["schemas"]
+    execute = open_["paths"]["/processes/vortex/execution"]["post"]
+    for code in ("413", "422", "503"):
+        assert problem(execute, code) == "#/components/schemas/Problem"
+    assert problem(open_["paths"]["/jobs/{job_id}"]["get"], "404")
+    assert problem(open_["paths"]["/jobs"]["get"], "422")
+    assert "/jobs/{job_id}/events" in open_["paths"] and "/jobs/events" in open_["paths"]
+    for path in open_["paths"].values():
+        for op in path.values():
+            assert "security" not in op and "401" not in op["responses"]
+
+    locked = doc(token="t0k")
+    assert locked["components"]["securitySchemes"]["HTTPBearer"]["scheme"] == "bearer"
+    for url, path in locked["paths"].items():
+        for op in path.values():
+            if url == "/health":
+                assert "security" not in op and "401" not in op["responses"]
+            else:
+                assert op["security"] == [{"HTTPBearer": []}], url
+                assert problem(op, "401")
+
+
+def test_event_streams_with_httpx_and_curl(settings) -> None:
+    app = create_app(settings)
+    with threaded_server(app) as base, httpx.Client(base_url=base, timeout=60) as c:
+        listing: list = []
+        ready = threading.Event()
+
+        def watch_list() -> None:
+            with c.stream("GET", "/jobs/events?processID=study") as r:
+                assert r.headers["content-type"].startswith("text/event-stream")
+                ready.set()
+                listing.extend(read_events(r, lambda e, d: e == "status" and '"successful"' in d))
+
+        t = threading.Thread(target=watch_list)
+        t.start()
+        assert ready.wait(30)
+        job = submit(c, "study", small_study())
+        worker = threading.Thread(target=run_queue, args=(settings,))
+        worker.start()
+        with c.stream("GET", f"/jobs/{job['jobID']}/events") as r:
+            events = read_events(r, lambda e, d: False)  # until the server closes the stream
+        worker.join(120)
+        t.join(60)
+        kinds = [e for e, _ in events]
+        assert kinds[-1] == "end" and set(kinds[:-1]) == {"status"}
+        states = [json.loads(d) for e, d in events if e == "status"]
+        progress = [s["progress"] for s in states]
+        assert progress == sorted(progress) and progress[-1] == 100
+        assert states[-1]["status"] == "successful" and "running" in {s["status"] for s in states}
+        assert all(s["jobID"] == job["jobID"] for s in states)
+        assert listing and json.loads(listing[-1][1])["jobID"] == job["jobID"]
+        # a finished job's stream: its status once, then the end
+        if shutil.which("curl"):
+            out = subprocess.run(
+                ["curl", "-sN", "--max-time", "30", f"{base}/jobs/{job['jobID']}/events"],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
+            assert out.count("event: status") == 1 and "event: end" in out
+            assert '"progress":100' in out
+        assert c.get("/jobs/nope/events").status_code == 404
