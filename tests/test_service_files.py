@@ -207,8 +207,8 @@ def test_vortex_h5md(tmp_path: Path, vortex_result) -> None:
 
 
 def test_xdmf_view_points_at_the_hdf5_datasets(tmp_path: Path, vortex_result) -> None:
-    """Every HDF5 reference of the XDMF view exists with the declared shape (ParaView's reader
-    was checked by hand with VTK's vtkXdmfReader: both frames, both groups, fields equal)."""
+    """Every HDF5 reference of the XDMF view exists with the declared shape and holds its frame
+    (ParaView's three readers open it: tests/test_paraview.py)."""
     import xml.etree.ElementTree as ET
 
     from wenosph.output.files import write_hdf5
@@ -228,13 +228,18 @@ def test_xdmf_view_points_at_the_hdf5_datasets(tmp_path: Path, vortex_result) ->
                 assert n == f[f"particles/{name}/x/value"].shape[1]
                 attrs = {a.get("Name") for a in g.findall("Attribute")}
                 assert {"p_hat", "rho", "V", "grad_c", "dvol"} <= attrs
-                for slab in g.iter("DataItem"):
-                    if slab.get("ItemType") != "HyperSlab":
-                        continue
-                    sel, ref = slab.findall("DataItem")
-                    file, path = ref.text.split(":")
+                assert g.find("Topology").get("NodesPerElement") == "1"
+                index = g.find("Topology/DataItem").text.split(":")[1]
+                np.testing.assert_array_equal(f[index][()], np.arange(n))
+                for item in g.iter("DataItem"):
+                    file, path = item.text.split(":")
                     assert file == "result.h5"
-                    shape = tuple(int(x) for x in ref.get("Dimensions").split())
+                    shape = tuple(int(x) for x in item.get("Dimensions").split())
                     assert f[path].shape == shape
-                    start = [int(x) for x in sel.text.split()][: len(shape)]
-                    assert start[0] == k
+                    if path.endswith("/index"):
+                        continue
+                    # frame k of the field, through its view (an HDF5 virtual dataset)
+                    field = path.split("/")[3]
+                    assert path == f"/xdmf/{name}/{field}/{k}"
+                    value = f[f"particles/{name}/{field}/value"][k]
+                    np.testing.assert_array_equal(f[path][()], value)

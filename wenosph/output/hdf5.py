@@ -14,9 +14,15 @@ library)::
     /parameters                attrs problem, spec (JSON), versions (JSON), summary (JSON),
                                timings (JSON); subgroups case/ and versions/ with one attribute
                                per key
+    /xdmf/<group>/index        (N,) int32: 0 .. N-1, the particles as XDMF polyvertex cells
+    /xdmf/<group>/<field>/<k>  (N[, 2]): frame k of particles/<group>/<field>/value, an HDF5
+                               virtual dataset (a view, no copy) of position and each scalar field
 
-:func:`write_xdmf` adds an XDMF view of the same file for ParaView (checked with VTK's
-vtkXdmfReader, ParaView's "Xdmf Reader").
+:func:`write_xdmf` adds an XDMF view of the same file for ParaView and VisIt. It reads each
+frame through the ``/xdmf`` views and gives the polyvertex topology its explicit index data
+item and nodes per element: every ParaView XDMF reader opens it (the legacy "XDMF Reader" and
+both Xdmf3 readers; the Xdmf3 readers of ParaView 5.11 crash on hyperslab data items and on a
+polyvertex without an index), checked by ``tests/test_paraview.py`` where ParaView is installed.
 
 ``<group>`` is ``fluid`` and, when a snapshot has a ``kind`` field (0 fluid, 1 boundary), also
 ``boundary``: the particles are split by kind, and ``kind`` itself is not stored. Within a group the
@@ -209,6 +215,8 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
                 el.attrs["description"] = obs_docs[k]
         del obs["_step"], obs["_time"]
 
+        _frame_views(f)
+
         par = f.create_group("parameters")
         par.attrs["problem"] = result.case.problem
         par.attrs["spec"] = _json(spec)
@@ -217,6 +225,43 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
         par.attrs["timings"] = _json(result.timings)
         _attrs(par.create_group("case"), spec)
         _attrs(par.create_group("versions"), result.versions)
+
+
+def _xdmf_fields(grp: h5py.Group, n: int) -> list[str]:
+    """The elements of a particle group that the XDMF view shows: position and every field of
+    shape (frames, N)."""
+    out = []
+    for name, el in grp.items():
+        if name == "box" or not isinstance(el, h5py.Group) or "value" not in el:
+            continue
+        v = el["value"]
+        if (name == "position" and v.ndim == 3) or (v.ndim == 2 and v.shape[1] == n):
+            out.append(name)
+    return out
+
+
+def _frame_views(f: h5py.File) -> None:
+    """``/xdmf``: per-frame virtual datasets of the particle fields and each group's index.
+
+    The sources are named relative to this file ('.'), so the views survive a rename."""
+    root = f.create_group("xdmf")
+    root.attrs["description"] = (
+        "views for XDMF readers: index (polyvertex cells) and <field>/<frame> = "
+        "particles/<group>/<field>/value[frame], virtual datasets (no copies)"
+    )
+    for gname, grp in f["particles"].items():
+        if "position" not in grp:
+            continue
+        n = grp["position"]["value"].shape[1]
+        g = root.create_group(gname)
+        g.create_dataset("index", data=np.arange(n, dtype=np.int32))
+        for name in _xdmf_fields(grp, n):
+            v = grp[name]["value"]
+            fg = g.create_group(name)
+            for k in range(v.shape[0]):
+                layout = h5py.VirtualLayout(shape=v.shape[1:], dtype=v.dtype)
+                layout[...] = h5py.VirtualSource(".", v.name, shape=v.shape, dtype=v.dtype)[k]
+                fg.create_virtual_dataset(str(k), layout)
 
 
 def read_h5md(path: Path) -> dict[str, Any]:
@@ -254,9 +299,10 @@ def write_xdmf(h5_path: Path, xdmf_path: Path, *, h5_name: str | None = None) ->
     """An XDMF 3 view of an H5MD file written by :func:`write_h5md`, for ParaView or VisIt.
 
     A temporal collection with one spatial collection per output time, one polyvertex grid per
-    particle group; geometry from ``position`` and a scalar attribute per (frames, N) field,
-    each a hyperslab of the HDF5 datasets (nothing is copied). The HDF5 file is referenced by
-    its name (``h5_name``, default the file's own), so keep both files in one folder.
+    particle group (one cell per particle: an explicit index data item, one node per element);
+    geometry from ``position`` and a scalar attribute per (frames, N) field, each frame read
+    through the file's ``/xdmf`` views (nothing is copied). The HDF5 file is referenced by its
+    name (``h5_name``, default the file's own), so keep both files in one folder.
     """
     from xml.sax.saxutils import quoteattr
 
@@ -269,6 +315,7 @@ def write_xdmf(h5_path: Path, xdmf_path: Path, *, h5_name: str | None = None) ->
     ]
     with h5py.File(h5_path, "r") as f:
         groups = {g: f["particles"][g] for g in f["particles"] if "position" in f["particles"][g]}
+        views = f.get("xdmf")
         first = next(iter(groups.values()), None)
         times = first["position"]["time"][()] if first is not None else np.zeros(0)
         for k, t in enumerate(times):
@@ -276,27 +323,52 @@ def write_xdmf(h5_path: Path, xdmf_path: Path, *, h5_name: str | None = None) ->
             lines.append(f'<Time Value="{float(t)!r}"/>')
             for gname, g in groups.items():
                 _, n, _ = g["position"]["value"].shape
+                view = views[gname] if views is not None and gname in views else None
                 lines.append(f'<Grid Name="{gname}" GridType="Uniform">')
-                lines.append(f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>')
+                if view is not None:
+                    lines.append(
+                        f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}" '
+                        f'NodesPerElement="1">'
+                    )
+                    lines.append(_item(h5_name, view["index"]))
+                    lines.append("</Topology>")
+                else:  # a file without views (older writers): legacy readers only
+                    lines.append(f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>')
                 lines.append('<Geometry GeometryType="XY">')
-                lines.append(_slab(h5_name, g["position"]["value"], k))
+                lines.append(_frame(h5_name, g, view, "position", k))
                 lines.append("</Geometry>")
-                for name in g:
-                    el = g[name]
-                    if name in ("box", "position") or not isinstance(el, h5py.Group):
-                        continue
-                    v = el.get("value")
-                    if v is None or v.ndim != 2 or v.shape[1] != n:
+                for name in _xdmf_fields(g, n):
+                    if name == "position":
                         continue
                     lines.append(
                         f'<Attribute Name={quoteattr(name)} AttributeType="Scalar" Center="Node">'
                     )
-                    lines.append(_slab(h5_name, v, k))
+                    lines.append(_frame(h5_name, g, view, name, k))
                     lines.append("</Attribute>")
                 lines.append("</Grid>")
             lines.append("</Grid>")
     lines += ["</Grid>", "</Domain>", "</Xdmf>", ""]
     Path(xdmf_path).write_text("\n".join(lines))
+
+
+def _dims(s: tuple[int, ...]) -> str:
+    return " ".join(str(x) for x in s)
+
+
+def _item(h5_name: str, ds: h5py.Dataset) -> str:
+    """A DataItem reading a whole dataset."""
+    kind, precision = _number_type(ds.dtype)
+    return (
+        f'<DataItem Dimensions="{_dims(ds.shape)}" NumberType="{kind}" Precision="{precision}" '
+        f'Format="HDF">{h5_name}:{ds.name}</DataItem>'
+    )
+
+
+def _frame(h5_name: str, g: h5py.Group, view: h5py.Group | None, name: str, k: int) -> str:
+    """Frame ``k`` of element ``name``: its view, else a hyperslab of its value."""
+    if view is not None and name in view:
+        return _item(h5_name, view[name][str(k)])
+    return _slab(h5_name, g[name]["value"], k)
 
 
 def _slab(h5_name: str, ds: h5py.Dataset, k: int) -> str:
@@ -306,15 +378,11 @@ def _slab(h5_name: str, ds: h5py.Dataset, k: int) -> str:
     start = (k,) + (0,) * (len(shape) - 1)
     stride = (1,) * len(shape)
     kind, precision = _number_type(ds.dtype)
-
-    def dims(s: tuple[int, ...]) -> str:
-        return " ".join(str(x) for x in s)
-
     return (
-        f'<DataItem ItemType="HyperSlab" Dimensions="{dims(count)}" Type="HyperSlab">'
+        f'<DataItem ItemType="HyperSlab" Dimensions="{_dims(count)}" Type="HyperSlab">'
         f'<DataItem Dimensions="3 {len(shape)}" Format="XML">'
-        f"{dims(start)} {dims(stride)} {dims(count)}</DataItem>"
-        f'<DataItem Dimensions="{dims(shape)}" NumberType="{kind}" Precision="{precision}" '
+        f"{_dims(start)} {_dims(stride)} {_dims(count)}</DataItem>"
+        f'<DataItem Dimensions="{_dims(shape)}" NumberType="{kind}" Precision="{precision}" '
         f'Format="HDF">{h5_name}:{ds.name}</DataItem>'
         "</DataItem>"
     )
