@@ -70,3 +70,36 @@ def test_reproduce_quick_acoustic_item(tmp_path):
         assert (out / f).stat().st_size > 0, f
     rows = (out / "acoustic.csv").read_text().splitlines()
     assert len(rows) == 1 + 7 * 3  # header, seven series x three resolutions
+
+
+def test_reproduce_shows_one_overall_progress_bar(tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert reproduce(out, quick=True, only=["fig3", "table2"], quiet=False) == 0
+    err = capsys.readouterr().err
+    bars = [line for line in err.replace("\r", "\n").splitlines() if "%|" in line]
+    assert bars and all(line.startswith("reproduce:") for line in bars), bars[:5]
+    assert "3/5 runs" in err or "5/5 runs" in err  # Fig. 3: three runs, Table 2: two
+    assert bars[-1].startswith("reproduce: 100%")
+
+
+def test_the_first_compilation_is_announced_and_timed():
+    import numba
+
+    from wenosph.kernels import compile_notice
+
+    said = []
+
+    @numba.njit(cache=False)
+    def fresh(x):  # never compiled before: its first call compiles
+        return x + 1
+
+    with compile_notice(said.append) as notice:
+        notice.begin("case-a")
+        assert fresh(1) == 2
+        notice.report()
+        notice.begin("case-b")
+        assert fresh(2) == 3  # compiled already: nothing to say
+        notice.report()
+    assert len(said) == 2, said
+    assert said[0].startswith("case-a: compiling the Numba kernels")
+    assert said[1].startswith("case-a: kernels compiled in") and said[1].endswith("from now on)")

@@ -39,13 +39,18 @@ def run_case_file(
 
             executor = engine.DaskExecutor(Client(dask, timeout="30s"))
     folder.mkdir(parents=True, exist_ok=True)
-    with tqdm(
-        total=1000,
-        disable=quiet,
-        desc=case.name,
-        unit="‰",
-        bar_format="{l_bar}{bar}| {elapsed}<{remaining} {postfix}",
-    ) as bar:
+    from .kernels import compile_notice
+
+    with (
+        compile_notice(lambda m: None if quiet else tqdm.write(m)) as notice,
+        tqdm(
+            total=1000,
+            disable=quiet,
+            desc=case.name,
+            unit="‰",
+            bar_format="{l_bar}{bar}| {elapsed}<{remaining} {postfix}",
+        ) as bar,
+    ):
 
         def progress(p: engine.Progress) -> None:
             # tqdm throttles the redraw (mininterval), so this is cheap at every step
@@ -64,6 +69,7 @@ def run_case_file(
             if executor is not None:
                 executor.client.close()
         bar.update(1000 - bar.n)
+        notice.report()
     files = write_result(result, folder)
     if not quiet:
         print(format_table(result))

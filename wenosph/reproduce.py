@@ -57,6 +57,19 @@ class Item:
     files: list[str]
     quick: dict[str, Any]
     make: Callable[..., str]
+    repeat: int = 1  # times the item runs each of its cases (Table 1: twice, interleaved)
+    extra: Callable[[bool], int] | None = None  # further steps of the item (quick -> count)
+
+    def planned(self, rn: Runner) -> int:
+        """Steps of the overall progress bar: the runs of the item's cases, and its extras."""
+        n = 0
+        for k, name in enumerate(self.files):
+            over = self.quick
+            if self.key == "table2":
+                over = self.quick.get(("sph", "weno")[k], {})
+            case = rn.load(name, over)
+            n += len(case.expand()) if case.problem == "study" else 1
+        return n * self.repeat + (self.extra(rn.quick) if self.extra else 0)
 
 
 class Cache:
@@ -88,12 +101,35 @@ class Cache:
 
 
 class Runner:
+    """Runs the items' cases through the cache, advancing one overall progress bar."""
+
     def __init__(self, out: Path, quick: bool, quiet: bool):
         self.out = out
         self.quick = quick
         self.cache = Cache(out)
         self.quiet = quiet
         self.spent = 0.0  # compute seconds of the runs used (cached runs: when they ran)
+        self.bar: Any = None  # the one progress bar of the reproduction (tqdm)
+        self.done = 0  # finished steps of the bar
+        self.item = ""
+        self.notice: Any = None  # wenosph.kernels.CompileNotice while reproducing
+
+    def say(self, message: str) -> None:
+        if not self.quiet:
+            tqdm.write(message)
+
+    def advance(self, label: str = "", fraction: float = 1.0) -> None:
+        """Move the bar to ``done + fraction`` (a run's progress), or one step on (1.0)."""
+        if self.bar is None:
+            return
+        if fraction >= 1.0:
+            self.done += 1
+            fraction = 0.0
+        if self.done + fraction > self.bar.total:
+            self.bar.total = self.done + 1
+        self.bar.n = self.done + fraction
+        self.bar.set_postfix_str(f"{self.item}: {label[-50:]}", refresh=False)
+        self.bar.update(0)
 
     def load(self, name: str, quick: dict[str, Any]):
         spec = dict(_toml(CASES / name))
@@ -111,16 +147,19 @@ class Runner:
             hit = self.cache.get(case)
             if hit is not None:
                 self.spent += hit.timings.get("total", 0.0)
+                self.advance(f"{case.name} (cached)")
                 return hit
-        with tqdm(
-            total=1000, desc=case.name[:40], disable=self.quiet, mininterval=1.0, leave=False
-        ) as bar:
+        if self.notice is not None:
+            self.notice.begin(case.name)
 
-            def progress(p):
-                bar.set_postfix_str(p.message[-40:], refresh=False)
-                bar.update(int(1000 * p.fraction) - bar.n)
+        def progress(p):
+            self.advance(f"{case.name} {p.message}", min(p.fraction, 0.999))
 
-            r = engine.run(case, progress)
+        self.advance(case.name, 0.0)
+        r = engine.run(case, progress)
+        if self.notice is not None:
+            self.notice.report()
+        self.advance(case.name)
         if cache:
             self.cache.put(case, r)
         self.spent += r.timings.get("total", 0.0)
@@ -361,12 +400,16 @@ def shifting(rn: Runner, item: Item) -> str:
     return "![shifting](extra_shifting.png)\n\n" + _md_table(res.table, keys)
 
 
+def recon_values(quick: bool) -> list[int]:
+    return [16, 24, 32] if quick else [20, 40, 80, 160, 240, 320]
+
+
 def recon_vortex(rn: Runner, item: Item) -> str:
     """WENO reconstruction error of the exact vortex state at the pair midpoints."""
     from engine.numerics.norms import observed_order
     from engine.problems.vortex import midpoint_reconstruction_error, steady_residual
 
-    values = [16, 24, 32] if rn.quick else [20, 40, 80, 160, 240, 320]
+    values = recon_values(rn.quick)
     rows = []
     for n in values:
         case = engine.load_case({"problem": "vortex", "resolution": n})
@@ -374,6 +417,7 @@ def recon_vortex(rn: Runner, item: Item) -> str:
         e = midpoint_reconstruction_error(case)
         r = steady_residual(case.model_copy(update={"transport": "eulerian"}))
         rn.spent += time.perf_counter() - t0
+        rn.advance(f"R/dx {n}")
         row = {"resolution": n, "rho": e["rho"], "rho_u": e["rho_u"], **r}
         if rows:
             prev = rows[-1]
@@ -476,6 +520,7 @@ def items() -> list[Item]:
             ["table1_sph.toml", "table1_muscl.toml", "table1_weno.toml"],
             {"resolution": 24},
             table1,
+            repeat=2,
         ),
         Item(
             "table2",
@@ -511,6 +556,7 @@ def items() -> list[Item]:
             ["acoustic_pulse.toml"],
             {"values": [16, 24, 32], "base": {"problem": "acoustic_pulse", "outputs": [2.0]}},
             acoustic,
+            extra=lambda quick: 1,  # the pulse at half the amplitude
         ),
         Item(
             "recon_vortex",
@@ -518,6 +564,7 @@ def items() -> list[Item]:
             [],
             {},
             recon_vortex,
+            extra=lambda quick: len(recon_values(quick)),
         ),
     ]
 
@@ -550,19 +597,35 @@ def reproduce(
         except (ValueError, TypeError):
             sections = {}
     report = out / "report.md"
-    for it in chosen:
-        t0 = time.perf_counter()
-        rn.spent = 0.0
-        if not quiet:
-            print(f"== {it.title}", flush=True)
-        text = it.make(rn, it)
-        sections[it.key] = (it.title, text, max(rn.spent, 0.0))
-        order = [i.key for i in items()]
-        sections = {k: sections[k] for k in order if k in sections}
-        store.write_text(json.dumps(sections))
-        _write_report(report, sections, quick)
-        if not quiet:
-            print(f"   done in {time.perf_counter() - t0:.0f} s", flush=True)
+    from .kernels import compile_notice
+
+    total = sum(it.planned(rn) for it in chosen)
+    with (
+        compile_notice(rn.say) as rn.notice,
+        tqdm(
+            total=total,
+            desc="reproduce",
+            unit="run",
+            disable=quiet,
+            mininterval=1.0,
+            bar_format="{l_bar}{bar}| {n:.0f}/{total} runs {elapsed}<{remaining} {postfix}",
+        ) as rn.bar,
+    ):
+        for it in chosen:
+            t0 = time.perf_counter()
+            rn.spent = 0.0
+            rn.item = it.key
+            rn.say(f"== {it.title}")
+            text = it.make(rn, it)
+            sections[it.key] = (it.title, text, max(rn.spent, 0.0))
+            order = [i.key for i in items()]
+            sections = {k: sections[k] for k in order if k in sections}
+            store.write_text(json.dumps(sections))
+            _write_report(report, sections, quick)
+            rn.say(f"   done in {time.perf_counter() - t0:.0f} s")
+        rn.bar.n = rn.bar.total = max(rn.done, 1)
+        rn.bar.refresh()
+    rn.bar = rn.notice = None
     if not quiet:
         print(f"report: {report}")
     return 0

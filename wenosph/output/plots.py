@@ -19,6 +19,9 @@ from matplotlib.figure import Figure
 from engine import problems as registry
 
 _MARKERS = ["o", "s", "^", "v", "D", "P", "X", "*", "<", ">", "h", "p"]
+# line styles of the convergence curves: a dashed curve on top of a solid one shows the one
+# below through its gaps, so coinciding curves (equal errors) all stay visible
+_DASHES = ["-", (0, (6, 2)), (0, (1, 1.5)), (0, (5, 2, 1, 2)), (0, (3, 1)), (0, (1, 3))]
 
 
 def new_figure(figsize=(6.0, 4.5)) -> Figure:
@@ -44,8 +47,9 @@ def convergence(result: Any, reference_order: float | None = None) -> Figure:
     """Log-log error per series against the resolution (or dx), observed orders annotated.
 
     Fig. 2 (reconstruction: error vs dx) and Fig. 5 (vortex: error vs R/dx) style; the axis and
-    the labels come from the base problem's description. Curves are drawn with decreasing line
-    width and hollow markers so that coinciding curves stay visible.
+    the labels come from the base problem's description. Coinciding curves stay visible: each
+    later curve is drawn thinner, with a smaller hollow marker and its own dash pattern, so the
+    earlier (wider) ones show around it and through its gaps.
     """
     study = result.case
     key = result.summary["error"]
@@ -66,8 +70,10 @@ def convergence(result: Any, reference_order: float | None = None) -> Figure:
             es,
             marker=_MARKERS[k % len(_MARKERS)],
             mfc="none",
-            lw=max(0.8, 2.4 - 0.3 * k),
-            ms=max(4.0, 9.0 - 0.8 * k),
+            mew=1.2,
+            ls=_DASHES[k % len(_DASHES)],
+            lw=max(1.0, 3.6 - 0.45 * k),
+            ms=max(4.0, 11.0 - 1.2 * k),
             label=f"{label}  (orders {txt})",
         )
     order = reference_order if reference_order is not None else desc.reference_order
