@@ -124,7 +124,10 @@ class DaskExecutor:
         try:
             pending = set(futures)
             while pending:
-                _, pending = wait(list(pending), timeout=0.5, return_when="FIRST_COMPLETED")
+                try:
+                    _, pending = wait(list(pending), timeout=0.5, return_when="FIRST_COMPLETED")
+                except TimeoutError:  # none finished within the half second: report, wait on
+                    pass
                 n = len(futures) - len(pending)
                 msg = f"{n} of {len(futures)} runs done on Dask"
                 if progress is not None and progress(Progress(n, 0.0, 0.0, n / len(futures), msg)):
