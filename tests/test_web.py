@@ -300,3 +300,44 @@ def test_event_streams_with_httpx_and_curl(settings) -> None:
             assert out.count("event: status") == 1 and "event: end" in out
             assert '"progress":100' in out
         assert c.get("/jobs/nope/events").status_code == 404
+
+
+def test_serve_stops_promptly_with_an_event_stream_open(tmp_path: Path) -> None:
+    """An open stream does not hold `wenosph serve` on SIGTERM (uvicorn's graceful timeout)."""
+    import signal
+    import sys
+    import time
+
+    from service_helpers import ROOT, worker_env
+    from web_helpers import free_port, wait_http
+
+    port = free_port()
+    env = worker_env(fast_settings(tmp_path / "data"), WENOSPH_WORKERS="0")
+    env["WENOSPH_HOST"], env["WENOSPH_PORT"] = "127.0.0.1", str(port)
+    p = subprocess.Popen([sys.executable, "-m", "wenosph", "serve"], env=env, cwd=ROOT)
+    try:
+        base = f"http://127.0.0.1:{port}"
+        wait_http(base + "/health", proc=p)
+        opened = threading.Event()
+
+        def listen() -> None:
+            try:
+                with httpx.stream("GET", base + "/jobs/events", timeout=60) as r:
+                    opened.set()
+                    for _ in r.iter_lines():
+                        pass
+            except httpx.HTTPError:
+                pass
+
+        t = threading.Thread(target=listen, daemon=True)
+        t.start()
+        assert opened.wait(30)
+        time.sleep(0.5)
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(30) == 0  # not blocked by the stream, which the server closes
+        t.join(10)
+        assert not t.is_alive()
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
