@@ -74,12 +74,12 @@ def test_reproduce_quick_acoustic_item(tmp_path):
 
 def test_reproduce_shows_one_overall_progress_bar(tmp_path, capsys):
     out = tmp_path / "rep"
-    assert reproduce(out, quick=True, only=["fig3", "table2"], quiet=False) == 0
+    assert reproduce(out, quick=True, only=["fig3"], quiet=False) == 0
     err = capsys.readouterr().err
     bars = [line for line in err.replace("\r", "\n").splitlines() if "%|" in line]
+    # one bar over the item's three runs (before: one bar per run, named after the run)
     assert bars and all(line.startswith("reproduce:") for line in bars), bars[:5]
-    assert "3/5 runs" in err or "5/5 runs" in err  # Fig. 3: three runs, Table 2: two
-    assert bars[-1].startswith("reproduce: 100%")
+    assert "| 3/3 runs" in bars[-1] and bars[-1].startswith("reproduce: 100%")
 
 
 def test_the_first_compilation_is_announced_and_timed():

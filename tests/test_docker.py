@@ -150,6 +150,10 @@ def test_readme_session_against_the_deployment(deployment) -> None:
     assert start is not None and info["attempts"] == 1
     # the worker loaded the kernels compiled into the image: its Numba cache is unchanged
     assert numba_cache(d) == before
+    # the web pages and the documentation's assets are in the image too
+    page = httpx.get(f"{d['base']}/ui/jobs/{job['jobID']}")
+    assert page.status_code == 200 and "pressure_profile.png" in page.text
+    assert httpx.get(f"{d['base']}/docs/static/swagger-ui-bundle.js").status_code == 200
 
 
 def _seconds(iso: str) -> float:
