@@ -21,7 +21,6 @@ side by side in one run mean something. Nothing here asserts a time.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import subprocess
@@ -290,48 +289,55 @@ def threads(args) -> str:
     )
 
 
-MEMORY_SNIPPET = """
-import json, resource, sys
-import engine
-from engine.driver import Simulation
-spec = json.loads(sys.argv[1])
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-sim = Simulation.from_case(engine.load_case(spec))
-for _ in range(2):
-    sim.step(1.0)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"base_kb": base, "peak_kb": peak, "n": sim.scheme.particles.n,
-                  "nf": sim.scheme.nf}))
-"""
+def array_bytes(obj, seen: set | None = None) -> int:
+    """Bytes of every NumPy array reachable from ``obj`` (each buffer counted once)."""
+    seen = set() if seen is None else seen
+    if isinstance(obj, np.ndarray):
+        base = obj
+        while isinstance(base.base, np.ndarray):
+            base = base.base
+        if id(base) in seen:
+            return 0
+        seen.add(id(base))
+        return int(base.nbytes)
+    if id(obj) in seen or isinstance(obj, str | bytes | int | float | bool | type(None)):
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, dict):
+        return sum(array_bytes(v, seen) for v in obj.values())
+    if isinstance(obj, list | tuple | set):
+        return sum(array_bytes(v, seen) for v in obj)
+    if hasattr(obj, "__dict__") and not callable(obj):
+        return sum(array_bytes(v, seen) for v in vars(obj).values())
+    return 0
 
 
 def memory(args) -> str:
+    """Arrays held by a running simulation (scheme, neighbour rows, pairs, caches, integrator)."""
     n = 40 if args.quick else 160
     rows = []
     for label, kw in SCHEMES.items():
-        spec = {"problem": "vortex", "resolution": n, **kw}
-        out = subprocess.run(
-            [sys.executable, "-c", MEMORY_SNIPPET, json.dumps(spec)],
-            env=dict(os.environ, PYTHONPATH=str(ROOT)),
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.split("\n")
-        d = json.loads([x for x in out if x.startswith("{")][-1])
-        grown = (d["peak_kb"] - d["base_kb"]) * 1024
+        sim = Simulation.from_case(vortex(n, 0.1, **kw))
+        for _ in range(2):
+            sim.step(1.0)
+        b = array_bytes(sim)
+        nb = sim.scheme.lists.nb
         rows.append(
             {
                 "scheme": label,
-                "particles": d["n"],
-                "peak MB": d["peak_kb"] / 1024,
-                "grown MB": grown / 2**20,
-                "bytes per particle": grown / d["n"],
+                "particles": sim.scheme.particles.n,
+                "MB": b / 2**20,
+                "bytes per particle": b / sim.scheme.particles.n,
+                "of which neighbour rows": (nb.idx.nbytes + nb.start.nbytes + nb.ninner.nbytes)
+                / sim.scheme.particles.n,
             }
         )
     return (
-        f"R/dx = {n}, peak resident set after set-up and two steps, above the process's size "
-        "once the engine is imported (fresh process per scheme; particles: fluid and dummies):\n\n"
-        + table(rows, ["scheme", "particles", "peak MB", "grown MB", "bytes per particle"])
+        f"R/dx = {n} after two steps, every array the simulation holds (per particle of the set, "
+        "fluid and dummies; a stage's transient work arrays, a few MB, not included):\n\n"
+        + table(
+            rows, ["scheme", "particles", "MB", "bytes per particle", "of which neighbour rows"]
+        )
     )
 
 

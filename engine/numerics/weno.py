@@ -493,23 +493,45 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     for q in range(ncomp):
         for m in range(nc):
             C_out[i, q, m] = sol[osol + m, q]
-    # the sensor: the fit's relative residual on its own members
+    # the sensor: the fit's relative residual on its own members (the fast path kept each
+    # member's basis values and data differences in RB)
     worst = 0.0
     for q in range(ncomp):
         res = 0.0
         var = 0.0
-        for r in range(ninner[i]):
-            if sect[r] < 0:
-                continue
-            j = idx[row0 + r]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-            dq = Q[j, q] - Q[i, q]
-            e = dq - evaluate(C_out[i, q], dx * inv_h, dz * inv_h)
-            res += e * e
-            var += dq * dq
+        if fast:
+            rb = RB[0]
+            c0_, c1_, c2_, c3_, c4_ = (
+                C_out[i, q, 0],
+                C_out[i, q, 1],
+                C_out[i, q, 2],
+                C_out[i, q, 3],
+                C_out[i, q, 4],
+            )
+            for c in range(n):
+                o = 8 * c
+                dq = rb[o + 5 + q]
+                e = dq - (
+                    c0_ * rb[o]
+                    + c1_ * rb[o + 1]
+                    + c2_ * rb[o + 2]
+                    + c3_ * rb[o + 3]
+                    + c4_ * rb[o + 4]
+                )
+                res += e * e
+                var += dq * dq
+        else:
+            for r in range(ninner[i]):
+                if sect[r] < 0:
+                    continue
+                j = idx[row0 + r]
+                dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+                dq = Q[j, q] - Q[i, q]
+                e = dq - evaluate(C_out[i, q], dx * inv_h, dz * inv_h)
+                res += e * e
+                var += dq * dq
         den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(Q[i, q]) + 1e-300
-        ratio = math.sqrt(res) / den
-        worst = max(worst, ratio)
+        worst = max(worst, math.sqrt(res) / den)
     return 0, worst
 
 
