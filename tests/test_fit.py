@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import engine
-from engine.numerics.containers import FitParams, Points, Rows
+from engine.numerics.containers import FitParams, Points, Rows, stencil_scale
 from engine.numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
 from engine.numerics.neighbours import build_neighbours
 from engine.numerics.norms import orders
@@ -20,10 +20,10 @@ VARIANTS = [
 A = np.array([0.7, 1.3, -0.6, 2.1, -1.7, 0.9])  # q(d) = a0 + a1 dx + a2 dz + a3 dx^2 + ...
 
 
-def _fit(x, z, V, f, nb, h, L, variant):
+def _fit(x, z, V, f, nb, h, L, variant, nc=5):
     fit, form, weight = variant
     n = x.size
-    C = np.zeros((n, f.shape[1], 5))
+    C = np.zeros((n, f.shape[1], nc))
     rc = np.zeros(n)
     fit_neighbourhood(
         Points(x, z, V),
@@ -96,3 +96,51 @@ def test_one_and_two_threads_identical(rng, variant):
     finally:
         numba.set_num_threads(old)
     assert np.array_equal(C1, C2) and np.array_equal(r1, r2)
+
+
+@pytest.mark.parametrize("variant", VARIANTS, ids=["-".join(v) for v in VARIANTS])
+def test_cubic_reproduced_by_degree_3_on_perturbed_periodic_lattice(rng, variant):
+    # degree 3 (nine unknowns: the third kernel derivatives as corrected-SPH test functions):
+    # an arbitrary cubic, exactly, with unequal volumes and neighbours across the boundary
+    n, L = 30, 2.0
+    x, z, dx = perturbed_lattice(n, L, 0.3, rng, origin=-1.0)
+    sc = stencil_scale(9)
+    h = 2 * dx * sc
+    nb = build_neighbours(x, z, 2 * h, box=(L, L), origin=(-1.0, -1.0))
+    V = np.full(x.size, dx * dx) * rng.uniform(0.8, 1.2, x.size)
+    a = rng.uniform(-1, 1, 10)  # 1, x, z, x^2, z^2, xz, x^3, z^3, x^2 z, x z^2
+    near_edge = np.flatnonzero((np.abs(x) > 1 - 2.5 * dx) | (np.abs(z) > 1 - 2.5 * dx))
+    picks = list(near_edge[:: max(1, near_edge.size // 8)]) + [int(np.argmin(x * x + z * z))]
+    powers = [h, h, h**2, h**2, h**2, h**3, h**3, h**3, h**3]
+    expect = np.array([a[k + 1] * powers[k] for k in range(9)])
+    for i in picks:
+        dxj = x - x[i]
+        dzj = z - z[i]
+        dxj -= L * np.floor(dxj / L + 0.5)
+        dzj -= L * np.floor(dzj / L + 0.5)
+        mon = [dxj, dzj, dxj**2, dzj**2, dxj * dzj, dxj**3, dzj**3, dxj**2 * dzj, dxj * dzj**2]
+        f = a[0] + sum(a[k + 1] * mon[k] for k in range(9))
+        C, rc = _fit(x, z, V, f[:, None].copy(), nb, h, L, variant, nc=9)
+        assert rc[i] > 1e-9
+        np.testing.assert_allclose(C[i, 0], expect, rtol=0, atol=1e-11 * np.abs(expect).max())
+
+
+@pytest.mark.parametrize("degree", [1, 3])
+@pytest.mark.parametrize("layout", ["lattice", "perturbed"])
+def test_reconstruction_order_follows_the_degree(degree, layout):
+    # measured N 20 -> 40 -> 80: degree 1 2.53, 2.24 (lattice) and 2.32, 2.14 (perturbed), the
+    # linear fit's O(dx^2) approached from above; degree 3 4.72, 4.57 and 4.61, 4.48, O(dx^4)
+    # from above. Bands: [1.8, 2.8] and [3.8, 5.0] around degree + 1, wide enough for the
+    # pre-asymptotic N = 20 and narrow enough to tell the degrees apart.
+    ns = [20, 40, 80]
+    errs = [
+        engine.run(
+            engine.load_case(
+                {"problem": "reconstruction", "n": n, "layout": layout, "degree": degree}
+            )
+        ).summary["l2"]
+        for n in ns
+    ]
+    p = orders(errs, [2.0 / n for n in ns])[1:]
+    lo, hi = (1.8, 2.8) if degree == 1 else (3.8, 5.0)
+    assert all(lo <= q <= hi for q in p), (degree, layout, p, errs)

@@ -44,10 +44,21 @@ FitParams = namedtuple("FitParams", "h method form weight")
 
 #: WENO (docs/spec.md 3.3): fit codes, lam_c, lam_l the linear weights, eps and power of eq.
 #: (14), scaled: sigma in the common basis x / h; stencils the code of all, central or adaptive
-#: (:mod:`engine.numerics.weno`), sensor the adaptive threshold
+#: (:mod:`engine.numerics.weno`), sensor the adaptive threshold; scale the stencil radii over
+#: the paper's 2h and 4h (sqrt(nc / 5): 1 for degree 2, see :func:`stencil_scale`)
 WenoParams = namedtuple(
-    "WenoParams", "h method form weight lam_c lam_l eps power scaled stencils sensor"
+    "WenoParams", "h method form weight lam_c lam_l eps power scaled stencils sensor scale"
 )
+
+
+def stencil_scale(nc: int) -> float:
+    """Radii of a basis of nc coefficients relative to degree 2's: sqrt(nc / 5).
+
+    Keeps the expected number of members per unknown of the paper's degree-2 stencils (their
+    area grows with the square of the radius): 0.63 for degree 1, 1.34 for degree 3.
+    """
+    return 1.0 if nc == 5 else (nc / 5.0) ** 0.5
+
 
 #: RSPH rates: recon and limiter codes, c0, rho0 of eq. (7), speed the Rusanov speed code
 RSPHParams = namedtuple("RSPHParams", "h c0 rho0 recon limiter speed")

@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit, prange
 
 from .basis import basis
-from .kernel import hessian_radial, w
+from .kernel import hessian_radial, third_radial, w
 from .neighbours import pair_vector
 
 FIT_CSPH = 0
@@ -66,10 +66,10 @@ def min_stencil(nc: int) -> int:
 def test_functions(xi: float, zeta: float, nc: int, full: bool, psi: np.ndarray) -> None:
     """Corrected-SPH test functions at the scaled pair vector (xi, zeta), h_s = 1.
 
-    Reduced: psi = (W_x, W_z, W_xx, W_zz, W_xz)[:nc]; full: W first. Derivatives are taken with
-    respect to r_j (the sign convention is irrelevant: both sides of the system carry the same
-    psi_k). Degree 3 is not written out here (its third kernel derivatives are not in
-    :mod:`engine.numerics.kernel`): nc must be 2 or 5.
+    Reduced: psi = (W_x, W_z, W_xx, W_zz, W_xz, W_xxx, W_zzz, W_xxz, W_xzz)[:nc] (the kernel
+    derivative paired with each monomial of :mod:`engine.numerics.basis`); full: W first.
+    Derivatives are taken with respect to r_j (the sign convention is irrelevant: both sides of
+    the system carry the same psi_k).
     """
     r = math.sqrt(xi * xi + zeta * zeta)
     o = 0
@@ -86,6 +86,16 @@ def test_functions(xi: float, zeta: float, nc: int, full: bool, psi: np.ndarray)
         psi[o + 2] = hxx
         psi[o + 3] = hzz
         psi[o + 4] = hxz
+    if nc > 5:
+        if r == 0.0:
+            for m in range(5, 9):
+                psi[o + m] = 0.0
+        else:
+            t_xxx, t_zzz, t_xxz, t_xzz = third_radial(r, xi / r, zeta / r, 1.0)
+            psi[o + 5] = t_xxx
+            psi[o + 6] = t_zzz
+            psi[o + 7] = t_xxz
+            psi[o + 8] = t_xzz
 
 
 @njit(cache=True, inline="always")

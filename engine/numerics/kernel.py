@@ -88,6 +88,40 @@ def grad_w(dx: float, dz: float, h: float) -> tuple[float, float]:
 
 
 @njit(cache=True, inline="always")
+def d3w_dr3(r: float, h: float) -> float:
+    """Third radial derivative d3W/dr3 (piecewise constant: 4.5 aD/h^3, then -1.5 aD/h^3)."""
+    q = r / h
+    if q <= 1.0:
+        return 4.5 * alpha_d(h) / (h * h * h)
+    if q <= 2.0:
+        return -1.5 * alpha_d(h) / (h * h * h)
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def third_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, float, float, float]:
+    """(W_xxx, W_zzz, W_xxz, W_xzz) at distance r > 0 along the unit vector (ex, ez).
+
+    For a radial W, with W1 = dW/dr, W2 = d2W/dr2, W3 = d3W/dr3:
+    W_abc = (W3 - 3 W2 / r + 3 W1 / r^2) e_a e_b e_c
+    + (W2 / r - W1 / r^2) (delta_ab e_c + delta_ac e_b + delta_bc e_a). Both coefficients stay
+    finite as r -> 0 (-2.25 and 2.25 aD/h^3 for the cubic spline), the directions do not: the
+    third derivatives are odd, and the fits never evaluate them at r = 0 (j != i).
+    """
+    f1 = dw_dr_over_r(r, h)  # W1 / r
+    f2 = d2w_dr2(r, h)
+    f3 = d3w_dr3(r, h)
+    b = (f2 - f1) / r  # W2 / r - W1 / r^2
+    a = f3 - 3.0 * b  # W3 - 3 W2 / r + 3 W1 / r^2
+    return (
+        a * ex * ex * ex + 3.0 * b * ex,
+        a * ez * ez * ez + 3.0 * b * ez,
+        a * ex * ex * ez + b * ez,
+        a * ex * ez * ez + b * ex,
+    )
+
+
+@njit(cache=True, inline="always")
 def hessian_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, float, float, float]:
     """(W'/r, W_xx, W_zz, W_xz) at distance r along the unit vector (ex, ez).
 

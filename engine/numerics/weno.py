@@ -198,8 +198,11 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
     cnt[:] = 0
     row0 = start[k]
     nrow = start[k + 1] - row0
-    c2 = 4.0 * h * h * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
-    l2 = 16.0 * h * h * EDGE2  # lateral stencils: |r_ij| <= 4h
+    sc = par.scale  # stencil radii 2h sc and 4h sc, kernels of h sc and 2h sc
+    hc = h * sc
+    hl = 2.0 * hc
+    c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2 hc (nodes on the radius inside)
+    l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 2 hl
     inv_h = 1.0 / h
     for r in range(nrow):
         j = idx[row0 + r]
@@ -240,8 +243,7 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
                 sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
             continue
         if central:
-            add_csph_pair(A[0], b[0], V[j], dx / h, dz / h, Q, i, j, nc, full, psi, B, build)
-        hl = 2.0 * h
+            add_csph_pair(A[0], b[0], V[j], dx / hc, dz / hc, Q, i, j, nc, full, psi, B, build)
         add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, nc, full, psi, B, build)
     for t in range(NSTENCIL):
         ok[t] = False
@@ -251,7 +253,7 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
             continue
         if fast:
             _sum_stencil(PB, RB, ACC, t, cnt[t], A, b)
-        hs = h if t == 0 else 2.0 * h
+        hs = hc if t == 0 else hl
         rc = _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow, hs)
         if not rc >= RCOND_MIN:
             continue
@@ -445,11 +447,14 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     if not fast:
         A[0] = 0.0
         b[0] = 0.0
-    c2 = 4.0 * h * h * EDGE2
+    hc = h * par.scale
+    c2 = 4.0 * hc * hc * EDGE2
     inv_h = 1.0 / h
+    inv_hc = 1.0 / hc
     row0 = start[i]
+    nslot = start[i + 1] - row0 if par.scale > 1.0 else ninner[i]
     n = 0
-    for r in range(ninner[i]):
+    for r in range(nslot):
         j = idx[row0 + r]
         dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
         d2 = dx * dx + dz * dz
@@ -479,20 +484,24 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
                 dq2,
             )
         elif method == FIT_CSPH:
-            add_csph_pair(A[0], b[0], V[j], dx / h, dz / h, Q, i, j, nc, full, psi, B, True)
+            add_csph_pair(
+                A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, i, j, nc, full, psi, B, True
+            )
         n += 1
     if n < min_stencil(nc):
         C_out[i, :, :] = 0.0
         return 1, 0.0
     if fast:
         _sum_stencil(PB, RB, ACC, 0, n, A, b)
-    rc = _solve_stencil(i, i, 0, pts, Q, rows, par, scratch, cache, nsys, ncomp, ninner[i], h)
+    rc = _solve_stencil(i, i, 0, pts, Q, rows, par, scratch, cache, nsys, ncomp, nslot, hc)
     if not rc >= RCOND_MIN:
         C_out[i, :, :] = 0.0
         return 1, 0.0
+    # to the basis x / h (a degree-k coefficient times (h / hc)^k; 1 for degree 2)
+    _to_common_basis(sol, Cs, 0, osol, nc, ncomp, h / hc)
     for q in range(ncomp):
         for m in range(nc):
-            C_out[i, q, m] = sol[osol + m, q]
+            C_out[i, q, m] = Cs[0, q, m]
     # the sensor: the fit's relative residual on its own members (the fast path kept each
     # member's basis values and data differences in RB)
     worst = 0.0
@@ -521,7 +530,7 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
                 res += e * e
                 var += dq * dq
         else:
-            for r in range(ninner[i]):
+            for r in range(nslot):
                 if sect[r] < 0:
                     continue
                 j = idx[row0 + r]
@@ -539,7 +548,7 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
 def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
     """The central stencil's fit of every row particle (``stencils`` central or adaptive).
 
-    ``rows`` at any radius >= 2h (only the inner slots, |r_ij| <= 2h, are used); writes C_out
+    ``rows`` at any radius >= the central stencil's (2h, times ``par.scale``); writes C_out
     (nrow, ncomp, nc) in the basis x / h, fallback (nrow,) and sensor (nrow,), the relative
     residual of :func:`_central_one` with the floors ``floor`` (ncomp,). Returns the number of
     failed fits.
@@ -551,7 +560,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     nsys = nc + 1 if par.form == FORM_FULL else nc
     maxrow = 0
     for k in range(nquery):
-        maxrow = max(maxrow, rows.ninner[k])
+        maxrow = max(maxrow, start[k + 1] - start[k])
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     none = (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))

@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import Field
 
 from ..numerics.basis import evaluate_np, ncoef
-from ..numerics.containers import FitParams, Points, Rows
+from ..numerics.containers import FitParams, Points, Rows, stencil_scale
 from ..numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
 from ..numerics.neighbours import Neighbours, build_neighbours
 from ..numerics.norms import linf, rms
@@ -35,7 +35,6 @@ L = 2.0
 ORIGIN = -1.0
 H_DX = 2.0  # h = 2 dx
 RADIUS_DX = 4.0  # neighbourhood radius, = the kernel support 2h
-DEGREE = 2
 
 
 class ReconstructionCase(ProblemCase):
@@ -43,8 +42,9 @@ class ReconstructionCase(ProblemCase):
 
     Particles sit on an n x n lattice (spacing dx = 2 / n), optionally perturbed by a seeded
     uniform displacement of at most ``perturbation * dx`` per coordinate. Each particle fits a
-    degree-2 polynomial from its neighbours within 4 dx (kernel h = 2 dx) and evaluates it at its
-    lattice node shifted by (0.1, 0.1) dx.
+    polynomial (degree 2 by default) from its neighbours within 4 dx (kernel h = 2 dx; both
+    scaled by sqrt(unknowns / 5) for other degrees) and evaluates it at its lattice node shifted
+    by (0.1, 0.1) dx.
     """
 
     problem: Literal["reconstruction"]
@@ -64,13 +64,19 @@ class ReconstructionCase(ProblemCase):
     shift: float = Field(
         0.1, ge=-0.5, le=0.5, description="evaluation point offset from the lattice node, in dx"
     )
+    degree: Literal[1, 2, 3] = Field(
+        2,
+        description="polynomial degree (the paper's 2); the neighbourhood radius 4 dx scales "
+        "with sqrt(unknowns / 5), the kernel's support with it",
+    )
 
     @property
     def dx(self) -> float:
         return L / self.n
 
     def label(self) -> str:
-        return f"{self.fit}, {self.layout}"
+        deg = "" if self.degree == 2 else f", degree {self.degree}"
+        return f"{self.fit}, {self.layout}{deg}"
 
 
 def exact(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -115,8 +121,9 @@ def setup(case: ReconstructionCase) -> Setup:
     eps = case.perturbation if case.layout == "perturbed" else 0.0
     nx, ny, x, y = lattice(case.n, eps, case.seed)
     dx = case.dx
-    h = H_DX * dx
-    nb = build_neighbours(x, y, RADIUS_DX * dx, box=(L, L), origin=(ORIGIN, ORIGIN))
+    sc = stencil_scale(ncoef(case.degree))
+    h = H_DX * dx * sc
+    nb = build_neighbours(x, y, RADIUS_DX * dx * sc, box=(L, L), origin=(ORIGIN, ORIGIN))
     return Setup(
         x=x,
         y=y,
@@ -143,7 +150,7 @@ def _containers(s: Setup) -> tuple[Points, Rows]:
 def coefficients(case: ReconstructionCase, s: Setup) -> tuple[np.ndarray, np.ndarray]:
     """All particles' coefficients (n, 1, nc) in the basis x / h, and their rcond (n,)."""
     n = s.x.size
-    C = np.zeros((n, 1, ncoef(DEGREE)))
+    C = np.zeros((n, 1, ncoef(case.degree)))
     rc = np.zeros(n)
     pts, rows = _containers(s)
     fit_neighbourhood(pts, s.f, rows, fit_params(case, s), C, rc)
@@ -252,7 +259,7 @@ def coefficient_timings(
     first = next(iter(cases.values()))
     s = setup(first)
     n = s.x.size
-    C = np.zeros((n, 1, ncoef(DEGREE)))
+    C = np.zeros((n, 1, ncoef(first.degree)))
     rc = np.zeros(n)
     pts, rows = _containers(s)
 

@@ -27,6 +27,11 @@ class SchemeOptions(BaseModel):
     )
     limiter: Literal["minmod", "vanleer"] = Field("minmod", description="MUSCL slope limiter")
     fit: Literal["csph", "mls"] = Field("csph", description="WENO polynomial coefficients")
+    degree: Literal[1, 2, 3] = Field(
+        2,
+        description="degree of the WENO polynomials (the paper's 2); stencil radii scale with "
+        "sqrt(unknowns / 5)",
+    )
     csph_form: Literal["reduced", "full"] = Field(
         "reduced",
         description="corrected SPH system; 'full' is unreliable inside WENO (docs/design.md)",

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..numerics.basis import evaluate, ncoef
-from ..numerics.containers import Faces, RSPHParams, WenoParams, no_faces
+from ..numerics.containers import Faces, RSPHParams, WenoParams, no_faces, stencil_scale
 from ..numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES
 from ..numerics.kernel import dw_dr_over_r
 from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
@@ -416,7 +416,7 @@ class RSPH(Scheme):
         self.Q = np.empty((n, 3))
         self.v0x = np.zeros(n)
         self.v0z = np.zeros(n)
-        self.nc = ncoef(2)
+        self.nc = ncoef(o.degree)
         self.C = np.zeros((f, 3, self.nc))
         self.grad = np.zeros((f, 3, 2))
         self.fallback = np.zeros(f, np.int8)
@@ -443,6 +443,7 @@ class RSPH(Scheme):
             o.sigma == "scaled",
             STENCIL_CODES[o.weno_stencils],
             o.weno_sensor,
+            stencil_scale(ncoef(o.degree)),
         )
         self._stencils = STENCIL_CODES[o.weno_stencils]
         self.sensor = np.zeros(f)
@@ -473,7 +474,10 @@ class RSPH(Scheme):
         """4h for WENO's lateral stencils everywhere, else the kernel support (adaptive WENO
         builds 4h rows for the particles that need them, stage by stage)."""
         o = self.options
-        return 4.0 if o.reconstruction == "weno" and o.weno_stencils == "all" else 2.0
+        if o.reconstruction != "weno":
+            return 2.0
+        sc = stencil_scale(ncoef(o.degree))
+        return 4.0 * sc if o.weno_stencils == "all" else 2.0 * max(1.0, sc)
 
     def conserved(self):
         return [self.particles.V, self.m, self.Px, self.Pz]
