@@ -1,4 +1,4 @@
-"""The circular blast wave: a discontinuous flow against a converged 1-D reference.
+"""The circular blast wave (docs/spec.md 7.2): a discontinuous flow against a 1-D reference.
 
 A fluid at rest in the periodic square [-L, L]^2 (L = ``half_width``), linear equation of state
 p = c0^2 (rho - rho0) (eq. 7), gets at t = 0 a raised density, hence pressure, inside r < r_b:
