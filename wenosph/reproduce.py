@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 import engine
@@ -490,6 +491,224 @@ def acoustic(rn: Runner, item: Item) -> str:
     return "\n".join(lines)
 
 
+def _scatter_grid(runs, title: str):
+    """One panel per run (label, case, snapshot): every fluid particle's rho against r over the
+    reference (the radial scatter of the blast wave, docs/results.md)."""
+    from .output.plots import new_figure
+
+    n = len(runs)
+    cols = 4 if n > 6 else 3
+    rows = math.ceil(n / cols)
+    fig = new_figure((3.2 * cols, 2.5 * rows + 0.4))
+    axes = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
+    case0, snap0 = runs[0][1], runs[0][2]
+    problem = engine.problems.get(case0.problem)
+    L = problem.describe(case0).length_scale
+    rr = np.linspace(0.0, math.sqrt(2.0) * case0.half_width, 2001)
+    ex = problem.exact(case0, rr, np.zeros_like(rr), snap0.time)["rho"]
+    for k, (lab, _case, snap) in enumerate(runs):
+        ax = axes[k // cols][k % cols]
+        f = snap.fields
+        fl = f["kind"] == 0
+        ax.plot(np.hypot(f["x"][fl], f["z"][fl]) / L, f["rho"][fl], ".", ms=1.0, alpha=0.4)
+        ax.plot(rr / L, ex, "k-", lw=0.8)
+        ax.set_title(lab, fontsize=7)
+        ax.grid(alpha=0.3)
+        ax.set_xlim(0.0, 4.0)
+    for k in range(n, rows * cols):
+        axes[k // cols][k % cols].set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel(r"$r / r_b$")
+    for row in axes:
+        row[0].set_ylabel(r"$\rho$")
+    fig.suptitle(title, fontsize=9)
+    return fig
+
+
+def _blast_timing(cases: list) -> list[dict[str, Any]]:
+    """Seconds per step of each case over a few steps, two interleaved rounds (the minimum)."""
+    per: dict[int, list[float]] = {k: [] for k in range(len(cases))}
+    for _ in range(2):
+        for k, (_lab, c) in enumerate(cases):
+            r = engine.run(c)
+            per[k].append(r.timings["loop"] / max(1, r.summary["steps"]))
+    ref = min(per[0])
+    return [
+        {
+            "series": lab,
+            "particles": c.size()["particles"],
+            "s_per_step": min(per[k]),
+            "ratio_to_first": min(per[k]) / ref,
+        }
+        for k, (lab, c) in enumerate(cases)
+    ]
+
+
+def blast(rn: Runner, item: Item) -> str:
+    """The circular blast wave: which scheme keeps the jump sharp without oscillating."""
+    from engine.problems import blast_reference as br
+    from engine.problems.blast_wave import reference_params
+
+    study = rn.load(item.files[0], item.quick.get("weak", {}))
+    res = rn.run(study)
+    _save_fig(convergence(res), rn.out / "blast_convergence.png")
+    _csv(rn.out / "blast.csv", res.table)
+    n_fig = study.values[-2]
+    runs = [(lab, r.case, r.snapshots[-1]) for lab, v, r in res.runs if v == n_fig]
+    t_hat = runs[0][2].t_hat
+    _save_fig(
+        _scatter_grid(runs, f"rho against r at t_hat = {t_hat:g}, L/dx = {n_fig}"),
+        rn.out / "blast_scatter.png",
+    )
+    weno = next(r for lab, v, r in res.runs if v == n_fig and lab == "RSPH WENO")
+    mid = next((s for s in weno.snapshots if s.t_hat == 1.0), weno.snapshots[-1])
+    _save_fig(
+        particle_map(weno.case, mid, _plot_spec(weno.case, "density_map")), rn.out / "blast_map.png"
+    )
+    keys = [
+        "series",
+        "resolution",
+        "p_l1",
+        "order",
+        "p_rms",
+        "shock_error",
+        "symmetry_rms",
+        "rho_min",
+        "seconds",
+    ]
+    # oscillations at every output time of the figure's resolution
+    osc = []
+    for lab, v, r in res.runs:
+        if v != n_fig:
+            continue
+        for row in r.table:
+            osc.append(
+                {
+                    "series": lab,
+                    **{
+                        k: row[k]
+                        for k in (
+                            "t_hat",
+                            "p_l1",
+                            "shock_overshoot",
+                            "shock_undershoot",
+                            "tail_overshoot",
+                            "tail_undershoot",
+                            "symmetry_rms",
+                            "shock_error",
+                        )
+                    },
+                }
+            )
+    _csv(rn.out / "blast_oscillations.csv", osc)
+    # lateral stencils against the central one alone, every resolution and output
+    lat = []
+    for lab, v, r in res.runs:
+        if lab.startswith("RSPH WENO"):
+            for row in r.table:
+                lat.append(
+                    {
+                        "series": lab,
+                        "resolution": v,
+                        **{
+                            k: row[k]
+                            for k in (
+                                "t_hat",
+                                "p_l1",
+                                "shock_overshoot",
+                                "shock_undershoot",
+                                "tail_overshoot",
+                                "tail_undershoot",
+                            )
+                        },
+                    }
+                )
+    _csv(rn.out / "blast_lateral.csv", lat)
+    # the reference's self-convergence at the study's parameters (4 resolutions)
+    ref_rows = []
+    for name, case in (("weak", runs[0][1]),):
+        p = reference_params(case)
+        for row in br.self_convergence(p, levels=4):
+            ref_rows.append({"case": name, "t_hat": case.outputs[-1], **row})
+    mls = rn.run(rn.load(item.files[1], item.quick.get("mls", {})))
+    _csv(rn.out / "blast_mls.csv", mls.table)
+    strong = rn.run(rn.load(item.files[2], item.quick.get("strong", {})))
+    _csv(rn.out / "blast_strong.csv", strong.table)
+    ns = strong.case.values[-1]
+    sruns = [(lab, r.case, r.snapshots[-1]) for lab, v, r in strong.runs if v == ns]
+    _save_fig(
+        _scatter_grid(
+            sruns,
+            f"strong case (jump 1): rho against r at t_hat = {sruns[0][2].t_hat:g}, L/dx = {ns}",
+        ),
+        rn.out / "blast_strong_scatter.png",
+    )
+    sp = reference_params(sruns[0][1])
+    for row in br.self_convergence(sp, levels=4):
+        ref_rows.append({"case": "strong", "t_hat": sruns[0][1].outputs[-1], **row})
+    _csv(rn.out / "blast_reference.csv", ref_rows)
+    sosc = [
+        {
+            "series": lab,
+            **{
+                k: row[k]
+                for k in (
+                    "t_hat",
+                    "p_l1",
+                    "shock_overshoot",
+                    "shock_undershoot",
+                    "tail_overshoot",
+                    "tail_undershoot",
+                    "rho_min",
+                    "rho_min_ref",
+                )
+            },
+        }
+        for lab, v, r in strong.runs
+        if v == ns
+        for row in r.table
+    ]
+    # cost per step: a few steps of every series at the figure's resolution, interleaved
+    t0 = time.perf_counter()
+    timing_cases = [
+        (lab, c.model_copy(update={"outputs": (0.25,)}))
+        for lab, v, c in study.expand()
+        if v == n_fig
+    ]
+    timing_cases.append(
+        (
+            "RSPH WENO MLS",
+            next(
+                c
+                for lab, v, c in rn.load(item.files[1], item.quick.get("mls", {})).expand()
+                if lab == "RSPH WENO MLS"
+            ).model_copy(update={"resolution": n_fig, "outputs": (0.25,)}),
+        )
+    )
+    cost = _blast_timing(timing_cases)
+    rn.spent += time.perf_counter() - t0
+    _csv(rn.out / "blast_cost.csv", cost)
+    lines = [
+        "![convergence](blast_convergence.png) ![map](blast_map.png)",
+        "![scatter](blast_scatter.png)",
+        "![strong](blast_strong_scatter.png)\n",
+        f"L1 and RMS errors at t_hat = {study.base['outputs'][-1]:g} (orders from L1):\n",
+        _md_table(res.table, keys),
+        f"\nOscillations at L/dx = {n_fig} (over the shock's jump; tail: over the initial jump):\n",
+        _md_table(osc, list(osc[0])),
+        "\nWENO with MLS fits:\n",
+        _md_table(mls.table, ["series", "resolution", "p_l1", "order", "seconds"]),
+        f"\nStrong case at L/dx = {ns}:\n",
+        _md_table(sosc, list(sosc[0])),
+        "\nThe reference's self-convergence (L1 differences of rho between successive "
+        "resolutions, over the initial jump; cells per r_b):\n",
+        _md_table(ref_rows, list(ref_rows[0]) + (["order"] if "order" not in ref_rows[0] else [])),
+        f"\nCost per step at L/dx = {n_fig} (a few steps each, two interleaved rounds, minimum):\n",
+        _md_table(cost, list(cost[0]), ".3g"),
+    ]
+    return "\n".join(lines)
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -557,6 +776,39 @@ def items() -> list[Item]:
             {"values": [16, 24, 32], "base": {"problem": "acoustic_pulse", "outputs": [2.0]}},
             acoustic,
             extra=lambda quick: 1,  # the pulse at half the amplitude
+        ),
+        Item(
+            "blast",
+            "Beyond the paper: the circular blast wave against a converged 1-D reference",
+            ["blast_wave.toml", "blast_wave_mls.toml", "blast_wave_strong.toml"],
+            {
+                "weak": {
+                    "values": [20, 24, 28],
+                    "base": {
+                        "problem": "blast_wave",
+                        "outputs": [0.5, 1.0],
+                        "reference_cells": 256,
+                    },
+                },
+                "mls": {
+                    "values": [20, 24],
+                    "base": {
+                        "problem": "blast_wave",
+                        "outputs": [0.5, 1.0],
+                        "reference_cells": 256,
+                    },
+                },
+                "strong": {
+                    "values": [20, 24],
+                    "base": {
+                        "problem": "blast_wave",
+                        "jump": 1.0,
+                        "outputs": [0.5, 1.0],
+                        "reference_cells": 256,
+                    },
+                },
+            },
+            blast,
         ),
         Item(
             "recon_vortex",
