@@ -103,3 +103,17 @@ def test_the_first_compilation_is_announced_and_timed():
     assert len(said) == 2, said
     assert said[0].startswith("case-a: compiling the Numba kernels")
     assert said[1].startswith("case-a: kernels compiled in") and said[1].endswith("from now on)")
+
+
+@pytest.mark.slow
+def test_reproduce_quick_blast_item(tmp_path):
+    # the blast wave through the reproduction (quick: L/dx 20-28, 11 + 2 + 8 series; about
+    # 3 minutes on 2 cores, hence on demand: `pytest -m slow`)
+    out = tmp_path / "rep"
+    assert reproduce(out, quick=True, only=["blast"], quiet=True) == 0
+    report = (out / "report.md").read_text()
+    assert "blast wave" in report and "self-convergence" in report
+    for f in ("blast_convergence.png", "blast_scatter.png", "blast_map.png"):
+        assert (out / f).stat().st_size > 0, f
+    rows = (out / "blast.csv").read_text().splitlines()
+    assert len(rows) == 1 + 11 * 3  # header, eleven series x three resolutions
