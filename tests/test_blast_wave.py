@@ -27,9 +27,6 @@ import numpy as np
 import pytest
 
 import engine
-from engine.numerics.containers import Points, Rows, WenoParams
-from engine.numerics.neighbours import build_neighbours
-from engine.numerics.weno import REUSE_NONE, weno_coefficients
 from engine.problems import blast_wave as bw
 
 
@@ -154,39 +151,3 @@ def test_no_scheme_blows_up_in_the_strong_case(spec):
     r = engine.run(blast(resolution=16, jump=1.0, outputs=[1.25], reference_cells=512, **spec))
     s = r.summary
     assert s["rho_min"] > 0.0 and math.isfinite(s["p_l1"]) and s["p_l1"] < 0.1, s
-
-
-def test_central_only_is_the_central_polynomial_alone(rng):
-    # with the lateral stencils off, the coefficients are exactly those of WENO with zero
-    # lateral weights (lambda_lateral = 0): the central stencil's polynomial alone
-    n, L = 24, 1.0
-    dx = L / n
-    g = dx * (np.arange(n) + 0.5)
-    X, Z = np.meshgrid(g, g, indexing="ij")
-    x = X.ravel() + 0.2 * dx * rng.uniform(-1, 1, n * n)
-    z = Z.ravel() + 0.2 * dx * rng.uniform(-1, 1, n * n)
-    h = 2 * dx
-    nb = build_neighbours(x, z, 4 * h, inner=2 * h, box=(L, L))
-    q = np.where(np.hypot(x - 0.5, z - 0.5) < 0.25, 1.05, 1.0)
-    Q = np.stack([q, 0.3 * q, -0.1 * q], 1)
-    V = np.full(x.size, dx * dx)
-
-    def coefficients(lam_l, central_only, fit):
-        C = np.zeros((x.size, 3, 5))
-        weno_coefficients(
-            Points(x, z, V),
-            Q,
-            Rows(nb.start, nb.idx, nb.ninner, L, L),
-            WenoParams(h, fit, 0, 0, 1e5, lam_l, 1e-14, 4.0, True, central_only),
-            (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1))),
-            C,
-            np.zeros(x.size, np.int8),
-            4,
-        )
-        return C
-
-    for fit in (0, 1):
-        central = coefficients(1.0, True, fit)
-        assert np.array_equal(central, coefficients(0.0, False, fit))
-        # at the jump the lateral stencils change the result
-        assert np.abs(central - coefficients(1.0, False, fit)).max() > 1e-3

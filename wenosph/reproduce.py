@@ -68,6 +68,8 @@ class Item:
             over = self.quick
             if self.key == "table2":
                 over = self.quick.get(("sph", "weno")[k], {})
+            elif self.key == "blast":
+                over = self.quick.get(("weak", "mls", "strong")[k], {})
             case = rn.load(name, over)
             n += len(case.expand()) if case.problem == "study" else 1
         return n * self.repeat + (self.extra(rn.quick) if self.extra else 0)
@@ -525,13 +527,15 @@ def _scatter_grid(runs, title: str):
     return fig
 
 
-def _blast_timing(cases: list) -> list[dict[str, Any]]:
+def _blast_timing(cases: list, rn: Runner | None = None) -> list[dict[str, Any]]:
     """Seconds per step of each case over a few steps, two interleaved rounds (the minimum)."""
     per: dict[int, list[float]] = {k: [] for k in range(len(cases))}
     for _ in range(2):
-        for k, (_lab, c) in enumerate(cases):
+        for k, (lab, c) in enumerate(cases):
             r = engine.run(c)
             per[k].append(r.timings["loop"] / max(1, r.summary["steps"]))
+            if rn is not None:
+                rn.advance(f"timing {lab}")
     ref = min(per[0])
     return [
         {
@@ -685,7 +689,7 @@ def blast(rn: Runner, item: Item) -> str:
             ).model_copy(update={"resolution": n_fig, "outputs": (0.25,)}),
         )
     )
-    cost = _blast_timing(timing_cases)
+    cost = _blast_timing(timing_cases, rn)
     rn.spent += time.perf_counter() - t0
     _csv(rn.out / "blast_cost.csv", cost)
     lines = [
@@ -809,6 +813,7 @@ def items() -> list[Item]:
                 },
             },
             blast,
+            extra=lambda quick: 2 * 12,  # the interleaved timing: twelve schemes, two rounds
         ),
         Item(
             "recon_vortex",
