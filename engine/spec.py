@@ -15,15 +15,8 @@ from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .errors import CaseError
 from .schemes.options import SchemeOptions
-
-
-class CaseError(ValueError):
-    """A case failed validation. ``errors`` lists (key, message) pairs; str() names them all."""
-
-    def __init__(self, errors: list[tuple[str, str]]):
-        self.errors = errors
-        super().__init__("; ".join(f"{k}: {m}" for k, m in errors))
 
 
 class Spec(BaseModel):

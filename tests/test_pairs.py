@@ -55,7 +55,7 @@ def test_rsph_half_pairs_equal_the_full_list(spec):
     full = RSPHRates(*[np.zeros(s.nf) for _ in range(4)])
     rsph_rates(
         s.particles.points(),
-        RSPHState(s.Q, s.v0x, s.v0z),
+        RSPHState(s.Q, s.v0x, s.v0z, s.phi, s.L),
         s.lists.current(),
         Recon(s.C, s.grad),
         s.faces,

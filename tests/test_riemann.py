@@ -24,7 +24,7 @@ def test_equal_states_give_the_physical_flux(speed):
     v0 = (0.013, 0.004)
     g = np.array([-0.8, 0.35])
     n = -g / np.linalg.norm(g)
-    got = rusanov_dot_py(*Q, *Q, *v0, *g, *n, C0, RHO0, speed)
+    got = rusanov_dot_py(*Q, *Q, *v0, *g, *n, C0, RHO0, speed, 1.0)
     np.testing.assert_allclose(got, tensor_flux_dot(*Q, v0, g), rtol=1e-14, atol=1e-17)
     np.testing.assert_allclose(got, physical_flux_dot(*Q, *v0, *g, C0, RHO0), rtol=1e-14)
 

@@ -118,11 +118,11 @@ def test_rsph_rates_against_oracle(rng, recon, speed):
     out = RSPHRates(*[np.zeros(N) for _ in range(4)])
     rsph_rates(
         pts,
-        RSPHState(Q, v0x, v0z),
+        RSPHState(Q, v0x, v0z, np.ones(N), np.zeros((1, 2, 2))),
         rows_of(nb),
         Recon(np.zeros((N, 3, 5)), grad),
         no_faces(),
-        RSPHParams(h, 1.0, 1.0, recon, LIMITER_MINMOD, speed),
+        RSPHParams(h, 1.0, 1.0, recon, LIMITER_MINMOD, speed, 0),
         out,
     )
 

@@ -713,6 +713,25 @@ def blast(rn: Runner, item: Item) -> str:
     return "\n".join(lines)
 
 
+def consistency(rn: Runner, item: Item) -> str:
+    """Issue 9's vortex convergence: which operators and dissipation restore the high order."""
+    study = rn.load(item.files[0], item.quick)
+    res = rn.run(study)
+    _save_fig(convergence(res), rn.out / "consistency.png")
+    _csv(rn.out / "consistency.csv", res.table)
+    keys = ["series", "resolution", "p_l2_rms", "order", "gradc_mean", "dvol_maxabs", "seconds"]
+    last = {}
+    for r in res.table:
+        last[r["series"]] = r
+    lines = ["![consistency](consistency.png)\n", _md_table(res.table, keys), ""]
+    for lab, r in last.items():
+        lines.append(
+            f"- {lab}: error {r['p_l2_rms']:.3g} at R/dx {r['resolution']}, last order "
+            f"{_fmt(r['order'], '.2f')}."
+        )
+    return "\n".join(lines)
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -814,6 +833,13 @@ def items() -> list[Item]:
             },
             blast,
             extra=lambda quick: 2 * 12,  # the interleaved timing: twelve schemes, two rounds
+        ),
+        Item(
+            "consistency",
+            "Beyond the paper: corrected operators, sensor-scaled dissipation, regularisation",
+            ["consistency_vortex.toml"],
+            {"values": [16, 24, 32]},
+            consistency,
         ),
         Item(
             "recon_vortex",

@@ -60,8 +60,9 @@ def stencil_scale(nc: int) -> float:
     return 1.0 if nc == 5 else (nc / 5.0) ** 0.5
 
 
-#: RSPH rates: recon and limiter codes, c0, rho0 of eq. (7), speed the Rusanov speed code
-RSPHParams = namedtuple("RSPHParams", "h c0 rho0 recon limiter speed")
+#: RSPH rates: recon and limiter codes, c0, rho0 of eq. (7), speed the Rusanov speed code,
+#: divergence the code of the divergence form (:mod:`engine.schemes.rsph`)
+RSPHParams = namedtuple("RSPHParams", "h c0 rho0 recon limiter speed divergence")
 
 #: standard SPH rates: c0, rho0 of eq. (7), alpha, tensile (bool)
 SPHParams = namedtuple("SPHParams", "h c0 rho0 alpha tensile")

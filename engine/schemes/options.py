@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ..errors import CaseError
 
 RECONSTRUCTIONS = {"constant": "constant", "muscl": "MUSCL", "weno": "WENO"}
 
@@ -39,10 +41,17 @@ class SchemeOptions(BaseModel):
     mls_weight: Literal["kernel", "uniform"] = Field(
         "kernel", description="MLS weight: w = W(r, h_s) or w = 1"
     )
-    transport: Literal["lagrangian", "eulerian", "shifting"] = Field(
+    transport: Literal["lagrangian", "eulerian", "shifting", "regularised"] = Field(
         "lagrangian",
-        description="transport velocity (RSPH): v0 = v, v0 = 0, or v0 = v - A h |v| grad C "
-        "(ALE shifting, beyond the paper: docs/spec.md 5)",
+        description="transport velocity (RSPH): v0 = v, v0 = 0, v0 = v - A h |v| grad C (ALE "
+        "shifting, docs/spec.md 5), or v0 = v - B h^2 / dt_ref grad C (particle regularisation)",
+    )
+    regularisation: float = Field(
+        0.05,
+        ge=0.0,
+        le=10.0,
+        description="B of the regularising velocity -B h^2 / dt_ref grad C, dt_ref = cfl h / c0: "
+        "a displacement of -B h^2 grad C per acoustic time step (Lind et al. 2012)",
     )
     shift_coefficient: float = Field(
         2.0, ge=0.0, le=1000.0, description="A of the shifting velocity -A h |v| grad C"
@@ -52,6 +61,17 @@ class SchemeOptions(BaseModel):
     cfl: float = Field(0.2, gt=0.0, le=1.0, description="CFL number")
     riemann_speed: Literal["c0", "max"] = Field(
         "c0", description="Rusanov speed: c0, or max over L, R of |(v - v0) . n| + c0"
+    )
+    riemann_dissipation: Literal["full", "sensor", "none"] = Field(
+        "full",
+        description="Rusanov dissipation: full; scaled by min(1, sensor / weno_sensor) of the "
+        "central fit (adaptive WENO); none (the central flux: for diagnostics)",
+    )
+    divergence: Literal["standard", "renormalised", "corrected1", "corrected3"] = Field(
+        "standard",
+        description="divergence operator of the RSPH rates: the paper's sum; the pair-"
+        "antisymmetric renormalised gradient (conservative); corrected-SPH fits of degree 1 or "
+        "3 of the pair fluxes (exact for linear or cubic fluxes; not conservative)",
     )
     sigma: Literal["scaled", "unscaled"] = Field(
         "scaled", description="WENO smoothness indicator in the common scaled basis or in x"
@@ -71,6 +91,15 @@ class SchemeOptions(BaseModel):
         description="adaptive WENO: relative residual of the central fit on its own members "
         "above which a particle gets the nine stencils (docs/design.md)",
     )
+
+    @model_validator(mode="after")
+    def _check_scheme(self) -> SchemeOptions:
+        if self.riemann_dissipation == "sensor" and not (
+            self.reconstruction == "weno" and self.weno_stencils == "adaptive"
+        ):
+            msg = "'sensor' needs the central fit's sensor: weno with weno_stencils 'adaptive'"
+            raise CaseError([("riemann_dissipation", msg)])
+        return self
 
     def scheme_options(self) -> SchemeOptions:
         """These options alone (a flow case is a SchemeOptions plus its problem's keys)."""

@@ -10,7 +10,8 @@ State per particle: position r, volume V, mass m = V rho, momentum P = V rho v.
 F_ij is the Rusanov flux (10) with left state from particle i's reconstruction and right state
 from particle j's, both at the pair midpoint (:mod:`engine.numerics.riemann`). Reconstructions:
 constant, MUSCL (:mod:`engine.numerics.muscl`) or WENO (:mod:`engine.numerics.weno`).
-Transport: Lagrangian v0 = v, Eulerian v0 = 0, or ALE shifting v0 = v - A h |v| grad C.
+Transport: Lagrangian v0 = v, Eulerian v0 = 0, ALE shifting v0 = v - A h |v| grad C, or the
+particle regularisation v0 = v - B (h^2 / dt_ref) grad C (docs/design.md).
 
 Fluid particles 0..nf-1 own a neighbour row; boundary particles j >= nf appear as neighbours.
 A boundary particle has no reconstruction of its own: with MUSCL or WENO its Q_R is the state
@@ -28,15 +29,23 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, prange
 
-from ..numerics.basis import evaluate, ncoef
+from ..numerics.basis import basis, evaluate, ncoef
 from ..numerics.containers import Faces, RSPHParams, WenoParams, no_faces, stencil_scale
-from ..numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES
+from ..numerics.fit import (
+    FIT_CODES,
+    FORM_CODES,
+    RCOND_MIN,
+    WEIGHT_CODES,
+    min_stencil,
+    solve_gj,
+    test_functions,
+)
 from ..numerics.kernel import dw_dr_over_r
 from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
 from ..numerics.neighbours import EDGE2, pair_vector
 from ..numerics.operators import grad_partition_vec
 from ..numerics.pairs import build_pairs
-from ..numerics.riemann import SPEED_CODES, rusanov_dot
+from ..numerics.riemann import SPEED_CODES, physical_tensor, rusanov_dot, rusanov_tensor
 from ..numerics.weno import (
     REUSE_NONE,
     REUSE_READ,
@@ -55,8 +64,22 @@ RECON_MUSCL = 1
 RECON_WENO = 2
 RECON_CODES = {"constant": RECON_CONSTANT, "muscl": RECON_MUSCL, "weno": RECON_WENO}
 
-#: Q (n, 3) conserved variables (rho, rho u, rho w); v0x, v0z (n,) transport velocity
-RSPHState = namedtuple("RSPHState", "Q v0x v0z")
+#: divergence forms of the rates (docs/design.md, "Divergence operators")
+DIV_STANDARD = 0
+DIV_RENORMALISED = 1
+DIV_CORRECTED1 = 2
+DIV_CORRECTED3 = 3
+DIVERGENCE_CODES = {
+    "standard": DIV_STANDARD,
+    "renormalised": DIV_RENORMALISED,
+    "corrected1": DIV_CORRECTED1,
+    "corrected3": DIV_CORRECTED3,
+}
+
+#: Q (n, 3) conserved variables (rho, rho u, rho w); v0x, v0z (n,) transport velocity; phi (n,)
+#: each particle's dissipation factor (1: Rusanov's; a pair takes the larger of its two); L
+#: (nrow, 2, 2) the renormalisation matrices of the ``renormalised`` form (unused otherwise)
+RSPHState = namedtuple("RSPHState", "Q v0x v0z phi L")
 #: C (nrow, 3, nc) WENO coefficients in the basis x / h; grad (nrow, 3, 2) MUSCL gradients
 Recon = namedtuple("Recon", "C grad")
 #: dV, dm, dPx, dPz (nrow,) written
@@ -64,19 +87,11 @@ RSPHRates = namedtuple("RSPHRates", "dV dm dPx dPz")
 
 
 @njit(cache=True, inline="always")
-def _pair_flux(
-    i, j, face, dx, dz, r, Q, v0x, v0z, C, grad, Qf, h, recon_code, limiter, c0, rho0, speed
-):
-    """(F_ij . g, (v0_j - v0_i) . g) of one pair, g = grad_i W_ij: eqs. (5), (6), (10)."""
-    f1 = dw_dr_over_r(r, h)
-    gx = -f1 * dx  # grad_i W_ij = W'/r (r_i - r_j)
-    gz = -f1 * dz
-    nx = dx / r
-    nz = dz / r
+def _pair_states(i, j, face, dx, dz, Q, C, grad, Qf, h, recon_code, limiter):
+    """Q_L (particle i's reconstruction) and Q_R (particle j's, or the face's) at the midpoint."""
     if recon_code == RECON_CONSTANT:
-        rl, mxl, mzl = Q[i, 0], Q[i, 1], Q[i, 2]
-        rr, mxr, mzr = Q[j, 0], Q[j, 1], Q[j, 2]
-    elif recon_code == RECON_MUSCL:
+        return Q[i, 0], Q[i, 1], Q[i, 2], Q[j, 0], Q[j, 1], Q[j, 2]
+    if recon_code == RECON_MUSCL:
         q0 = Q[j, 0] - Q[i, 0]
         q1 = Q[j, 1] - Q[i, 1]
         q2 = Q[j, 2] - Q[i, 2]
@@ -84,26 +99,82 @@ def _pair_flux(
         mxl = Q[i, 1] + 0.5 * limit(grad[i, 1, 0] * dx + grad[i, 1, 1] * dz, q1, limiter)
         mzl = Q[i, 2] + 0.5 * limit(grad[i, 2, 0] * dx + grad[i, 2, 1] * dz, q2, limiter)
         if face >= 0:
-            rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
-        else:
-            rr = Q[j, 0] - 0.5 * limit(grad[j, 0, 0] * dx + grad[j, 0, 1] * dz, q0, limiter)
-            mxr = Q[j, 1] - 0.5 * limit(grad[j, 1, 0] * dx + grad[j, 1, 1] * dz, q1, limiter)
-            mzr = Q[j, 2] - 0.5 * limit(grad[j, 2, 0] * dx + grad[j, 2, 1] * dz, q2, limiter)
-    else:
-        hx = 0.5 * dx / h
-        hz = 0.5 * dz / h
-        rl = Q[i, 0] + evaluate(C[i, 0], hx, hz)
-        mxl = Q[i, 1] + evaluate(C[i, 1], hx, hz)
-        mzl = Q[i, 2] + evaluate(C[i, 2], hx, hz)
-        if face >= 0:
-            rr, mxr, mzr = Qf[face, 0], Qf[face, 1], Qf[face, 2]
-        else:
-            rr = Q[j, 0] + evaluate(C[j, 0], -hx, -hz)
-            mxr = Q[j, 1] + evaluate(C[j, 1], -hx, -hz)
-            mzr = Q[j, 2] + evaluate(C[j, 2], -hx, -hz)
+            return rl, mxl, mzl, Qf[face, 0], Qf[face, 1], Qf[face, 2]
+        rr = Q[j, 0] - 0.5 * limit(grad[j, 0, 0] * dx + grad[j, 0, 1] * dz, q0, limiter)
+        mxr = Q[j, 1] - 0.5 * limit(grad[j, 1, 0] * dx + grad[j, 1, 1] * dz, q1, limiter)
+        mzr = Q[j, 2] - 0.5 * limit(grad[j, 2, 0] * dx + grad[j, 2, 1] * dz, q2, limiter)
+        return rl, mxl, mzl, rr, mxr, mzr
+    hx = 0.5 * dx / h
+    hz = 0.5 * dz / h
+    rl = Q[i, 0] + evaluate(C[i, 0], hx, hz)
+    mxl = Q[i, 1] + evaluate(C[i, 1], hx, hz)
+    mzl = Q[i, 2] + evaluate(C[i, 2], hx, hz)
+    if face >= 0:
+        return rl, mxl, mzl, Qf[face, 0], Qf[face, 1], Qf[face, 2]
+    rr = Q[j, 0] + evaluate(C[j, 0], -hx, -hz)
+    mxr = Q[j, 1] + evaluate(C[j, 1], -hx, -hz)
+    mzr = Q[j, 2] + evaluate(C[j, 2], -hx, -hz)
+    return rl, mxl, mzl, rr, mxr, mzr
+
+
+@njit(cache=True, inline="always")
+def _pair_gradient(i, j, nrow, dx, dz, r, h, divergence, L):
+    """The pair's operator gradient G_ij: grad_i W_ij, or 1/2 (L_i + L_j) grad_i W_ij."""
+    f1 = dw_dr_over_r(r, h)
+    gx = -f1 * dx  # grad_i W_ij = W'/r (r_i - r_j)
+    gz = -f1 * dz
+    if divergence != DIV_RENORMALISED:
+        return gx, gz
+    # a boundary particle has no matrix: its fluid partner's (explicit int64: prange's index is
+    # unsigned, idx is int32, and their mix would unify to float)
+    jj = np.int64(i)
+    if j < nrow:
+        jj = np.int64(j)
+    a = 0.5 * (L[i, 0, 0] + L[jj, 0, 0])
+    b = 0.5 * (L[i, 0, 1] + L[jj, 0, 1])
+    c = 0.5 * (L[i, 1, 0] + L[jj, 1, 0])
+    d = 0.5 * (L[i, 1, 1] + L[jj, 1, 1])
+    return a * gx + b * gz, c * gx + d * gz
+
+
+@njit(cache=True, inline="always")
+def _pair_flux(
+    i,
+    j,
+    face,
+    nrow,
+    dx,
+    dz,
+    r,
+    Q,
+    v0x,
+    v0z,
+    phi,
+    L,
+    C,
+    grad,
+    Qf,
+    h,
+    recon_code,
+    limiter,
+    c0,
+    rho0,
+    speed,
+    divergence,
+):
+    """(F_ij . G_ij, (v0_j - v0_i) . G_ij) of one pair: eqs. (5), (6), (10)."""
+    gx, gz = _pair_gradient(i, j, nrow, dx, dz, r, h, divergence, L)
+    nx = dx / r
+    nz = dz / r
+    rl, mxl, mzl, rr, mxr, mzr = _pair_states(
+        i, j, face, dx, dz, Q, C, grad, Qf, h, recon_code, limiter
+    )
     vbx = 0.5 * (v0x[i] + v0x[j])
     vbz = 0.5 * (v0z[i] + v0z[j])
-    fr, fx, fz = rusanov_dot(rl, mxl, mzl, rr, mxr, mzr, vbx, vbz, gx, gz, nx, nz, c0, rho0, speed)
+    ph = max(phi[i], phi[j]) if j < nrow else phi[i]
+    fr, fx, fz = rusanov_dot(
+        rl, mxl, mzl, rr, mxr, mzr, vbx, vbz, gx, gz, nx, nz, c0, rho0, speed, ph
+    )
     return fr, fx, fz, (v0x[j] - v0x[i]) * gx + (v0z[j] - v0z[i]) * gz
 
 
@@ -113,7 +184,13 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
 
     Every pair is visited from both of its rows (the reference the half-pair form,
     :func:`rsph_pair_terms` and :func:`rsph_gather`, which the scheme uses, is tested against).
+    The conservative divergence forms only (``standard``, ``renormalised``).
 
+        dV_i/dt = V_i sum_j V_j (v0_j - v0_i) . G_ij                          (6)
+        dm_i/dt = -V_i sum_j V_j 2 F^rho_ij  . G_ij                            (5)
+        dP_i/dt = -V_i sum_j V_j 2 F^rhov_ij . G_ij                            (5)
+
+    with G_ij = grad_i W_ij (the paper) or 1/2 (L_i + L_j) grad_i W_ij (``renormalised``).
     Q_L is particle i's reconstruction at the pair midpoint, Q_R particle j's: constant (Q_i,
     Q_j), MUSCL (``recon.grad``, ``par.limiter``) or WENO (``recon.C`` in the basis x / h).
     A boundary particle j (j >= nrow) has no reconstruction: with face states given
@@ -134,6 +211,8 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
     Q = state.Q
     v0x = state.v0x
     v0z = state.v0z
+    phi = state.phi
+    L = state.L
     C = recon.C
     grad = recon.grad
     start = rows.start
@@ -147,6 +226,7 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
     speed = par.speed
     recon_code = par.recon
     limiter = par.limiter
+    divergence = par.divergence
     fstart = faces.start
     Qf = faces.Q
     dV = out.dV
@@ -161,8 +241,6 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
         am = 0.0
         ax = 0.0
         az = 0.0
-        xi_ = x[i]
-        zi_ = z[i]
         kf = fstart[i] if use_faces else 0
         for s in range(start[i], start[i] + ninner[i]):
             j = idx[s]
@@ -171,7 +249,7 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
                 # faces are numbered in slot order over the inner part: count every one
                 face = kf
                 kf += 1
-            dx, dz = pair_vector(xi_, zi_, x[j], z[j], Lx, Lz)
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
             d2 = dx * dx + dz * dz
             if d2 > supp2 or d2 == 0.0:
                 continue  # outside the kernel support (Verlet skin) or coincident
@@ -179,12 +257,15 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
                 i,
                 j,
                 face,
+                nrow,
                 dx,
                 dz,
                 math.sqrt(d2),
                 Q,
                 v0x,
                 v0z,
+                phi,
+                L,
                 C,
                 grad,
                 Qf,
@@ -194,6 +275,7 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
                 c0,
                 rho0,
                 speed,
+                divergence,
             )
             Vj = V[j]
             am += Vj * fr
@@ -207,18 +289,69 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
 
 
 @njit(cache=True, parallel=True)
+def renormalisation(pts, rows, h, L):
+    """L_i = M_i^-1, M_i = sum_j V_j grad_i W_ij (x) (r_j - r_i) over the kernel support.
+
+    With it sum_j V_j (f_j - f_i) L_i grad_i W_ij is exact for linear f (first-order
+    consistency, the kernel-gradient renormalisation of Randles and Libersky 1996, Bonet and Lok
+    1999). A singular M (too few neighbours) leaves L_i = I.
+    """
+    x = pts.x
+    z = pts.z
+    V = pts.V
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    supp2 = 4.0 * h * h * EDGE2
+    for i in prange(start.shape[0] - 1):
+        m00 = 0.0
+        m01 = 0.0
+        m10 = 0.0
+        m11 = 0.0
+        for s in range(start[i], start[i] + ninner[i]):
+            j = idx[s]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            d2 = dx * dx + dz * dz
+            if d2 > supp2 or d2 == 0.0:
+                continue
+            f = -dw_dr_over_r(math.sqrt(d2), h) * V[j]  # V_j grad_i W_ij = f (dx, dz)
+            m00 += f * dx * dx
+            m01 += f * dx * dz
+            m10 += f * dz * dx
+            m11 += f * dz * dz
+        det = m00 * m11 - m01 * m10
+        if abs(det) <= 1e-12 * (m00 * m00 + m11 * m11 + 1e-300):
+            L[i, 0, 0] = 1.0
+            L[i, 0, 1] = 0.0
+            L[i, 1, 0] = 0.0
+            L[i, 1, 1] = 1.0
+        else:
+            L[i, 0, 0] = m11 / det
+            L[i, 0, 1] = -m01 / det
+            L[i, 1, 0] = -m10 / det
+            L[i, 1, 1] = m00 / det
+
+
+@njit(cache=True, parallel=True)
 def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     """First pass of the half-pair rates: each pair's terms once, by the row that owns it.
 
-    F (npairs, 4) written: (F_ij . g_i, the same for the momentum components, (v0_j - v0_i) .
-    g_i) for the owner i of pair (i, j) (:mod:`engine.numerics.pairs`); 0 outside the kernel
-    support. Arguments as for :func:`rsph_rates`.
+    Conservative forms: F (npairs, 4) written: (F_ij . G_ij, the same for the momentum
+    components, (v0_j - v0_i) . G_ij) for the owner i of pair (i, j)
+    (:mod:`engine.numerics.pairs`). Corrected forms: F (npairs, 8): the Rusanov flux tensor
+    (:func:`engine.numerics.riemann.rusanov_tensor`, six components) and the pair's transport
+    velocity (v0_i + v0_j) / 2. Zeros outside the kernel support. Arguments as for
+    :func:`rsph_rates`.
     """
     x = pts.x
     z = pts.z
     Q = state.Q
     v0x = state.v0x
     v0z = state.v0z
+    phi = state.phi
+    L = state.L
     C = recon.C
     grad = recon.grad
     start = rows.start
@@ -232,6 +365,7 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     speed = par.speed
     recon_code = par.recon
     limiter = par.limiter
+    divergence = par.divergence
     fstart = faces.start
     Qf = faces.Q
     ioff = pairs.ioff
@@ -239,6 +373,8 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     owner = pairs.owner
     nrow = start.shape[0] - 1
     use_faces = fstart.shape[0] == nrow + 1
+    tensor = divergence == DIV_CORRECTED1 or divergence == DIV_CORRECTED3
+    width = F.shape[1]
     supp2 = 4.0 * h * h * EDGE2
     for i in prange(nrow):
         kf = fstart[i] if use_faces else 0
@@ -254,43 +390,65 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
             dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
             d2 = dx * dx + dz * dz
             if d2 > supp2 or d2 == 0.0:
-                F[p, 0] = 0.0
-                F[p, 1] = 0.0
-                F[p, 2] = 0.0
-                F[p, 3] = 0.0
+                for c in range(width):
+                    F[p, c] = 0.0
                 continue
-            fr, fx, fz, fv = _pair_flux(
-                i,
-                j,
-                face,
-                dx,
-                dz,
-                math.sqrt(d2),
-                Q,
-                v0x,
-                v0z,
-                C,
-                grad,
-                Qf,
-                h,
-                recon_code,
-                limiter,
-                c0,
-                rho0,
-                speed,
-            )
-            F[p, 0] = fr
-            F[p, 1] = fx
-            F[p, 2] = fz
-            F[p, 3] = fv
+            rr_ = math.sqrt(d2)
+            if tensor:
+                rl, mxl, mzl, rr, mxr, mzr = _pair_states(
+                    i, j, face, dx, dz, Q, C, grad, Qf, h, recon_code, limiter
+                )
+                vbx = 0.5 * (v0x[i] + v0x[j])
+                vbz = 0.5 * (v0z[i] + v0z[j])
+                ph = max(phi[i], phi[j]) if j < nrow else phi[i]
+                t0, t1, t2, t3, t4, t5 = rusanov_tensor(
+                    rl, mxl, mzl, rr, mxr, mzr, vbx, vbz, dx / rr_, dz / rr_, c0, rho0, speed, ph
+                )
+                F[p, 0] = t0
+                F[p, 1] = t1
+                F[p, 2] = t2
+                F[p, 3] = t3
+                F[p, 4] = t4
+                F[p, 5] = t5
+                F[p, 6] = vbx
+                F[p, 7] = vbz
+            else:
+                fr, fx, fz, fv = _pair_flux(
+                    i,
+                    j,
+                    face,
+                    nrow,
+                    dx,
+                    dz,
+                    rr_,
+                    Q,
+                    v0x,
+                    v0z,
+                    phi,
+                    L,
+                    C,
+                    grad,
+                    Qf,
+                    h,
+                    recon_code,
+                    limiter,
+                    c0,
+                    rho0,
+                    speed,
+                    divergence,
+                )
+                F[p, 0] = fr
+                F[p, 1] = fx
+                F[p, 2] = fz
+                F[p, 3] = fv
 
 
 @njit(cache=True, parallel=True)
 def rsph_gather(pts, rows, pairs, F, out):
-    """Second pass: each particle sums its pairs' terms in its row's slot order.
+    """Second pass (conservative forms): each particle sums its pairs' terms in slot order.
 
-    The non-owner side of a pair takes the owner's terms with g_j = -g_i and F_ji = F_ij: the
-    flux terms change sign, (v0_i - v0_j) . g_j = (v0_j - v0_i) . g_i does not (eqs. 5, 6).
+    The non-owner side of a pair takes the owner's terms with G_ji = -G_ij and F_ji = F_ij: the
+    flux terms change sign, (v0_i - v0_j) . G_ji = (v0_j - v0_i) . G_ij does not (eqs. 5, 6).
     """
     V = pts.V
     start = rows.start
@@ -325,6 +483,104 @@ def rsph_gather(pts, rows, pairs, F, out):
         dm[i] = -2.0 * V[i] * am
         dPx[i] = -2.0 * V[i] * ax
         dPz[i] = -2.0 * V[i] * az
+
+
+@njit(cache=True, parallel=True)
+def rsph_fit_divergence(pts, state, rows, pairs, F, par, nc, out):
+    """Second pass of the corrected forms: the divergence of a corrected-SPH fit of the fluxes.
+
+    For particle i the pairs' Rusanov flux tensors F_ij (and transport velocities) are data at
+    the pair midpoints, r_i + (r_j - r_i) / 2; the reduced corrected-SPH fit of degree 1 (nc =
+    2, ``corrected1``) or 3 (nc = 9, ``corrected3``) of the differences F_ij - F(Q_i, v0_i),
+    with the kernel's derivatives at r_ij as test functions (:mod:`engine.numerics.fit`), is
+    exact for linear or cubic flux fields: its gradient, hence the divergence, is exact to
+    first order, or free of the O(h^2) term (the third derivatives) that limits the standard
+    sum. (Degree 2 would not do: on a symmetric neighbourhood its linear coefficients decouple
+    from the quadratic ones and equal degree 1's.) Its linear coefficients give
+
+        dV_i/dt = V_i div v0,   dm_i/dt = -V_i div F^rho,   dP_i/dt = -V_i div F^rhov.
+
+    Not conservative: the pair terms of i and j no longer cancel (tests document the drift).
+    A particle whose fit fails (too few neighbours, rcond < 1e-12) takes the standard sum.
+    """
+    x = pts.x
+    z = pts.z
+    V = pts.V
+    Q = state.Q
+    v0x = state.v0x
+    v0z = state.v0z
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    ioff = pairs.ioff
+    pid = pairs.pid
+    h = par.h
+    c0 = par.c0
+    rho0 = par.rho0
+    dV = out.dV
+    dm = out.dm
+    dPx = out.dPx
+    dPz = out.dPz
+    supp2 = 4.0 * h * h * EDGE2
+    inv_h = 1.0 / h
+    for i in prange(start.shape[0] - 1):
+        A = np.zeros((nc, nc))
+        b = np.zeros((nc, 8))
+        inv = np.empty((nc, nc))
+        sol = np.empty((nc, 8))
+        psi = np.empty(nc)
+        B = np.empty(nc)
+        y = np.empty(8)
+        t = physical_tensor(Q[i, 0], Q[i, 1], Q[i, 2], v0x[i], v0z[i], c0, rho0)
+        for c in range(6):
+            y[c] = t[c]
+        y[6] = v0x[i]
+        y[7] = v0z[i]
+        std = np.zeros(4)  # the standard sums, should the fit fail
+        count = 0
+        for r in range(ninner[i]):
+            j = idx[start[i] + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            d2 = dx * dx + dz * dz
+            if d2 > supp2 or d2 == 0.0:
+                continue
+            p = pid[ioff[i] + r]
+            count += 1
+            Vj = V[j]
+            xi = dx * inv_h
+            ze = dz * inv_h
+            test_functions(xi, ze, nc, False, psi)
+            basis(0.5 * xi, 0.5 * ze, nc, B, 0)
+            for k in range(nc):
+                vp = Vj * psi[k]
+                for m in range(nc):
+                    A[k, m] += vp * B[m]
+                for c in range(8):
+                    b[k, c] += vp * (F[p, c] - y[c])
+            # the standard form's terms (F . g, g = grad_i W_ij; the tensor is symmetric)
+            f1 = dw_dr_over_r(math.sqrt(d2), h)
+            gx = -f1 * dx
+            gz = -f1 * dz
+            std[0] += Vj * (F[p, 0] * gx + F[p, 1] * gz)
+            std[1] += Vj * (F[p, 2] * gx + F[p, 3] * gz)
+            std[2] += Vj * (F[p, 4] * gx + F[p, 5] * gz)
+            std[3] += Vj * ((F[p, 6] - v0x[i]) * gx + (F[p, 7] - v0z[i]) * gz)
+        rc = solve_gj(A, b, nc, 8, inv, sol) if count >= min_stencil(nc) else 0.0
+        if rc >= RCOND_MIN:
+            # the linear coefficients are d/dx and d/dz of the data in units of 1 / h
+            dV[i] = V[i] * (sol[0, 6] + sol[1, 7]) * inv_h
+            dm[i] = -V[i] * (sol[0, 0] + sol[1, 1]) * inv_h
+            dPx[i] = -V[i] * (sol[0, 2] + sol[1, 3]) * inv_h
+            dPz[i] = -V[i] * (sol[0, 4] + sol[1, 5]) * inv_h
+        else:
+            # the standard sum of eqs. (5), (6): 2 V_j F_ij . g and V_j (v0_j - v0_i) . g, the
+            # latter as 2 V_j (v0bar_ij - v0_i) . g
+            dV[i] = 2.0 * V[i] * std[3]
+            dm[i] = -2.0 * V[i] * std[0]
+            dPx[i] = -2.0 * V[i] * std[1]
+            dPz[i] = -2.0 * V[i] * std[2]
 
 
 @njit(cache=True)
@@ -423,6 +679,7 @@ class RSPH(Scheme):
         self.D = [np.zeros(f) for _ in range(4)]  # dV, dm, dPx, dPz
         self._out = RSPHRates(*self.D)
         self._recon = RECON_CODES[o.reconstruction]
+        self._divergence = DIVERGENCE_CODES[o.divergence]
         self.par = RSPHParams(
             p.h,
             self.fluid.c0,
@@ -430,7 +687,13 @@ class RSPH(Scheme):
             self._recon,
             LIMITER_CODES[o.limiter],
             SPEED_CODES[o.riemann_speed],
+            self._divergence,
         )
+        # each particle's dissipation factor (riemann_dissipation) and renormalisation matrix
+        self.phi = np.ones(n) if o.riemann_dissipation != "none" else np.zeros(n)
+        self.L = np.zeros((f if self._divergence == DIV_RENORMALISED else 1, 2, 2))
+        self._tensor = self._divergence in (DIV_CORRECTED1, DIV_CORRECTED3)
+        self._fit_nc = 2 if self._divergence == DIV_CORRECTED1 else 9
         self.weno = WenoParams(
             p.h,
             FIT_CODES[o.fit],
@@ -449,8 +712,8 @@ class RSPH(Scheme):
         self.sensor = np.zeros(f)
         self._targets = np.arange(f, dtype=np.int64)
         self.flagged = 0  # particles given the nine stencils, summed over stages (adaptive)
-        self._lagrangian = o.transport in ("lagrangian", "shifting")
-        self._shifting = o.transport == "shifting"
+        self._lagrangian = o.transport in ("lagrangian", "shifting", "regularised")
+        self._shifting = o.transport in ("shifting", "regularised")
         self.shift_x = np.zeros(f)
         self.shift_z = np.zeros(f)
         self._stored = False
@@ -543,9 +806,17 @@ class RSPH(Scheme):
         """
         f = self.nf
         grad_partition_vec(self.particles.points(), rows, self.h, self.shift_x, self.shift_z)
+        o = self.options
+        if o.transport == "regularised":
+            # a displacement -B h^2 grad C per acoustic step dt_ref = cfl h / c0, as a velocity:
+            # independent of the flow speed, so that particles at rest are regularised too
+            k = -o.regularisation * self.h * self.fluid.c0 / o.cfl
+            self.shift_x *= k
+            self.shift_z *= k
+            return
         speed = np.hypot(self.Px[:f], self.Pz[:f])
         np.divide(speed, self.m[:f], out=speed)
-        k = -self.options.shift_coefficient * self.h
+        k = -o.shift_coefficient * self.h
         self.shift_x *= k * speed
         self.shift_z *= k * speed
 
@@ -577,7 +848,7 @@ class RSPH(Scheme):
         """Number the pairs of freshly built rows (sorting their inner parts: before any use)."""
         if self._pairs_version != self.lists.version:
             self.pairs = build_pairs(rows.start, rows.idx, rows.ninner)
-            self.F = np.empty((self.pairs.npairs, 4))
+            self.F = np.empty((self.pairs.npairs, 8 if self._tensor else 4))
             self._pairs_version = self.lists.version
 
     def compute_rates(self, t, rows):
@@ -637,18 +908,24 @@ class RSPH(Scheme):
         if self._needs_faces:
             self._fill_faces(t, rows)
         t2 = time.perf_counter()
+        if self._divergence == DIV_RENORMALISED:
+            renormalisation(pts, rows, self.h, self.L)
+        if self.options.riemann_dissipation == "sensor":
+            # Rusanov's dissipation where the central fit is rough, less where it is smooth
+            f = self.nf
+            np.minimum(1.0, self.sensor / self.options.weno_sensor, out=self.phi[:f])
+            self.phi[f:] = 1.0
+        state = RSPHState(self.Q, self.v0x, self.v0z, self.phi, self.L)
         # each pair's flux once, then every particle gathers its own (engine.numerics.pairs)
         rsph_pair_terms(
-            pts,
-            RSPHState(self.Q, self.v0x, self.v0z),
-            rows,
-            Recon(self.C, self.grad),
-            self.faces,
-            self.par,
-            self.pairs,
-            self.F,
+            pts, state, rows, Recon(self.C, self.grad), self.faces, self.par, self.pairs, self.F
         )
-        rsph_gather(pts, rows, self.pairs, self.F, self._out)
+        if self._tensor:
+            rsph_fit_divergence(
+                pts, state, rows, self.pairs, self.F, self.par, self._fit_nc, self._out
+            )
+        else:
+            rsph_gather(pts, rows, self.pairs, self.F, self._out)
         tm.reconstruction += t1 - t0
         tm.rates += time.perf_counter() - t2
 
@@ -677,4 +954,13 @@ class RSPH(Scheme):
         }
 
 
-__all__ = ["RSPH", "BlowUp", "RECON_CODES", "rsph_rates", "RSPHState", "Recon", "RSPHRates"]
+__all__ = [
+    "DIVERGENCE_CODES",
+    "RECON_CODES",
+    "RSPH",
+    "BlowUp",
+    "RSPHRates",
+    "RSPHState",
+    "Recon",
+    "rsph_rates",
+]
