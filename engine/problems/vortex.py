@@ -62,6 +62,14 @@ class VortexCase(FlowCase):
     r0: float = Field(0.1, gt=0.0, le=1e3, description="radius of maximum velocity, m")
     radius: float = Field(0.7, gt=0.0, le=1e4, description="domain radius R, m")
     dummy_layers: int = Field(8, ge=8, le=32, description="rings of dummies, in dx (>= 4h)")
+    perturbation: float = Field(
+        0.0,
+        ge=0.0,
+        lt=0.5,
+        description="fluid particles start displaced by up to this many dx per coordinate "
+        "(seeded; dummies stay on the lattice): a frozen disordered set for Eulerian runs",
+    )
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the perturbation")
 
     def case_errors(self) -> list[tuple[str, str]]:
         errs = []
@@ -171,6 +179,10 @@ class Vortex(FlowProblem):
         I, K, nf = lattice(n, case.dummy_layers)
         x = I * dx
         z = K * dx
+        if case.perturbation > 0.0:
+            d = np.random.default_rng(case.seed).uniform(-1.0, 1.0, size=(2, nf))
+            x[:nf] += case.perturbation * dx * d[0]
+            z[:nf] += case.perturbation * dx * d[1]
         rho, vx, vz = state(x, z, case)
         V = np.full(x.size, dx * dx)
 
@@ -343,6 +355,86 @@ def steady_residual(case: VortexCase) -> dict[str, float]:
 
     s = build_scheme(PROBLEM, case)
     _, dm, dPx, dPz = s.rates(0.0)
+    V = s.particles.V[: s.nf]
+    return {
+        "mass_rate": float(np.sqrt(np.mean((dm / V) ** 2))),
+        "momentum_rate": float(np.sqrt(np.mean((dPx / V) ** 2 + (dPz / V) ** 2))),
+    }
+
+
+def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
+    """The steady residual of one part of the RSPH operator on the exact vortex (t = 0).
+
+    ``full``: the rates as the scheme computes them (reconstruction, Rusanov flux, divergence
+    form); ``central``: the same without the Rusanov dissipation (the central flux of the
+    reconstructed states); ``exact``: the divergence form alone, applied to the exact flux at
+    every pair midpoint (no reconstruction, no dissipation: the operator's own truncation
+    error). RMS of dm/dt / V and |dP/dt| / V over the fluid, as :func:`steady_residual`.
+    Eulerian transport (particles frozen, on the lattice or perturbed by ``perturbation``).
+    """
+    from ..driver import build_scheme
+    from ..numerics.riemann import physical_tensor
+    from ..schemes.rsph import DIV_RENORMALISED, RSPHState, rsph_fit_divergence, rsph_gather
+
+    if case.transport != "eulerian":
+        raise ValueError("operator_residual needs an Eulerian case (frozen particles)")
+    if part == "central":
+        case = case.model_copy(update={"riemann_dissipation": "none"})
+    s = build_scheme(PROBLEM, case)
+    D = s.rates(0.0)
+    if part in ("full", "central"):
+        dm, dPx, dPz = D[1], D[2], D[3]
+    elif part == "exact":
+        p = s.particles
+        rows = s.lists.current()
+        pr = s.pairs
+        nrow = s.nf
+        # every pair's owner row and neighbour, from the inner slots
+        ii, jj, pp = [], [], []
+        for i in range(nrow):
+            k0 = pr.ioff[i]
+            for r in range(rows.ninner[i]):
+                if pr.owner[k0 + r]:
+                    ii.append(i)
+                    jj.append(rows.idx[rows.start[i] + r])
+                    pp.append(pr.pid[k0 + r])
+        ii, jj, pp = np.array(ii), np.array(jj), np.array(pp)
+        dx = p.x[jj] - p.x[ii]
+        dz = p.z[jj] - p.z[ii]
+        mx = p.x[ii] + 0.5 * dx
+        mz = p.z[ii] + 0.5 * dz
+        rho, vx, vz = state(mx, mz, case)
+        F = np.zeros((pr.npairs, s.F.shape[1]))
+        c0, rho0 = case.c0, case.rho0
+        tens = np.array(physical_tensor(rho, rho * vx, rho * vz, 0.0, 0.0, c0, rho0))  # (6, P)
+        r = np.sqrt(dx * dx + dz * dz)
+        from ..numerics.kernel import dw_dr_over_r as _f1
+
+        f1 = np.array([_f1(float(q), s.h) for q in r])
+        gx, gz = -f1 * dx, -f1 * dz
+        out = type(s._out)(*[np.zeros(nrow) for _ in range(4)])
+        if s._tensor:
+            F[pp, :6] = tens.T
+            Y = np.zeros((nrow, 8))
+            rho_i, vx_i, vz_i = state(p.x[:nrow], p.z[:nrow], case)
+            Y[:, :6] = np.array(
+                physical_tensor(rho_i, rho_i * vx_i, rho_i * vz_i, 0.0, 0.0, c0, rho0)
+            ).T
+            st = RSPHState(s.Q, s.v0x, s.v0z, s.phi, s.L)
+            rsph_fit_divergence(p.points(), st, rows, pr, F, Y, s.par, s._fit_nc, out)
+        else:
+            if s._divergence == DIV_RENORMALISED:
+                Li = s.L[ii]
+                Lj = s.L[np.where(jj < nrow, jj, ii)]
+                Lm = 0.5 * (Li + Lj)
+                gx, gz = Lm[:, 0, 0] * gx + Lm[:, 0, 1] * gz, Lm[:, 1, 0] * gx + Lm[:, 1, 1] * gz
+            F[pp, 0] = tens[0] * gx + tens[1] * gz
+            F[pp, 1] = tens[2] * gx + tens[3] * gz
+            F[pp, 2] = tens[4] * gx + tens[5] * gz
+            rsph_gather(p.points(), rows, pr, F, out)
+        dm, dPx, dPz = out.dm, out.dPx, out.dPz
+    else:
+        raise ValueError(f"part must be exact, central or full, got {part!r}")
     V = s.particles.V[: s.nf]
     return {
         "mass_rate": float(np.sqrt(np.mean((dm / V) ** 2))),

@@ -486,7 +486,23 @@ def rsph_gather(pts, rows, pairs, F, out):
 
 
 @njit(cache=True, parallel=True)
-def rsph_fit_divergence(pts, state, rows, pairs, F, par, nc, out):
+def particle_fluxes(state, par, Y):
+    """Y[i] = (F(Q_i, v0_i) row-major as :func:`engine.numerics.riemann.rusanov_tensor`, v0_i)."""
+    Q = state.Q
+    v0x = state.v0x
+    v0z = state.v0z
+    c0 = par.c0
+    rho0 = par.rho0
+    for i in prange(Y.shape[0]):
+        t = physical_tensor(Q[i, 0], Q[i, 1], Q[i, 2], v0x[i], v0z[i], c0, rho0)
+        for c in range(6):
+            Y[i, c] = t[c]
+        Y[i, 6] = v0x[i]
+        Y[i, 7] = v0z[i]
+
+
+@njit(cache=True, parallel=True)
+def rsph_fit_divergence(pts, state, rows, pairs, F, Y, par, nc, out):
     """Second pass of the corrected forms: the divergence of a corrected-SPH fit of the fluxes.
 
     For particle i the pairs' Rusanov flux tensors F_ij (and transport velocities) are data at
@@ -500,13 +516,13 @@ def rsph_fit_divergence(pts, state, rows, pairs, F, par, nc, out):
 
         dV_i/dt = V_i div v0,   dm_i/dt = -V_i div F^rho,   dP_i/dt = -V_i div F^rhov.
 
+    ``Y`` (nrow, 8) holds the same eight quantities at the particles (:func:`particle_fluxes`).
     Not conservative: the pair terms of i and j no longer cancel (tests document the drift).
     A particle whose fit fails (too few neighbours, rcond < 1e-12) takes the standard sum.
     """
     x = pts.x
     z = pts.z
     V = pts.V
-    Q = state.Q
     v0x = state.v0x
     v0z = state.v0z
     start = rows.start
@@ -517,8 +533,6 @@ def rsph_fit_divergence(pts, state, rows, pairs, F, par, nc, out):
     ioff = pairs.ioff
     pid = pairs.pid
     h = par.h
-    c0 = par.c0
-    rho0 = par.rho0
     dV = out.dV
     dm = out.dm
     dPx = out.dPx
@@ -532,12 +546,7 @@ def rsph_fit_divergence(pts, state, rows, pairs, F, par, nc, out):
         sol = np.empty((nc, 8))
         psi = np.empty(nc)
         B = np.empty(nc)
-        y = np.empty(8)
-        t = physical_tensor(Q[i, 0], Q[i, 1], Q[i, 2], v0x[i], v0z[i], c0, rho0)
-        for c in range(6):
-            y[c] = t[c]
-        y[6] = v0x[i]
-        y[7] = v0z[i]
+        y = Y[i]
         std = np.zeros(4)  # the standard sums, should the fit fail
         count = 0
         for r in range(ninner[i]):
@@ -694,6 +703,7 @@ class RSPH(Scheme):
         self.L = np.zeros((f if self._divergence == DIV_RENORMALISED else 1, 2, 2))
         self._tensor = self._divergence in (DIV_CORRECTED1, DIV_CORRECTED3)
         self._fit_nc = 2 if self._divergence == DIV_CORRECTED1 else 9
+        self._Y = np.zeros((f if self._tensor else 0, 8))
         self.weno = WenoParams(
             p.h,
             FIT_CODES[o.fit],
@@ -921,8 +931,9 @@ class RSPH(Scheme):
             pts, state, rows, Recon(self.C, self.grad), self.faces, self.par, self.pairs, self.F
         )
         if self._tensor:
+            particle_fluxes(state, self.par, self._Y)
             rsph_fit_divergence(
-                pts, state, rows, self.pairs, self.F, self.par, self._fit_nc, self._out
+                pts, state, rows, self.pairs, self.F, self._Y, self.par, self._fit_nc, self._out
             )
         else:
             rsph_gather(pts, rows, self.pairs, self.F, self._out)
