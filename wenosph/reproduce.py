@@ -732,6 +732,89 @@ def consistency(rn: Runner, item: Item) -> str:
     return "\n".join(lines)
 
 
+def operators(rn: Runner, item: Item) -> str:
+    """The steady residual of each divergence form on the exact vortex, split into its parts."""
+    from engine.numerics.norms import observed_order
+    from engine.problems.vortex import operator_residual
+
+    from .output.plots import new_figure
+
+    values = [16, 24, 32] if rn.quick else [20, 40, 80, 160, 320]
+    forms = ["standard", "renormalised", "corrected1", "corrected3"]
+    parts = ["exact", "central", "full"]
+    rows = []
+    for pert in (0.0, 0.1):
+        for form in forms:
+            for part in parts:
+                prev = None
+                for n in values:
+                    case = engine.load_case(
+                        {
+                            "problem": "vortex",
+                            "resolution": n,
+                            "transport": "eulerian",
+                            "divergence": form,
+                            "perturbation": pert,
+                            "seed": 1,
+                        }
+                    )
+                    t0 = time.perf_counter()
+                    r = operator_residual(case, part)
+                    rn.spent += time.perf_counter() - t0
+                    row = {
+                        "layout": "lattice" if pert == 0 else "perturbed 10 %",
+                        "divergence": form,
+                        "part": part,
+                        "resolution": n,
+                        **r,
+                    }
+                    if prev is not None:
+                        for k in ("mass_rate", "momentum_rate"):
+                            row[f"order_{k}"] = observed_order(
+                                prev[k], r[k], 1 / prev["resolution"], 1 / n
+                            )
+                    rows.append(row)
+                    prev = row
+    _csv(rn.out / "operators.csv", rows)
+    fig = new_figure((11.0, 4.6))
+    for k, (lay, ax) in enumerate(
+        zip(("lattice", "perturbed 10 %"), fig.subplots(1, 2), strict=True)
+    ):
+        for form, ls in zip(forms, ("-", "--", "-.", ":"), strict=True):
+            for part, mk in zip(parts, ("o", "s", "^"), strict=True):
+                sel = [
+                    r
+                    for r in rows
+                    if r["layout"] == lay and r["divergence"] == form and r["part"] == part
+                ]
+                ax.loglog(
+                    [r["resolution"] for r in sel],
+                    [r["momentum_rate"] for r in sel],
+                    ls=ls,
+                    marker=mk,
+                    mfc="none",
+                    lw=0.9,
+                    label=f"{form}, {part}",
+                )
+        ax.set_xlabel(r"$R/\Delta x$")
+        ax.set_ylabel("RMS momentum residual |dP/dt| / V" if k == 0 else "")
+        ax.set_title(f"exact vortex, Eulerian, {lay}", fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.axes[0].legend(fontsize=6, ncol=2)
+    _save_fig(fig, rn.out / "operators.png")
+    keys = [
+        "layout",
+        "divergence",
+        "part",
+        "resolution",
+        "mass_rate",
+        "order_mass_rate",
+        "momentum_rate",
+        "order_momentum_rate",
+    ]
+    return "![operators](operators.png)\n\n" + _md_table(rows, keys)
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -840,6 +923,13 @@ def items() -> list[Item]:
             ["consistency_vortex.toml"],
             {"values": [16, 24, 32]},
             consistency,
+        ),
+        Item(
+            "operators",
+            "Beyond the paper: each divergence form's residual on the exact vortex, by part",
+            [],
+            {},
+            operators,
         ),
         Item(
             "recon_vortex",

@@ -389,16 +389,13 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
         rows = s.lists.current()
         pr = s.pairs
         nrow = s.nf
-        # every pair's owner row and neighbour, from the inner slots
-        ii, jj, pp = [], [], []
-        for i in range(nrow):
-            k0 = pr.ioff[i]
-            for r in range(rows.ninner[i]):
-                if pr.owner[k0 + r]:
-                    ii.append(i)
-                    jj.append(rows.idx[rows.start[i] + r])
-                    pp.append(pr.pid[k0 + r])
-        ii, jj, pp = np.array(ii), np.array(jj), np.array(pp)
+        # every pair's owner row and neighbour, from the inner slots (vectorised)
+        counts = rows.ninner
+        i_of = np.repeat(np.arange(nrow), counts)
+        offs = np.arange(int(counts.sum())) - np.repeat(pr.ioff[:-1], counts)
+        j_of = rows.idx[rows.start[i_of] + offs]
+        own = pr.owner
+        ii, jj, pp = i_of[own], j_of[own].astype(np.int64), pr.pid[own]
         dx = p.x[jj] - p.x[ii]
         dz = p.z[jj] - p.z[ii]
         mx = p.x[ii] + 0.5 * dx
@@ -407,10 +404,14 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
         F = np.zeros((pr.npairs, s.F.shape[1]))
         c0, rho0 = case.c0, case.rho0
         tens = np.array(physical_tensor(rho, rho * vx, rho * vz, 0.0, 0.0, c0, rho0))  # (6, P)
-        r = np.sqrt(dx * dx + dz * dz)
-        from ..numerics.kernel import dw_dr_over_r as _f1
-
-        f1 = np.array([_f1(float(q), s.h) for q in r])
+        q = np.sqrt(dx * dx + dz * dz) / s.h
+        aD = 10.0 / (7.0 * math.pi * s.h**2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f1 = np.where(
+                q <= 1.0,
+                aD / s.h**2 * (-3.0 + 2.25 * q),
+                np.where(q <= 2.0, -0.75 * aD / s.h**2 * (2.0 - q) ** 2 / q, 0.0),
+            )  # W'/r of the cubic spline (engine.numerics.kernel.dw_dr_over_r)
         gx, gz = -f1 * dx, -f1 * dz
         out = type(s._out)(*[np.zeros(nrow) for _ in range(4)])
         if s._tensor:
