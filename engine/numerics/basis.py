@@ -52,7 +52,7 @@ def degree_of(nc: int) -> int:
     raise ValueError(f"no basis has {nc} coefficients")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def order(m: int) -> int:
     """Total degree of monomial m (compiled form of :data:`ORDER`)."""
     if m < 2:
@@ -62,7 +62,7 @@ def order(m: int) -> int:
     return 3
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def basis(xi: float, zeta: float, nc: int, B: np.ndarray, off: int) -> None:
     """Write B_1..B_nc at (xi, zeta) into B[off:off + nc]."""
     B[off] = xi
@@ -80,7 +80,7 @@ def basis(xi: float, zeta: float, nc: int, B: np.ndarray, off: int) -> None:
             B[off + 8] = xi * z2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def evaluate(C: np.ndarray, xi: float, zeta: float) -> float:
     """sum_m C_m B_m(xi, zeta) for one coefficient row C (its length is the basis size).
 

@@ -56,13 +56,13 @@ STENCIL_PER_UNKNOWN = 2
 RCOND_MIN = 1e-12
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def min_stencil(nc: int) -> int:
     """Fewest particles a stencil of nc unknowns may have (twice the unknowns)."""
     return STENCIL_PER_UNKNOWN * nc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def test_functions(xi: float, zeta: float, nc: int, full: bool, psi: np.ndarray) -> None:
     """Corrected-SPH test functions at the scaled pair vector (xi, zeta), h_s = 1.
 
@@ -98,7 +98,7 @@ def test_functions(xi: float, zeta: float, nc: int, full: bool, psi: np.ndarray)
             psi[o + 8] = t_xzz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def add_csph_pair(A, b, Vj, xi, zeta, f, i, j, nc, full, psi, B, with_A):
     """Add neighbour j (scaled pair vector xi, zeta) to a corrected-SPH system (eqs. 17-19).
 
@@ -121,7 +121,7 @@ def add_csph_pair(A, b, Vj, xi, zeta, f, i, j, nc, full, psi, B, with_A):
             b[k, q] += vp * (f[j, q] - f[i, q])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def mls_row(M, rhs, r, xi, zeta, f, i, j, nc, weight, B):
     """Row r of the weighted MLS least-squares problem: sqrt(w_j) B(xi, zeta), sqrt(w_j) df."""
     sw = 1.0
@@ -134,7 +134,7 @@ def mls_row(M, rhs, r, xi, zeta, f, i, j, nc, weight, B):
         rhs[r, q] = sw * (f[j, q] - f[i, q])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_gj(
     A: np.ndarray, b: np.ndarray, n: int, nrhs: int, inv: np.ndarray, x: np.ndarray
 ) -> float:
@@ -191,7 +191,7 @@ def solve_gj(
     return 1.0 / (anorm * inorm)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_svd(M: np.ndarray, rhs: np.ndarray, nrows: int, nrhs: int, x: np.ndarray) -> float:
     """Least-squares solution of M[:nrows, :nc] x = rhs[:nrows, :nrhs] by SVD (nc = M's width).
 
@@ -217,7 +217,7 @@ def solve_svd(M: np.ndarray, rhs: np.ndarray, nrows: int, nrhs: int, x: np.ndarr
     return rc
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def fit_neighbourhood(pts, f, rows, par, C, rcond):
     """One polynomial per row particle from all of its listed neighbours.
 
@@ -259,7 +259,7 @@ def fit_neighbourhood(pts, f, rows, par, C, rcond):
             _fit_one(i, pts, f, rows, par, C, rcond, scratch)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fit_one(i, pts, f, rows, par, C, rcond, scratch):
     """Particle i's fit of :func:`fit_neighbourhood` (the chunk's work arrays in ``scratch``)."""
     A, b, inv, sol, psi, B, M, rhs = scratch

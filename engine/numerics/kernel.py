@@ -26,13 +26,13 @@ from numba import njit
 SUPPORT = 2.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def alpha_d(h: float) -> float:
     """2-D normalisation aD = 10 / (7 pi h^2)."""
     return 10.0 / (7.0 * math.pi * h * h)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def w(r: float, h: float) -> float:
     """Kernel value W(r, h)."""
     q = r / h
@@ -44,7 +44,7 @@ def w(r: float, h: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def dw_dr(r: float, h: float) -> float:
     """Radial derivative dW/dr (<= 0)."""
     q = r / h
@@ -56,7 +56,7 @@ def dw_dr(r: float, h: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def dw_dr_over_r(r: float, h: float) -> float:
     """(dW/dr) / r, finite at r = 0; the gradient is this times (r_i - r_j)."""
     q = r / h
@@ -68,7 +68,7 @@ def dw_dr_over_r(r: float, h: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def d2w_dr2(r: float, h: float) -> float:
     """Second radial derivative d2W/dr2."""
     q = r / h
@@ -79,7 +79,7 @@ def d2w_dr2(r: float, h: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def grad_w(dx: float, dz: float, h: float) -> tuple[float, float]:
     """Gradient of W with respect to r_i for dx, dz = components of r_i - r_j."""
     r = math.sqrt(dx * dx + dz * dz)
@@ -87,7 +87,7 @@ def grad_w(dx: float, dz: float, h: float) -> tuple[float, float]:
     return f * dx, f * dz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def d3w_dr3(r: float, h: float) -> float:
     """Third radial derivative d3W/dr3 (piecewise constant: 4.5 aD/h^3, then -1.5 aD/h^3)."""
     q = r / h
@@ -98,7 +98,7 @@ def d3w_dr3(r: float, h: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def third_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, float, float, float]:
     """(W_xxx, W_zzz, W_xxz, W_xzz) at distance r > 0 along the unit vector (ex, ez).
 
@@ -121,7 +121,7 @@ def third_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, float
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def hessian_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, float, float, float]:
     """(W'/r, W_xx, W_zz, W_xz) at distance r along the unit vector (ex, ez).
 
@@ -141,7 +141,7 @@ def hessian_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, flo
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def hessian_w(dx: float, dz: float, h: float) -> tuple[float, float, float]:
     """Hessian (W_xx, W_zz, W_xz) of W(|d|) at d = (dx, dz).
 

@@ -19,7 +19,7 @@ LIMITER_VANLEER = 1
 LIMITER_CODES = {"minmod": LIMITER_MINMOD, "vanleer": LIMITER_VANLEER}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def limit(a: float, b: float, kind: int) -> float:
     """phi(a, b): minmod or van Leer of two slope estimates."""
     if a * b <= 0.0:
@@ -29,7 +29,7 @@ def limit(a: float, b: float, kind: int) -> float:
     return 2.0 * a * b / (a + b)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def sph_gradients(pts, Q, rows, h, grad):
     """grad[i, q, :] = sum_j V_j (Q_j,q - Q_i,q) grad_i W_ij over the kernel support.
 

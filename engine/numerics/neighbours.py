@@ -54,7 +54,7 @@ class Neighbours:
         return int(self.idx.shape[0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def pair_vector(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: float):
     """r_j - r_i with the minimum image in each direction whose period L is > 0."""
     dx = xj - xi
@@ -66,7 +66,7 @@ def pair_vector(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: float
     return dx, dz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def max_displacement(x, z, xref, zref, Lx, Lz):
     """max_k |r_k - r_k^ref| with the minimum image in periodic directions."""
     m = 0.0
@@ -76,7 +76,7 @@ def max_displacement(x, z, xref, zref, Lx, Lz):
     return math.sqrt(m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bin(x, z, x0, z0, cs_x, cs_z, ncx, ncz, periodic_x, periodic_z):
     n = x.shape[0]
     cell = np.empty(n, np.int64)
@@ -106,7 +106,7 @@ def _bin(x, z, x0, z0, cs_x, cs_z, ncx, ncz, periodic_x, periodic_z):
     return cell, counts, order
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _cell_range(c, nc, periodic):
     """First and last neighbouring cell index (inclusive) along one direction."""
     if nc < 3:
@@ -118,7 +118,7 @@ def _cell_range(c, nc, periodic):
     return max(c - 1, 0), min(c + 1, nc - 1)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def _search(
     x,
     z,

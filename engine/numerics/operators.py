@@ -18,7 +18,7 @@ from .kernel import dw_dr_over_r
 from .neighbours import pair_vector
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def grad_partition_vec(pts, rows, h, gx_out, gz_out):
     """grad C_i = sum_j V_j grad_i W_ij over the inner slots of each row, into gx_out, gz_out.
 

@@ -33,7 +33,7 @@ from numba import njit, prange
 Pairs = namedtuple("Pairs", "ioff pid owner npairs")
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def sort_inner(start, idx, ninner):
     """Sort each row's inner slots by neighbour index, in place."""
     for i in prange(start.shape[0] - 1):
@@ -41,7 +41,7 @@ def sort_inner(start, idx, ninner):
         idx[s0 : s0 + ninner[i]].sort()
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _find(idx, lo, hi, target):
     """Slot of ``target`` in the sorted idx[lo:hi], or -1."""
     while lo < hi:
@@ -56,7 +56,7 @@ def _find(idx, lo, hi, target):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _build(start, idx, ninner):
     nrow = start.shape[0] - 1
     ioff = np.zeros(nrow + 1, np.int64)

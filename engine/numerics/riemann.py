@@ -28,7 +28,7 @@ SPEED_MAX = 1
 SPEED_CODES = {"c0": SPEED_C0, "max": SPEED_MAX}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rusanov_dot(
     rho_L, mx_L, mz_L, rho_R, mx_R, mz_R, v0x, v0z, gx, gz, nx, nz, c0, rho0, speed, phi
 ):
@@ -58,7 +58,7 @@ def rusanov_dot(
     return f_rho, f_mx, f_mz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rusanov_tensor(rho_L, mx_L, mz_L, rho_R, mx_R, mz_R, v0x, v0z, nx, nz, c0, rho0, speed, phi):
     """The Rusanov flux (10) itself, a 3 x 2 tensor: rows mass, x and z momentum; columns x, z.
 
@@ -93,7 +93,7 @@ def rusanov_tensor(rho_L, mx_L, mz_L, rho_R, mx_R, mz_R, v0x, v0z, nx, nz, c0, r
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def physical_tensor(rho, mx, mz, v0x, v0z, c0, rho0):
     """F(Q, v0) of eq. (9) as in :func:`rusanov_tensor` (no dissipation: one state)."""
     wx = mx / rho - v0x
@@ -102,7 +102,7 @@ def physical_tensor(rho, mx, mz, v0x, v0z, c0, rho0):
     return rho * wx, rho * wz, mx * wx + p, mx * wz, mz * wx, mz * wz + p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rusanov_dot_py(
     rho_L, mx_L, mz_L, rho_R, mx_R, mz_R, v0x, v0z, gx, gz, nx, nz, c0, rho0, speed, phi=1.0
 ):
@@ -112,7 +112,7 @@ def rusanov_dot_py(
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rusanov_tensor_py(rho_L, mx_L, mz_L, rho_R, mx_R, mz_R, v0x, v0z, nx, nz, c0, rho0, speed, phi):
     """Callable-from-Python wrapper of :func:`rusanov_tensor` (for tests)."""
     return rusanov_tensor(

@@ -69,7 +69,7 @@ REUSE_READ = 2
 SNAP = 1e-9
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def sector(dx: float, dz: float) -> int:
     """Lateral stencil index 0..7 (the paper's s - 1) of the pair vector (dx, dz).
 
@@ -99,7 +99,7 @@ def sector(dx: float, dz: float) -> int:
     return 6 if ax < az else 7
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sectors_py(dx: np.ndarray, dz: np.ndarray) -> np.ndarray:
     """Vectorised :func:`sector` for tests."""
     out = np.empty(dx.shape[0], np.int64)
@@ -120,7 +120,7 @@ STENCILS_ADAPTIVE = 2
 STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": STENCILS_ADAPTIVE}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _member_terms(Vj, xi, ze, q, ex, ez, PB, RB, t, c, dq0, dq1, dq2):
     """Member c of stencil t: PB[t, c] = V_j psi(xi, ze), RB[t, 8c:8c+8] = [B(xi, ze), dQ].
 
@@ -145,7 +145,7 @@ def _member_terms(Vj, xi, ze, q, ex, ez, PB, RB, t, c, dq0, dq1, dq2):
     RB[t, o + 7] = dq2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _sum_stencil(PB, RB, ACC, t, n, A, b):
     """[A[t] | b[t]] = sum over the n members of stencil t of PB[t, c] (x) RB[t, 8c:8c+8]."""
     acc = ACC[t]
@@ -166,7 +166,7 @@ def _sum_stencil(PB, RB, ACC, t, n, A, b):
             b[t, k, q] = acc[8 * k + 5 + q]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
     """WENO coefficients of particle i, from row k of ``rows``, into C_out[i].
 
@@ -266,7 +266,7 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow, hs):
     """Stencil t's coefficients into sol (scaled basis of h_s); returns the reciprocal condition."""
     A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC = scratch
@@ -303,7 +303,7 @@ def _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow
     return solve_svd(M, rhs, nr, ncomp, sol)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _to_common_basis(sol, Cs, t, osol, nc, ncomp, ratio):
     """Cs[t] = stencil t's coefficients in the basis x / h: a degree-k one times (h / h_s)^k."""
     for q in range(ncomp):
@@ -312,7 +312,7 @@ def _to_common_basis(sol, Cs, t, osol, nc, ncomp, ratio):
             Cs[t, q, m] = sol[osol + m, q] * fac
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _combine(Cs, ok, sig, wts, par, nc, ncomp, C_out, i):
     """Smoothness indicators (15), normalised weights (14, 16) and the combination (13)."""
     h = par.h
@@ -352,7 +352,7 @@ def _combine(Cs, ok, sig, wts, par, nc, ncomp, C_out, i):
             C_out[i, q, m] = acc / tot
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _scratch(maxrow, nsys, ncomp, nc):
     """One chunk's work arrays (allocated once per call and chunk, not per particle)."""
     A = np.empty((NSTENCIL, nsys, nsys))
@@ -375,7 +375,7 @@ def _scratch(maxrow, nsys, ncomp, nc):
     return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
     """WENO polynomial coefficients of the particles ``targets`` (nine stencils each).
 
@@ -419,7 +419,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     return nfail.sum()
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     """The central stencil of particle i alone (its inner slots): C_out[i] and the sensor.
 
@@ -544,7 +544,7 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     return 0, worst
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
     """The central stencil's fit of every row particle (``stencils`` central or adaptive).
 

@@ -86,7 +86,7 @@ Recon = namedtuple("Recon", "C grad")
 RSPHRates = namedtuple("RSPHRates", "dV dm dPx dPz")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair_states(i, j, face, dx, dz, Q, C, grad, Qf, h, recon_code, limiter):
     """Q_L (particle i's reconstruction) and Q_R (particle j's, or the face's) at the midpoint."""
     if recon_code == RECON_CONSTANT:
@@ -117,7 +117,7 @@ def _pair_states(i, j, face, dx, dz, Q, C, grad, Qf, h, recon_code, limiter):
     return rl, mxl, mzl, rr, mxr, mzr
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair_gradient(i, j, nrow, dx, dz, r, h, divergence, L):
     """The pair's operator gradient G_ij: grad_i W_ij, or 1/2 (L_i + L_j) grad_i W_ij."""
     f1 = dw_dr_over_r(r, h)
@@ -137,7 +137,7 @@ def _pair_gradient(i, j, nrow, dx, dz, r, h, divergence, L):
     return a * gx + b * gz, c * gx + d * gz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair_flux(
     i,
     j,
@@ -178,7 +178,7 @@ def _pair_flux(
     return fr, fx, fz, (v0x[j] - v0x[i]) * gx + (v0z[j] - v0z[i]) * gz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def rsph_rates(pts, state, rows, recon, faces, par, out):
     """ALE Riemann-SPH rates, eqs. (5) and (6), with the Rusanov flux (10): the full-list form.
 
@@ -288,7 +288,7 @@ def rsph_rates(pts, state, rows, recon, faces, par, out):
         dPz[i] = -2.0 * V[i] * az
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def renormalisation(pts, rows, h, L):
     """L_i = M_i^-1, M_i = sum_j V_j grad_i W_ij (x) (r_j - r_i) over the kernel support.
 
@@ -334,7 +334,7 @@ def renormalisation(pts, rows, h, L):
             L[i, 1, 1] = m00 / det
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     """First pass of the half-pair rates: each pair's terms once, by the row that owns it.
 
@@ -443,7 +443,7 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
                 F[p, 3] = fv
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def rsph_gather(pts, rows, pairs, F, out):
     """Second pass (conservative forms): each particle sums its pairs' terms in slot order.
 
@@ -485,7 +485,7 @@ def rsph_gather(pts, rows, pairs, F, out):
         dPz[i] = -2.0 * V[i] * az
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def particle_fluxes(state, par, Y):
     """Y[i] = (F(Q_i, v0_i) row-major as :func:`engine.numerics.riemann.rusanov_tensor`, v0_i)."""
     Q = state.Q
@@ -501,7 +501,7 @@ def particle_fluxes(state, par, Y):
         Y[i, 7] = v0z[i]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def rsph_fit_divergence(pts, state, rows, pairs, F, Y, par, nc, out):
     """Second pass of the corrected forms: the divergence of a corrected-SPH fit of the fluxes.
 
@@ -592,7 +592,7 @@ def rsph_fit_divergence(pts, state, rows, pairs, F, Y, par, nc, out):
             dPz[i] = -2.0 * V[i] * std[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def face_offsets(rows):
     """Start of each row's faces: one per inner slot whose neighbour is a boundary particle."""
     nrow = rows.start.shape[0] - 1
@@ -606,7 +606,7 @@ def face_offsets(rows):
     return start
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def face_midpoints(pts, rows, fstart, xm, zm):
     """Pair midpoints r_i + (r_j - r_i) / 2 of the faces, numbered as by :func:`face_offsets`."""
     x = pts.x
@@ -628,7 +628,7 @@ def face_midpoints(pts, rows, fstart, xm, zm):
                 k += 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rsph_limits(m, Px, Pz, dm, dPx, dPz, f):
     """max |a| with a = (dP/dt - v dm/dt) / m, and max |v|, over the fluid."""
     a2 = 0.0
@@ -643,7 +643,7 @@ def rsph_limits(m, Px, Pz, dm, dPx, dPz, f):
     return math.sqrt(a2), math.sqrt(v2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rsph_bad(m, V, Px, Pz, x, z, f, vlim):
     """True for a non-finite state, rho <= 0, V <= 0 or |v| > vlim anywhere in the fluid."""
     for k in range(f):

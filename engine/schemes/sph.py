@@ -34,7 +34,7 @@ SPHState = namedtuple("SPHState", "rho vx vz m")
 SPHRates = namedtuple("SPHRates", "drho dvx dvz visc")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair_terms(a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp, eta2, Ra):
     """(v_ab . g_a, P_ab g_a, v_ab . r_ab / (r^2 + eta^2)) of one pair, g_a = grad_a W_ab.
 
@@ -62,7 +62,7 @@ def _pair_terms(a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp,
     return vabx * gx + vabz * gz, prs * gx, prs * gz, dot_rr2
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def sph_rates(pts, state, rows, par, out):
     """Standard SPH rates (module docstring) of the row particles: the full-list form.
 
@@ -128,7 +128,7 @@ def sph_rates(pts, state, rows, par, out):
         visc[a] = vm
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def sph_pair_terms(pts, state, rows, par, pairs, F):
     """First pass of the half-pair rates: F[p] = (v_ab . g_a, P_ab g_a, visc) for owner a."""
     x = pts.x
@@ -181,7 +181,7 @@ def sph_pair_terms(pts, state, rows, par, pairs, F):
             F[p, 3] = vm
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def sph_gather(state, rows, pairs, F, out):
     """Second pass: with g_b = -g_a and v_ba = -v_ab, particle b gets m_a / rho_a (v_ab . g_a)
     in its density rate and +m_a P_ab g_a in its acceleration (a gets -m_b P_ab g_a)."""
@@ -219,7 +219,7 @@ def sph_gather(state, rows, pairs, F, out):
         visc[a] = vm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sph_limits(vx, vz, dvx, dvz, visc, f):
     """max |dv/dt|, max |v| and max(0, max visc) over the fluid."""
     a2 = 0.0
@@ -232,7 +232,7 @@ def sph_limits(vx, vz, dvx, dvz, visc, f):
     return math.sqrt(a2), math.sqrt(v2), vm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sph_bad(rho, vx, vz, x, z, f, vlim):
     """True for a non-finite state, rho <= 0 or |v| > vlim anywhere in the fluid."""
     for k in range(f):
@@ -249,7 +249,7 @@ def sph_bad(rho, vx, vz, x, z, f, vlim):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sph_density(rho, rho_n, drho, dt, f):
     """rho^{n+1} = rho^n (2 - e) / (2 + e), e = -dt drho^{n+1/2} / rho^{n+1/2} (in place)."""
     for k in range(f):
