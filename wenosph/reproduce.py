@@ -815,6 +815,43 @@ def operators(rn: Runner, item: Item) -> str:
     return "![operators](operators.png)\n\n" + _md_table(rows, keys)
 
 
+def long_runs(rn: Runner, item: Item) -> str:
+    """Figs. 4 and 6's long run with the consistent operators, beside the paper's scheme."""
+    rows = []
+    for name in ["fig4_fig6_weno_r92.toml", *item.files]:
+        case = rn.load(name, item.quick)
+        r = rn.run(case)
+        label = "paper's WENO (Lagrangian)" if name.startswith("fig4") else run_label(case)
+        if not name.startswith("fig4"):
+            label = f"{case.transport}, renormalised, sensor"
+            snap = r.snapshots[-1]
+            stem = Path(name).stem
+            _save_fig(
+                particle_map(case, snap, _plot_spec(case, "grad_c")), rn.out / f"{stem}_gradc.png"
+            )
+            _save_fig(
+                particle_map(case, snap, _plot_spec(case, "volume_variation")),
+                rn.out / f"{stem}_dvol.png",
+            )
+        for s in r.snapshots:
+            rows.append(
+                {
+                    "run": label,
+                    "t_hat": s.t_hat,
+                    "step": s.step,
+                    **{
+                        k: s.observables[k]
+                        for k in ("p_l2_rms", "gradc_mean", "gradc_max", "dvol_maxabs")
+                    },
+                }
+            )
+    _csv(rn.out / "long_runs.csv", rows)
+    figs = " ".join(
+        f"![{Path(f).stem}]({Path(f).stem}_{k}.png)" for f in item.files for k in ("gradc", "dvol")
+    )
+    return figs + "\n\n" + _md_table(rows, list(rows[0]))
+
+
 def items() -> list[Item]:
     q20 = {"resolution": 20}
     return [
@@ -923,6 +960,14 @@ def items() -> list[Item]:
             ["consistency_vortex.toml"],
             {"values": [16, 24, 32]},
             consistency,
+        ),
+        Item(
+            "long_runs",
+            "Beyond the paper: Figs. 4 and 6's long run with the consistent operators",
+            ["extra_long_lagrangian.toml", "extra_long_regularised.toml"],
+            {"resolution": 24},
+            long_runs,
+            extra=lambda quick: 1,  # the paper's run (cached by the fig4_fig6 item)
         ),
         Item(
             "operators",
