@@ -250,3 +250,27 @@ def test_sensor_dissipation_stays_stable_over_a_long_run():
         riemann_dissipation="sensor",
     )
     assert s["p_l2_rms"] < 0.5 and s["dvol_maxabs"] < 0.1, s
+
+
+@pytest.mark.slow
+def test_best_eulerian_order_between_80_and_160():
+    # issue 9's target: order >= 2.7 between R/dx 80 and 160 (the paper's scheme: 2.36).
+    # Measured with the sensor-scaled dissipation: 2.130e-3 and 1.909e-4, order 3.48; the band
+    # [2.7, 4.5] asks for the high order without pinning the pre-asymptotic number
+    spec = {"transport": "eulerian", "weno_stencils": "adaptive", "riemann_dissipation": "sensor"}
+    e80, e160 = (_vortex(resolution=n, **spec)["p_l2_rms"] for n in (80, 160))
+    p = math.log(e80 / e160) / math.log(2.0)
+    assert 2.7 <= p <= 4.5, (e80, e160, p)
+
+
+@pytest.mark.slow
+def test_lagrangian_order_restored_by_the_renormalised_operator():
+    # issue 9's target for quasi-Lagrangian WENO: order >= 2 between R/dx 80 and 160 with an
+    # error <= 0.004 at 160 (the paper's Lagrangian WENO: 0.12 and 0.0136). Measured with the
+    # renormalised divergence (Rusanov dissipation in full): 6.07e-3 and 1.15e-3, order 2.40
+    e80, e160 = (
+        _vortex(resolution=n, transport="lagrangian", divergence="renormalised")["p_l2_rms"]
+        for n in (80, 160)
+    )
+    p = math.log(e80 / e160) / math.log(2.0)
+    assert p >= 2.0 and e160 <= 0.004, (e80, e160, p)
