@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -33,6 +34,48 @@ __all__ = [
     "load_case",
     "process_names",
 ]
+
+
+#: bounds of a study's free-form mappings (base, overrides): case keys with JSON scalars or flat
+#: lists of them, as a case file writes them; nothing nested (a case has no nested key)
+MAX_KEYS = 64
+MAX_KEY_LENGTH = 64
+MAX_STRING = 200
+MAX_LIST = 100
+
+
+def _scalar_error(v: Any) -> str | None:
+    if isinstance(v, bool) or v is None:
+        return None
+    if isinstance(v, int):
+        return None if -(2**63) <= v < 2**63 else "an integer beyond 64 bits"
+    if isinstance(v, float):
+        return None if math.isfinite(v) else "not a finite number"
+    if isinstance(v, str):
+        return None if len(v) <= MAX_STRING else f"a string longer than {MAX_STRING} characters"
+    return f"not a number, string or boolean ({type(v).__name__})"
+
+
+def case_mapping_errors(data: Mapping[str, Any], where: str) -> list[tuple[str, str]]:
+    """A study's ``base`` or ``overrides`` as (key, message) errors: at most MAX_KEYS keys
+    (short strings), each value a JSON scalar or a flat list of at most MAX_LIST scalars."""
+    if len(data) > MAX_KEYS:
+        return [(where, f"at most {MAX_KEYS} keys")]
+    for key, v in data.items():
+        if not isinstance(key, str) or not 0 < len(key) <= MAX_KEY_LENGTH:
+            return [(where, f"keys must be strings of 1 to {MAX_KEY_LENGTH} characters")]
+        if isinstance(v, list | tuple):
+            if len(v) > MAX_LIST:
+                return [(f"{where}.{key}", f"at most {MAX_LIST} values")]
+            errs = [e for e in map(_scalar_error, v) if e]
+            if any(isinstance(x, list | tuple | Mapping) for x in v):
+                errs.insert(0, "a nested list or mapping")
+        else:
+            errs = [e for e in [_scalar_error(v)] if e]
+        if errs:
+            msg = f"{errs[0]}; a value must be a number, a string, a boolean or a flat list of them"
+            return [(f"{where}.{key}", msg)]
+    return []
 
 
 class Series(BaseModel):
@@ -63,7 +106,12 @@ class StudyCase(Spec):
 
     @model_validator(mode="after")
     def _check(self) -> StudyCase:
-        errs: list[tuple[str, str]] = []
+        # free-form mappings first: nothing below (nor serialization) meets a nested value
+        errs = case_mapping_errors(self.base, "base")
+        for k, s in enumerate(self.series):
+            errs += case_mapping_errors(s.overrides, f"series[{k}].overrides")
+        if errs:
+            raise CaseError(errs)
         problem = self.base.get("problem")
         known = registry.names()
         if problem not in known:
@@ -77,6 +125,25 @@ class StudyCase(Spec):
         labels = [s.label for s in self.series]
         if len(set(labels)) != len(labels):
             errs.append(("series", "labels must be unique"))
+        if not errs:
+            # each run's name names its HDF5 file: two runs of one name would write one file
+            # over the other (labels that differ only in characters _safe_name replaces, or
+            # names cut at 80 characters)
+            seen: dict[str, str] = {}
+            nv = len(self.values)
+            for k, run in enumerate(self.runs_unchecked()):
+                which = f"{self.labels()[k // nv]!r} at {self.values[k % nv]}"
+                if run["name"] in seen:
+                    errs.append(
+                        (
+                            "series" if self.series else "name",
+                            f"runs {seen[run['name']]} and {which} get the same name "
+                            f"{run['name']!r} (it names their files); use shorter or more "
+                            "distinct labels and name",
+                        )
+                    )
+                    break
+                seen[run["name"]] = which
         if errs:
             raise CaseError(errs)
         for k, run in enumerate(self.runs_unchecked()):
@@ -110,7 +177,8 @@ class StudyCase(Spec):
                 spec = dict(self.base)
                 spec.update(s.overrides)
                 spec[self.parameter] = v
-                spec["name"] = _safe_name(f"{self.name}-{s.label}-{v}")
+                # the swept value last and never cut: names stay distinct across values
+                spec["name"] = _safe_name(f"{_safe_name(f'{self.name}-{s.label}')[:70]}-{v}")
                 out.append(spec)
         return out
 
@@ -131,11 +199,12 @@ class StudyCase(Spec):
 
 
 def _safe_name(s: str) -> str:
-    """A file-name-safe label: runs of other characters become one '-'."""
-    out = "".join(ch if ch.isalnum() or ch in "._-" else "-" for ch in s)
+    """A file-name-safe label: runs of other characters become one '-'; it starts with a letter
+    or a digit (never hidden, never '.' or '..')."""
+    out = "".join(ch if ch.isascii() and (ch.isalnum() or ch in "._-") else "-" for ch in s)
     while "--" in out:
         out = out.replace("--", "-")
-    return out.strip("-")[:80] or "unnamed"
+    return out.lstrip("-._").rstrip("-")[:80].rstrip("-") or "unnamed"
 
 
 def process_names() -> list[str]:

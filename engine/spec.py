@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .numerics.neighbours import _CELL_MARGIN as PERIOD_MARGIN
 from .schemes.options import SchemeOptions
 
 
@@ -35,8 +36,9 @@ class Spec(BaseModel):
         "unnamed",
         min_length=1,
         max_length=80,
-        pattern=r"^[A-Za-z0-9._-]+$",
-        description="label of the run (letters, digits, '.', '_', '-')",
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$",
+        description="label of the run: letters, digits, '.', '_', '-', starting with a letter or "
+        "a digit (it names files and folders: never hidden, never '.' or '..')",
     )
 
 
@@ -76,7 +78,7 @@ class FlowCase(ProblemCase, SchemeOptions):
 
     @model_validator(mode="after")
     def _check_outputs(self) -> FlowCase:
-        errs = list(self.case_errors())
+        errs = self.option_errors() + list(self.case_errors()) + self.periodic_errors()
         if errs:
             raise CaseError(errs)  # the output limit may depend on the keys found wrong
         hi = self.output_limit()
@@ -97,11 +99,61 @@ class FlowCase(ProblemCase, SchemeOptions):
         """A problem's checks across keys, as (key, message) pairs (none by default)."""
         return []
 
+    @property
+    def h(self) -> float:
+        """The smoothing length the problem's ``build`` gives (2 dx unless a problem says so)."""
+        return 2.0 * self.dx
+
+    def periodic_lengths(self) -> tuple[float, float]:
+        """The periods (Lx, Lz) of the problem's box, 0 in an open direction: the box of the
+        problem's ``describe(case)`` (what the writers record), if the problem is registered."""
+        from .problems import problems
+
+        problem = problems().get(self.problem)  # type: ignore[attr-defined]
+        return problem.describe(self).box.lengths if problem is not None else (0.0, 0.0)
+
+    def periodic_errors(self) -> list[tuple[str, str]]:
+        """The neighbour search radius must not exceed half a period (engine.numerics.neighbours
+        refuses it): a case too coarse for its periodic box is rejected here, not at run time."""
+        radius = self.search_radius(self.h)
+        key = "resolution" if "resolution" in type(self).model_fields else "(case)"
+        for axis, L in zip("xz", self.periodic_lengths(), strict=True):
+            if L > 0.0 and radius * PERIOD_MARGIN > 0.5 * L:
+                return [
+                    (
+                        key,
+                        f"too coarse for the periodic box: the neighbour search radius "
+                        f"{radius / self.dx:g} dx = {radius:g} exceeds half the period in {axis} "
+                        f"({0.5 * L:g}); refine the resolution",
+                    )
+                ]
+        return []
+
+
+#: the largest step count an estimate reports (more is "at least this many")
+MAX_STEPS_ESTIMATE = 10**15
+
+
+def step_estimate(t_end: float, dt: float) -> int:
+    """ceil(t_end / dt) for a budget, finite whatever the inputs: capped at MAX_STEPS_ESTIMATE
+    (a zero, subnormal or non-finite dt counts as the cap, never as an error)."""
+    try:
+        steps = t_end / dt
+    except ZeroDivisionError:
+        return MAX_STEPS_ESTIMATE if t_end > 0 else 0
+    if not math.isfinite(steps) or steps >= MAX_STEPS_ESTIMATE:
+        return MAX_STEPS_ESTIMATE
+    return max(0, math.ceil(steps))
+
+
+def _property(model: type[BaseModel], key: str) -> dict[str, Any]:
+    return model.model_json_schema().get("properties", {}).get(key) or {}
+
 
 def allowed(model: type[BaseModel], key: str) -> str:
     """A short description of a field's allowed values, from its JSON schema."""
-    prop = model.model_json_schema().get("properties", {}).get(key)
-    if prop is None:
+    prop = _property(model, key)
+    if not prop:
         return ""
     if "enum" in prop:
         return "one of " + ", ".join(repr(v) for v in prop["enum"])
@@ -144,5 +196,8 @@ def validate(model: type[BaseModel], data: Mapping[str, Any]) -> Any:
             allowed_s = allowed(model, loc[0]) if loc else ""
             if allowed_s and err["type"] not in ("extra_forbidden",):
                 msg = f"{msg} (allowed: {allowed_s})"
+            reason = _property(model, loc[0]).get("minimumReason") if loc else None
+            if reason and err["type"] in ("greater_than_equal", "greater_than"):
+                msg = f"{msg}: {reason}"
             errs.append((key, msg))
         raise CaseError(errs) from None

@@ -14,8 +14,8 @@ def err(spec) -> CaseError:
 @pytest.mark.parametrize(
     "spec, key, words",
     [
-        ({"problem": "reconstruction", "n": 0}, "n", ["greater than or equal to 8"]),
-        ({"problem": "reconstruction", "n": -5}, "n", ["[8, 2000]"]),
+        ({"problem": "reconstruction", "n": 0}, "n", ["greater than or equal to 9"]),
+        ({"problem": "reconstruction", "n": -5}, "n", ["[9, 2000]"]),
         ({"problem": "reconstruction", "n": 20, "fit": "lsq"}, "fit", ["'csph'", "'mls'"]),
         (
             {"problem": "reconstruction", "n": 20, "perturbation": 0.5},
@@ -44,7 +44,9 @@ def test_reconstruction_bad_specs(spec, key, words):
     [
         ({"scheme": "fvm"}, "scheme", "'rsph'"),
         ({"resolution": -20}, "resolution", "[4, 1000]"),
-        ({"cfl": 0.0}, "cfl", "(0.0, 1.0]"),
+        ({"cfl": 0.0}, "cfl", "[0.0001, 1.0]"),
+        ({"cfl": 5e-324}, "cfl", "[0.0001, 1.0]"),
+        ({"c0": 5e-324}, "c0", "[0.001, 1000.0]"),
         ({"cfl": 1.5}, "cfl", "less than or equal to 1"),
         ({"outputs": [-0.1]}, "outputs[0]", "[0, 100]"),
         ({"outputs": [0.37, 0.2]}, "outputs[1]", "increasing"),

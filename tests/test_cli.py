@@ -26,7 +26,7 @@ def test_run_rejects_a_bad_case_naming_the_key(tmp_path, capsys):
     case.write_text('problem = "vortex"\nresolution = 20\ncfl = 2.0\n')
     assert main(["run", str(case), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert "cfl" in err and "(0.0, 1.0]" in err
+    assert "cfl" in err and "[0.0001, 1.0]" in err
     assert main(["run", str(tmp_path / "missing.toml")]) == 2
 
 

@@ -140,7 +140,7 @@ def test_size_budget_is_422_with_the_limit(tmp_path: Path) -> None:
             "setting": "WENOSPH_MAX_PARTICLES",
         }
         assert "1000" in body["detail"]
-        study = {"base": {"problem": "reconstruction"}, "values": [8, 10, 12, 14]}
+        study = {"base": {"problem": "reconstruction"}, "values": [10, 12, 14, 16]}
         body = problem(c.post("/processes/study/execution", json={"inputs": study}), 422)
         assert body["limit"]["name"] == "runs" and body["limit"]["limit"] == 3
 

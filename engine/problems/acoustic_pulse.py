@@ -46,7 +46,7 @@ from ..boundary import Periodic
 from ..numerics.norms import linf, rms
 from ..particles import Box, Fluid
 from ..setup import Setup
-from ..spec import FlowCase
+from ..spec import FlowCase, step_estimate
 from . import acoustic_exact
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
@@ -73,13 +73,14 @@ class AcousticPulseCase(FlowCase):
         max_length=50,
         description="output times t_hat = c0 t / s, strictly increasing",
     )
-    half_width: float = Field(1.0, gt=0.0, le=1e3, description="L: the box is [-L, L]^2, m")
-    width: float = Field(0.1, gt=0.0, le=1e3, description="s of exp(-r^2 / s^2), m")
+    # lower bounds keep every derived scale (eps, time scale, step, size estimate) finite
+    half_width: float = Field(1.0, ge=1e-3, le=1e3, description="L: the box is [-L, L]^2, m")
+    width: float = Field(0.1, ge=1e-4, le=1e3, description="s of exp(-r^2 / s^2), m")
     amplitude: float = Field(
-        1e-6, gt=0.0, le=0.1, description="eps / (rho0 c0^2): relative size of the pulse"
+        1e-6, ge=1e-12, le=0.1, description="eps / (rho0 c0^2): relative size of the pulse"
     )
-    c0: float = Field(1.0, gt=0.0, le=1e3, description="speed of sound, m/s")
-    rho0: float = Field(1.0, gt=0.0, le=1e4, description="reference density, kg/m^2")
+    c0: float = Field(1.0, ge=1e-3, le=1e3, description="speed of sound, m/s")
+    rho0: float = Field(1.0, ge=1e-3, le=1e4, description="reference density, kg/m^2")
 
     def case_errors(self) -> list[tuple[str, str]]:
         if self.width * (MARGIN + 1.0) > self.half_width:
@@ -269,7 +270,7 @@ class AcousticPulse(FlowProblem):
         h = 2.0 * case.dx
         t_end = case.outputs[-1] * self.time_scale(case)
         dt = case.cfl * h / case.c0  # the CFL step: c0 dominates (|v| ~ amplitude c0)
-        return {"particles": n * n, "fluid": n * n, "steps": int(math.ceil(t_end / dt))}
+        return {"particles": n * n, "fluid": n * n, "steps": step_estimate(t_end, dt)}
 
 
 PROBLEM = AcousticPulse()

@@ -36,6 +36,9 @@ ORIGIN = -1.0
 H_DX = 2.0  # h = 2 dx
 RADIUS_DX = 4.0  # neighbourhood radius, = the kernel support 2h
 DEGREE = 2
+#: the smallest n whose neighbourhood (radius 4 dx = 8 / n) fits in half the period L / 2 = 1,
+#: with the neighbour search's margin (engine.numerics.neighbours): n = 8 gives exactly 1
+MIN_N = 9
 
 
 class ReconstructionCase(ProblemCase):
@@ -48,7 +51,15 @@ class ReconstructionCase(ProblemCase):
     """
 
     problem: Literal["reconstruction"]
-    n: int = Field(ge=8, le=2000, description="particles per side of the periodic square")
+    n: int = Field(
+        ge=MIN_N,
+        le=2000,
+        description="particles per side of the periodic square",
+        json_schema_extra={
+            "minimumReason": "the neighbourhood of radius 4 dx = 8 / n must fit in half the "
+            "period (1) for the neighbour search"
+        },
+    )
     fit: Literal["csph", "mls"] = Field("csph", description="corrected SPH or moving least squares")
     csph_form: Literal["reduced", "full"] = Field(
         "reduced", description="corrected SPH system: 5x5 (constant fixed) or 6x6"

@@ -44,7 +44,7 @@ from ..boundary import FixedDummies, MovingDummies
 from ..numerics.norms import integral_l2, linf, rms
 from ..particles import Box, Fluid, lattice_count
 from ..setup import Setup
-from ..spec import FlowCase
+from ..spec import FlowCase, step_estimate
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
 
@@ -56,11 +56,12 @@ class VortexCase(FlowCase):
 
     problem: Literal["vortex"]
     resolution: int = Field(ge=4, le=1000, description="R/dx, particles across the radius")
-    c0: float = Field(1.0, gt=0.0, le=1e3, description="speed of sound, m/s")
-    rho0: float = Field(1.0, gt=0.0, le=1e4, description="reference density, kg/m^2")
-    rho_max: float = Field(1.01, gt=0.0, le=1e4, description="asymptotic density rhoM, kg/m^2")
-    r0: float = Field(0.1, gt=0.0, le=1e3, description="radius of maximum velocity, m")
-    radius: float = Field(0.7, gt=0.0, le=1e4, description="domain radius R, m")
+    # lower bounds keep every derived scale (time scale, step, size estimate) finite
+    c0: float = Field(1.0, ge=1e-3, le=1e3, description="speed of sound, m/s")
+    rho0: float = Field(1.0, ge=1e-3, le=1e4, description="reference density, kg/m^2")
+    rho_max: float = Field(1.01, ge=1e-3, le=1e4, description="asymptotic density rhoM, kg/m^2")
+    r0: float = Field(0.1, ge=1e-4, le=1e3, description="radius of maximum velocity, m")
+    radius: float = Field(0.7, ge=1e-4, le=1e4, description="domain radius R, m")
     dummy_layers: int = Field(8, ge=8, le=32, description="rings of dummies, in dx (>= 4h)")
 
     def case_errors(self) -> list[tuple[str, str]]:
@@ -287,7 +288,7 @@ class Vortex(FlowProblem):
         return {
             "particles": lattice_count(n + case.dummy_layers),
             "fluid": lattice_count(n),
-            "steps": int(math.ceil(t_end / dt)),
+            "steps": step_estimate(t_end, dt),
         }
 
 

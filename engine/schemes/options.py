@@ -7,9 +7,13 @@ schemes read them from :meth:`SchemeOptions.scheme_options` - nowhere else are t
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
+
+#: largest power log10(1 / eps) of the WENO weights (see SchemeOptions.option_errors)
+MAX_WEIGHT_DECADES = 200.0
 
 RECONSTRUCTIONS = {"constant": "constant", "muscl": "MUSCL", "weno": "WENO"}
 
@@ -44,16 +48,43 @@ class SchemeOptions(BaseModel):
     )
     alpha: float = Field(0.05, ge=0.0, le=10.0, description="artificial viscosity (SPH)")
     tensile: bool = Field(True, description="Monaghan's tensile correction (SPH)")
-    cfl: float = Field(0.2, gt=0.0, le=1.0, description="CFL number")
+    cfl: float = Field(0.2, ge=1e-4, le=1.0, description="CFL number")
     riemann_speed: Literal["c0", "max"] = Field(
         "c0", description="Rusanov speed: c0, or max over L, R of |(v - v0) . n| + c0"
     )
     sigma: Literal["scaled", "unscaled"] = Field(
         "scaled", description="WENO smoothness indicator in the common scaled basis or in x"
     )
-    weno_lambda: float = Field(1e5, gt=0.0, le=1e12, description="central stencil weight")
-    weno_eps: float = Field(1e-14, gt=0.0, le=1.0, description="epsilon of eq. (14)")
-    weno_power: float = Field(4.0, gt=0.0, le=16.0, description="power of eq. (14)")
+    weno_lambda: float = Field(1e5, ge=1e-3, le=1e12, description="central stencil weight")
+    weno_eps: float = Field(1e-14, ge=1e-100, le=1.0, description="epsilon of eq. (14)")
+    weno_power: float = Field(4.0, ge=0.5, le=16.0, description="power of eq. (14)")
+
+    def option_errors(self) -> list[tuple[str, str]]:
+        """Checks across the options, as (key, message) pairs.
+
+        The WENO weights hold ((eps + sigma_0) / (eps + sigma_s))^power, which overflows to inf
+        (and the weights to NaN) once eps^-power nears 1e308: power log10(1 / eps) is kept
+        below 200, leaving a hundred decades for the smoothness indicators themselves.
+        """
+        decades = self.weno_power * math.log10((1.0 + self.weno_eps) / self.weno_eps)
+        if decades > MAX_WEIGHT_DECADES:
+            return [
+                (
+                    "weno_power",
+                    f"with weno_eps = {self.weno_eps:g} at most "
+                    f"{MAX_WEIGHT_DECADES / math.log10((1.0 + self.weno_eps) / self.weno_eps):.3g}"
+                    " (the WENO weights would overflow)",
+                )
+            ]
+        return []
+
+    def search_radius(self, h: float) -> float:
+        """The neighbour search radius of this scheme: 4h for WENO's lateral stencils, else the
+        kernel support 2h, plus the Verlet skin when particles move (engine.particles)."""
+        from ..particles import SKIN
+
+        factor = 4.0 if self.scheme == "rsph" and self.reconstruction == "weno" else 2.0
+        return factor * h + (SKIN * h if self.moving else 0.0)
 
     def scheme_options(self) -> SchemeOptions:
         """These options alone (a flow case is a SchemeOptions plus its problem's keys)."""
