@@ -77,6 +77,8 @@ from .settings import Settings, get_settings
 
 log = logging.getLogger("wenosph.api")
 
+#: largest offset of GET /jobs (SQLite's integers are 64-bit; no table is near this)
+MAX_OFFSET = 1_000_000_000
 STUDY_TITLE = "Convergence study: a case of any problem over several resolutions"
 JSON = "application/json"
 
@@ -387,7 +389,7 @@ def list_jobs(
         Query(description="filter by process (a process id of GET /processes)"),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0,
 ) -> JobList:
     """Jobs, newest first; ``numberMatched`` counts every job matching the filters."""
     known = processes(request)

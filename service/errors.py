@@ -9,6 +9,7 @@ are not ready. Types are OGC API - Processes exception URIs where the standard d
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Iterable
 from typing import Any
@@ -116,16 +117,52 @@ async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
     return p.response(request)
 
 
-async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
-    # a fault of the server, never of the client: log it, answer without internals
-    log.exception("unhandled error on %s %s", request.method, request.url.path)
-    p = Problem(500, "Internal server error", "the server failed; see its log", type=SERVER_ERROR)
-    return p.response(request)
+class ServerFaults:
+    """ASGI middleware: an exception no handler took becomes a 500 problem, and that is all.
+
+    A fault of the server, never of the client: it is logged with its traceback, answered
+    without internals, and not raised further. (Starlette's own handler for ``Exception`` sends
+    its response and then re-raises, and uvicorn then closes the connection: the client's next
+    request on that keep-alive connection was reset.) An exception after the response started
+    cannot be answered any more; it is raised, and the server closes that connection.
+    """
+
+    def __init__(self, app: Any):
+        self.app = app
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def watched(message: dict) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, receive, watched)
+        except Exception:
+            log.exception("unhandled error on %s %s", scope.get("method"), scope.get("path"))
+            if started:
+                raise
+            p = Problem(
+                500, "Internal server error", "the server failed; see its log", type=SERVER_ERROR
+            )
+            body = json.dumps(p.body(scope.get("path", ""))).encode()
+            headers = [
+                (b"content-type", PROBLEM_JSON.encode()),
+                (b"content-length", str(len(body)).encode()),
+            ]
+            await send({"type": "http.response.start", "status": 500, "headers": headers})
+            await send({"type": "http.response.body", "body": body})
 
 
 def install(app: FastAPI) -> None:
-    """Answer every error of ``app`` as problem details."""
+    """Answer every error of ``app`` as problem details (a server fault too: 500)."""
     app.add_exception_handler(Problem, _problem)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(StarletteHTTPException, _http)
-    app.add_exception_handler(Exception, _unexpected)
+    app.add_middleware(ServerFaults)

@@ -66,7 +66,7 @@ def parse_execute(process: str, body: bytes) -> Any:
     if not body.strip():
         raise invalid([("body", 'empty; send a JSON object {"inputs": {...}}')])
     try:
-        data = json.loads(body)
+        data = json.loads(body, parse_int=_parse_int)
     except UnicodeDecodeError:
         raise invalid([("body", "not UTF-8 text")], "Malformed JSON") from None
     except json.JSONDecodeError as e:
@@ -97,6 +97,19 @@ def parse_execute(process: str, body: bytes) -> Any:
         return load_case(inputs)
     except CaseError as e:
         raise invalid([(f"inputs.{k}", m) for k, m in e.errors]) from None
+
+
+#: longest integer literal converted: beyond, int() costs quadratic time and Python refuses
+#: 4300 digits; no case key is near 30 digits (budgets and bounds refuse far less)
+MAX_INT_DIGITS = 30
+
+
+def _parse_int(literal: str) -> int | float:
+    """An integer literal, bounded before conversion: a longer one is +-inf, which every key
+    then refuses by name ("Input should be a finite number")."""
+    if len(literal.lstrip("-")) > MAX_INT_DIGITS:
+        return -math.inf if literal.startswith("-") else math.inf
+    return int(literal)
 
 
 def _kind(v: Any) -> str:

@@ -118,3 +118,81 @@ def long_study(name: str = "long", values: int = 12, series: int = 2) -> dict[st
             {"label": f"s{k}", "overrides": {"fit": fits[k % 2], "seed": k}} for k in range(series)
         ],
     }
+
+
+class LiveServer:
+    """An application served by uvicorn on 127.0.0.1 in a thread of this process (a real
+    HTTP/1.1 server: keep-alive, Content-Length, connection resets are real)."""
+
+    def __init__(self, app: Any):
+        import socket
+
+        import uvicorn
+
+        with socket.socket() as sk:
+            sk.bind(("127.0.0.1", 0))
+            self.port = sk.getsockname()[1]
+        self.base = f"http://127.0.0.1:{self.port}"
+        config = uvicorn.Config(app, host="127.0.0.1", port=self.port, log_level="warning")
+        self.server = uvicorn.Server(config)
+        self.thread: Any = None
+
+    def __enter__(self) -> LiveServer:
+        import threading
+
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while not self.server.started:
+            assert time.monotonic() < deadline and self.thread.is_alive(), "server did not start"
+            time.sleep(0.02)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.server.should_exit = True
+        self.thread.join(30)
+
+
+def exchange(port: int, requests: list[bytes], timeout: float = 30.0) -> list[tuple[int, bytes]]:
+    """Send raw HTTP/1.1 requests one after the other on ONE connection; (status, body) of each.
+
+    Raises ConnectionError if the server closes the connection before the last answer: the
+    keep-alive connection did not stay usable.
+    """
+    import socket
+
+    out = []
+    with socket.create_connection(("127.0.0.1", port), timeout=timeout) as sk:
+        buf = b""
+        for req in requests:
+            sk.sendall(req)
+            while b"\r\n\r\n" not in buf:
+                chunk = sk.recv(65536)
+                if not chunk:
+                    raise ConnectionError(f"closed after {len(out)} answers")
+                buf += chunk
+            head, _, buf = buf.partition(b"\r\n\r\n")
+            lines = head.decode("latin-1").split("\r\n")
+            status = int(lines[0].split()[1])
+            length = next(
+                int(v)
+                for k, _, v in (x.partition(":") for x in lines[1:])
+                if k.strip().lower() == "content-length"
+            )
+            while len(buf) < length:
+                chunk = sk.recv(65536)
+                if not chunk:
+                    raise ConnectionError(f"closed inside answer {len(out) + 1}")
+                buf += chunk
+            out.append((status, buf[:length]))
+            buf = buf[length:]
+    return out
+
+
+def http_request(method: str, path: str, body: bytes = b"", **headers: str) -> bytes:
+    """A raw HTTP/1.1 request (keep-alive) with a JSON body."""
+    lines = [f"{method} {path} HTTP/1.1", "Host: 127.0.0.1"]
+    if body or method in ("POST", "PUT"):
+        lines += ["Content-Type: application/json", f"Content-Length: {len(body)}"]
+    lines += [f"{k.replace('_', '-')}: {v}" for k, v in headers.items()]
+    return ("\r\n".join(lines) + "\r\n\r\n").encode() + body
