@@ -3,12 +3,14 @@
 Written once for every time-dependent problem (:class:`engine.problems.base.FlowProblem`): the
 problem gives the set-up, the time scale and the diagnostics; the scheme named by the case's
 options (:mod:`engine.schemes`) and the predictor-corrector (:mod:`engine.integrator`) do the
-rest. The progress callback is called after every step and may stop the run.
+rest. The progress callback is called after every step and may stop the run; a checkpoint hook
+may save the run's state there, and a run may resume from such a state (engine.checkpoint).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,6 +22,7 @@ from .result import Result, Snapshot
 from .schemes import BlowUp, Scheme, make_scheme
 
 if TYPE_CHECKING:
+    from .checkpoint import FlowState
     from .problems.base import FlowProblem, FlowView
     from .schemes.options import SchemeOptions
     from .setup import Setup
@@ -75,21 +78,67 @@ def view(scheme: Scheme, t: float, t_hat: float, step: int) -> FlowView:
     return FlowView(t, t_hat, step, ps, rho, vx, vz, scheme.totals(), scheme.name)
 
 
-def run_flow(problem: FlowProblem, case: Any, progress: ProgressCallback | None = None) -> Result:
-    """Run one flow case to each of its output times; see :func:`engine.run`."""
+#: a checkpoint hook: called after every step with a function that captures the run's state
+#: (engine.checkpoint.FlowState); it decides whether to call it (and where to keep the state)
+CheckpointHook = Callable[[Callable[[], "FlowState"]], None]
+
+
+def run_flow(
+    problem: FlowProblem,
+    case: Any,
+    progress: ProgressCallback | None = None,
+    *,
+    checkpoint: CheckpointHook | None = None,
+    resume: FlowState | None = None,
+) -> Result:
+    """Run one flow case to each of its output times; see :func:`engine.run`.
+
+    ``checkpoint`` is called after every step (before ``progress``, so that a run asked to stop
+    can still be saved) with a function returning the run's state; ``resume`` is such a state
+    (:mod:`engine.checkpoint`), from which the run goes on exactly as it would have.
+    """
+    from .checkpoint import capture, restore
+
     wall0 = time.perf_counter()
     sim = Simulation(problem.build(case), case.scheme_options())
     scheme, integ = sim.scheme, sim.integrator
     tscale = problem.time_scale(case)
     outs = [t * tscale for t in case.outputs]
     t_end = outs[-1]
-    setup_s = time.perf_counter() - wall0
     snaps: list[Snapshot] = []
     rows: list[dict] = []
+    spent = {"setup": 0.0, "loop": 0.0, "diagnostics": 0.0}
+    first = 0
+    if resume is not None:
+        restore(sim, case, resume)
+        snaps = list(resume.snapshots)
+        rows = [dict(r) for r in resume.rows]
+        first = resume.outputs_done
+        spent.update({k: resume.timings.get(k, 0.0) for k in spent})
+    setup_s = time.perf_counter() - wall0
     diag_s = 0.0
     key = problem.resolution_key
+    loop0 = time.perf_counter()
+    done = [first]
+
+    def state() -> FlowState:
+        loop_so_far = time.perf_counter() - loop0 - diag_s
+        return capture(
+            sim,
+            case,
+            done[0],
+            snaps,
+            rows,
+            {
+                "setup": spent["setup"] + setup_s,
+                "loop": spent["loop"] + loop_so_far,
+                "diagnostics": spent["diagnostics"] + diag_s,
+            },
+        )
 
     def on_step() -> None:
+        if checkpoint is not None:
+            checkpoint(state)
         if progress is None:
             return
         th = integ.t / tscale
@@ -106,8 +155,9 @@ def run_flow(problem: FlowProblem, case: Any, progress: ProgressCallback | None 
         if stop:
             raise RunCancelled(f"stopped at step {integ.step_count}, t_hat = {th:.4f}")
 
-    loop0 = time.perf_counter()
-    for t_hat, t_out in zip(case.outputs, outs, strict=True):
+    for k, (t_hat, t_out) in enumerate(zip(case.outputs, outs, strict=True)):
+        if k < first:
+            continue
         try:
             integ.advance_to(t_out, on_step)
         except BlowUp as e:
@@ -143,15 +193,21 @@ def run_flow(problem: FlowProblem, case: Any, progress: ProgressCallback | None 
                 **obs,
             }
         )
-    loop_s = time.perf_counter() - loop0 - diag_s
+        done[0] = k + 1
+    loop_s = spent["loop"] + time.perf_counter() - loop0 - diag_s
+    diag_s += spent["diagnostics"]
     steps = max(integ.step_count, 1)
     timings = {
-        "setup": setup_s,
+        "setup": spent["setup"] + setup_s,
         "loop": loop_s,
         "diagnostics": diag_s,
         "per_step": loop_s / steps,
         **scheme.timing_dict(),
-        "total": time.perf_counter() - wall0,
+        "total": spent["setup"]
+        + spent["loop"]
+        + spent["diagnostics"]
+        + time.perf_counter()
+        - wall0,
     }
     summary = {
         "particles_fluid": scheme.nf,

@@ -17,7 +17,8 @@ from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 from . import problems as registry
-from .case import StudyCase
+from .case import StudyCase, case_hash
+from .checkpoint import Checkpoint, CheckpointMismatch, FlowState
 from .numerics.norms import orders
 from .progress import Progress, ProgressCallback, RunCancelled
 from .result import Result
@@ -26,14 +27,47 @@ from .result import Result
 Runner = Callable[[Any, ProgressCallback | None], Result]
 
 
-def run(case: Any, progress: ProgressCallback | None = None) -> Result:
-    """Run a validated case (see :func:`engine.load_case`) and return its :class:`Result`."""
+#: a checkpoint hook of engine.run: called between steps (and after each run of a study) with a
+#: function that captures a Checkpoint; it decides whether to call it and where to keep it
+Hook = Callable[[Callable[[], Checkpoint]], None]
+
+
+def run(
+    case: Any,
+    progress: ProgressCallback | None = None,
+    *,
+    checkpoint: Hook | None = None,
+    resume: Checkpoint | None = None,
+) -> Result:
+    """Run a validated case (see :func:`engine.load_case`) and return its :class:`Result`.
+
+    ``checkpoint`` and ``resume`` (:mod:`engine.checkpoint`): a hook that may save the run's
+    state between steps (a study's: between its runs too), and a saved state to go on from; the
+    result is the one of the uninterrupted run. A problem without time steps ignores both (it
+    is one pass); a study resumes only with the local executor.
+    """
+    if resume is not None and resume.case_hash != case_hash(case):
+        raise CheckpointMismatch("the checkpoint belongs to another case or engine version")
     if isinstance(case, StudyCase):
-        return run_study(case, progress)
+        return run_study(case, progress, checkpoint=checkpoint, resume=resume)
     problem = getattr(case, "problem", None)
     if not isinstance(problem, str) or problem not in registry.names():
         raise TypeError(f"not a case: {type(case).__name__}; use engine.load_case first")
-    return registry.get(problem).run(case, progress)
+    prob = registry.get(problem)
+    if isinstance(prob, registry.FlowProblem) and (checkpoint is not None or resume is not None):
+        from .driver import run_flow
+
+        h = case_hash(case)
+        flow_hook = None
+        if checkpoint is not None:
+
+            def flow_hook(capture_flow):
+                checkpoint(lambda: Checkpoint(h, [], capture_flow()))
+
+        return run_flow(
+            prob, case, progress, checkpoint=flow_hook, resume=resume.current if resume else None
+        )
+    return prob.run(case, progress)
 
 
 def weight(case: Any) -> int:
@@ -52,13 +86,27 @@ class LocalExecutor:
     def __init__(self, runner: Runner | None = None):
         self.runner = runner or run
 
-    def map(self, cases: Sequence[Any], progress: ProgressCallback | None) -> list[Result]:
+    def map(
+        self,
+        cases: Sequence[Any],
+        progress: ProgressCallback | None,
+        *,
+        checkpoint: Callable[[list[Result], Callable[[], FlowState] | None], None] | None = None,
+        resume: Checkpoint | None = None,
+    ) -> list[Result]:
+        """The results of ``cases`` in order. With ``resume``, its finished runs are taken as
+        they are and its run in progress goes on from its state; ``checkpoint(results,
+        capture)`` is called between the steps of a flow run (``capture`` its state) and after
+        each run (``capture`` None)."""
         weights = [weight(c) for c in cases]
         total = float(sum(weights))
         done = 0.0
-        results = []
+        results: list[Result] = list(resume.done) if resume is not None else []
         n = len(cases)
         for k, case in enumerate(cases):
+            if k < len(results):
+                done += weights[k]
+                continue
             base = done
 
             def sub(p: Progress, base=base, w=weights[k], k=k, case=case) -> bool | None:
@@ -75,11 +123,33 @@ class LocalExecutor:
             ):
                 raise RunCancelled(f"study stopped before run {k + 1}/{n}")
             t0 = time.perf_counter()
-            r = self.runner(case, sub)
+            current = resume.current if resume is not None and k == len(resume.done) else None
+            if checkpoint is None and current is None:
+                r = self.runner(case, sub)
+            else:
+                r = self._resumable(case, sub, checkpoint, current, results)
             r.timings.setdefault("total", time.perf_counter() - t0)
             results.append(r)
             done += weights[k]
+            if checkpoint is not None and k + 1 < n:
+                checkpoint(list(results), None)
         return results
+
+    @staticmethod
+    def _resumable(case, sub, checkpoint, current, results) -> Result:
+        """One run with the study's hook and its state, if the problem steps in time."""
+        prob = registry.get(case.problem)
+        if not isinstance(prob, registry.FlowProblem):
+            return run(case, sub)
+        from .driver import run_flow
+
+        hook = None
+        if checkpoint is not None:
+
+            def hook(capture_flow):
+                checkpoint(list(results), capture_flow)
+
+        return run_flow(prob, case, sub, checkpoint=hook, resume=current)
 
 
 def _dask_task(spec: dict[str, Any], numba_threads: int) -> Result:
@@ -161,10 +231,30 @@ def run_study(
     study: StudyCase,
     progress: ProgressCallback | None = None,
     executor: Executor | None = None,
+    *,
+    checkpoint: Hook | None = None,
+    resume: Checkpoint | None = None,
 ) -> Result:
-    """Run every case of a study through ``executor`` (default: locally, in order), aggregate."""
+    """Run every case of a study through ``executor`` (default: locally, in order), aggregate.
+
+    ``checkpoint`` and ``resume`` as for :func:`run` (the local executor only: a Dask cluster's
+    runs are independent tasks, re-run when lost).
+    """
     runs = study.expand()
-    results = (executor or LocalExecutor()).map([c for _, _, c in runs], progress)
+    cases = [c for _, _, c in runs]
+    if checkpoint is None and resume is None:
+        results = (executor or LocalExecutor()).map(cases, progress)
+    else:
+        if executor is not None and not isinstance(executor, LocalExecutor):
+            raise TypeError("a study resumes from a checkpoint with the local executor only")
+        h = case_hash(study)
+        hook = None
+        if checkpoint is not None:
+
+            def hook(done: list[Result], capture_flow: Callable[[], FlowState] | None) -> None:
+                checkpoint(lambda: Checkpoint(h, done, capture_flow() if capture_flow else None))
+
+        results = (executor or LocalExecutor()).map(cases, progress, checkpoint=hook, resume=resume)
     return aggregate(study, [(lab, v, r) for (lab, v, _), r in zip(runs, results, strict=True)])
 
 

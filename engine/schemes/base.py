@@ -13,7 +13,8 @@ boundary particles after) and offers the time integrator (:mod:`engine.integrato
 * ``bad()`` - whether the fluid state is non-finite or exploding.
 
 For diagnostics a scheme gives ``primitive()`` (rho, vx, vz of every particle) and ``totals()``
-(mass and momentum of the fluid).
+(mass and momentum of the fluid); for checkpoints ``state_arrays()`` and ``restore(arrays)``
+(its ``state_keys`` arrays with positions and volumes: engine.checkpoint).
 """
 
 from __future__ import annotations
@@ -122,8 +123,37 @@ class Scheme(ABC):
     @abstractmethod
     def totals(self) -> dict[str, float]: ...
 
+    #: the scheme's own arrays that, with positions and volumes, make its state between steps
+    #: (everything else is recomputed from them at the next stage): see :meth:`state_arrays`
+    state_keys: ClassVar[tuple[str, ...]] = ()
+
     # ---- shared -------------------------------------------------------------------------
     D: list[np.ndarray]
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Copies of the state between two steps (engine.checkpoint): positions and volumes of
+        every particle and the scheme's ``state_keys`` arrays."""
+        p = self.particles
+        out = {"x": p.x, "z": p.z, "V": p.V}
+        out.update({k: getattr(self, k) for k in self.state_keys})
+        return {k: np.array(v, dtype=np.float64, copy=True) for k, v in out.items()}
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """Put the state of :meth:`state_arrays` back (after the neighbour lists: see
+        engine.checkpoint), then recompute what derives from it."""
+        p = self.particles
+        targets = {"x": p.x, "z": p.z, "V": p.V}
+        targets.update({k: getattr(self, k) for k in self.state_keys})
+        missing = set(targets) - set(arrays)
+        if missing:
+            raise ValueError(f"the saved state lacks {', '.join(sorted(missing))}")
+        for k, target in targets.items():
+            a = np.asarray(arrays[k], dtype=np.float64)
+            if a.shape != target.shape:
+                raise ValueError(f"saved {k} has shape {a.shape}, the scheme's {target.shape}")
+            target[...] = a
+        self._synced = None  # the boundary is placed again at the next stage
+        self.refresh()
 
     def sync(self, t: float) -> None:
         """Boundary particles' positions and states at time t (before rates or diagnostics)."""

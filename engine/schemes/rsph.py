@@ -246,6 +246,7 @@ class RSPH(Scheme):
     """ALE Riemann SPH with constant, MUSCL or WENO reconstruction; see the module docstring."""
 
     name = "rsph"
+    state_keys = ("m", "Px", "Pz", "shift_x", "shift_z")
 
     def __init__(self, setup, options):
         super().__init__(setup, options)

@@ -153,6 +153,7 @@ class SPH(Scheme):
     """Standard SPH; see the module docstring."""
 
     name = "sph"
+    state_keys = ("rho", "vx", "vz", "mass")
 
     def __init__(self, setup, options):
         super().__init__(setup, options)
