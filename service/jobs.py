@@ -15,6 +15,7 @@ from typing import Any
 
 from engine import CaseError, case_hash, load_case, process_names
 from engine import problems as registry
+from engine.cost import estimate
 from wenosph.output import files
 
 from .errors import QUEUE_FULL, SIZE_LIMIT, Problem, invalid
@@ -119,7 +120,8 @@ def _kind(v: Any) -> str:
 
 
 def check_budget(case: Any, settings: Settings) -> None:
-    """422 with the limit if a case exceeds the service's size budget."""
+    """422 with the limit if a case exceeds the service's size budget: particles of a run, steps
+    and runs of a job, and its estimated cost (:mod:`engine.cost`) against WENOSPH_MAX_COST."""
     size = case.size()
     if case.problem == registry.STUDY:
         where = "inputs.values"
@@ -144,6 +146,32 @@ def check_budget(case: Any, settings: Settings) -> None:
                 errors=[(fld, f"{value} {name} exceeds the limit of {limit}")],
                 limit={"name": name, "limit": limit, "requested": value, "setting": env},
             )
+    cost = estimate(case)
+    if cost.units > settings.max_cost:
+        fld = checks[0][3]
+        hours = cost.seconds / 3600.0
+        raise Problem(
+            422,
+            "Case too costly",
+            f"{fld}: the case is estimated at {cost.units:.3g} cost units (particles x steps x "
+            f"the scheme's factor: {cost.particles} x {cost.steps} steps, about {hours:.3g} h "
+            f"of the reference machine); this service allows at most {settings.max_cost:.3g} "
+            "(WENOSPH_MAX_COST): lower the resolution, the last output time or the number of "
+            "runs, or choose a cheaper scheme",
+            type=SIZE_LIMIT,
+            errors=[(fld, f"estimated {cost.units:.3g} cost units exceed {settings.max_cost:.3g}")],
+            limit={
+                "name": "cost",
+                "limit": settings.max_cost,
+                "requested": cost.units,
+                "setting": "WENOSPH_MAX_COST",
+                "unit": "standard-SPH particle-steps (engine.cost)",
+                "estimatedSeconds": cost.seconds,
+                "particles": cost.particles,
+                "steps": cost.steps,
+                "runs": cost.runs,
+            },
+        )
 
 
 def submit(svc: Service, process: str, body: bytes) -> Job:
@@ -213,6 +241,7 @@ def dismiss(svc: Service, job_id: str) -> Job | None:
     if job is None:
         return None
     files.remove_folder(svc.job_dir(job_id))
+    files.remove_folder(svc.settings.checkpoints_dir / job_id)
     for tmp in svc.settings.tmp_dir.glob(f"{job_id}.*"):
         files.remove_folder(tmp)
     return job

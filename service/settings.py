@@ -40,10 +40,28 @@ class Settings(BaseSettings):
         1_000_000, ge=0, description="most time steps of one job (study: summed over its runs)"
     )
     max_runs: int = Field(240, ge=1, description="most runs of one study")
+    max_cost: float = Field(
+        1e10,
+        gt=0.0,
+        description="most cost units of one job: particles x steps x the scheme's factor "
+        "(engine.cost; 1e10 is about 2.5 h of the 2-core development machine)",
+    )
+    max_job_seconds: float = Field(
+        43200.0,
+        gt=0.0,
+        description="wall-clock seconds a job may run (over its attempts, from its "
+        "checkpoints); then it fails",
+    )
     lease_seconds: float = Field(
         60.0, gt=0.0, description="a running job whose worker was silent this long is re-queued"
     )
     heartbeat_seconds: float = Field(5.0, gt=0.0, description="how often a worker renews a lease")
+    checkpoint_seconds: float = Field(
+        60.0,
+        ge=0.0,
+        description="how often a running job saves its state (HDF5) to resume from after a "
+        "crash or restart; 0: never",
+    )
     max_attempts: int = Field(3, ge=1, description="claims of a job before it fails")
     progress_seconds: float = Field(0.5, gt=0.0, description="least time between progress writes")
     poll_seconds: float = Field(0.5, gt=0.0, description="idle worker's pause between claims")
@@ -79,6 +97,10 @@ class Settings(BaseSettings):
     @property
     def tmp_dir(self) -> Path:
         return self.data_dir / "tmp"
+
+    @property
+    def checkpoints_dir(self) -> Path:
+        return self.data_dir / "checkpoints"
 
     def worker_threads(self) -> int:
         """Numba threads for one worker: the setting, else the cores shared among the workers."""

@@ -10,11 +10,17 @@ the folder to ``jobs/<job>/`` and mark the job successful. Meanwhile
 * the engine's progress callback writes progress and message to the row, at most every
   WENOSPH_PROGRESS_SECONDS, and returns True (stop) once the job was dismissed or the worker is
   shutting down;
-* SIGTERM or SIGINT stops the worker after the current step: its running job goes back to the
-  queue without using up an attempt.
+* SIGTERM or SIGINT stops the worker after the current step: its running job saves a
+  checkpoint and goes back to the queue without using up an attempt;
+* every WENOSPH_CHECKPOINT_SECONDS the run's state is saved (``checkpoints/<job>/``, HDF5,
+  atomically: :mod:`wenosph.output.checkpoint`); a job claimed again resumes from it and ends
+  exactly as an uninterrupted run (:mod:`engine.checkpoint`);
+* a job that ran longer than WENOSPH_MAX_JOB_SECONDS (its earlier attempts' time counted from
+  its checkpoint) fails, with a message saying so.
 
 A worker killed outright (kill -9, lost machine) stops renewing its lease; the next sweep (by
-any worker or the API) re-queues the job, or fails it after its last attempt.
+any worker or the API) re-queues the job, or fails it after its last attempt; a supervising
+``wenosph serve`` re-queues it as soon as it sees the process gone.
 
 Numba threads: ``NUMBA_NUM_THREADS`` if set, else WENOSPH_NUMBA_THREADS, else the cores divided
 among WENOSPH_WORKERS worker processes (at least one each), so workers do not oversubscribe.
@@ -41,6 +47,31 @@ from .settings import Settings, get_settings
 from .store import Job, Store, new_worker_id
 
 log = logging.getLogger("wenosph.worker")
+
+
+class WallClockExceeded(RuntimeError):
+    """The job ran longer than WENOSPH_MAX_JOB_SECONDS (over its attempts)."""
+
+
+class JobClock:
+    """Wall seconds a job has run: those of earlier attempts (from its checkpoint) plus this
+    attempt's, against the limit."""
+
+    def __init__(self, limit: float, spent: float = 0.0):
+        self.limit = limit
+        self.spent = spent
+        self.start = time.monotonic()
+
+    def elapsed(self) -> float:
+        return self.spent + time.monotonic() - self.start
+
+    def check(self, where: str) -> None:
+        elapsed = self.elapsed()
+        if elapsed > self.limit:
+            raise WallClockExceeded(
+                f"the job ran {elapsed:.0f} s, over its wall-clock limit of {self.limit:g} s "
+                f"(WENOSPH_MAX_JOB_SECONDS); stopped at {where}"
+            )
 
 
 def set_numba_threads(settings: Settings) -> int:
@@ -100,6 +131,7 @@ class JobWorker:
         self._dask_cluster: Any = None
         settings.jobs_dir.mkdir(parents=True, exist_ok=True)
         settings.tmp_dir.mkdir(parents=True, exist_ok=True)
+        settings.checkpoints_dir.mkdir(parents=True, exist_ok=True)
 
     # ---- loop ---------------------------------------------------------------------------
 
@@ -148,6 +180,11 @@ class JobWorker:
             job_id, _, attempt = p.name.partition(".")
             if (job_id, int(attempt) if attempt.isdigit() else -1) not in running:
                 files.remove_folder(p) if p.is_dir() else p.unlink(missing_ok=True)
+        # a checkpoint is kept while its job may still run (queued again, or running)
+        for p in self.settings.checkpoints_dir.iterdir():
+            job = self.store.get(p.name)
+            if job is None or job.status not in ("accepted", "running"):
+                files.remove_folder(p) if p.is_dir() else p.unlink(missing_ok=True)
 
     # ---- one job ------------------------------------------------------------------------
 
@@ -167,36 +204,49 @@ class JobWorker:
             files.remove_folder(tmp)
             self.store.worker_seen(self.id, self.started, None)
 
+    def checkpoint_dir(self, job: Job) -> Path:
+        return self.settings.checkpoints_dir / job.id
+
     def _run(self, job: Job, lost: threading.Event, tmp: Path) -> str:
         from engine import CaseError, RunCancelled, RunFailed, load_case
 
         t0 = time.perf_counter()
         cancelled = self._cancel_check(lost)
-        progress = self._progress_writer(job, lost, cancelled)
         try:
             case = load_case(job.case_spec())
+            resume, note = self._resume_from(job, case)
+            clock = JobClock(
+                self.settings.max_job_seconds, resume.meta.get("seconds", 0.0) if resume else 0.0
+            )
+            progress = self._progress_writer(job, lost, cancelled, clock)
+            hook = self._checkpointer(job, lost, clock)
             if not self.store.renew(
                 job,
                 self.settings.lease_seconds,
                 0,
-                f"setting up on worker {self.id} (a worker's first run loads or compiles the "
+                note
+                or f"setting up on worker {self.id} (a worker's first run loads or compiles the "
                 "Numba kernels)",
             ):
                 lost.set()
                 return self._stopped(job, lost, "before it started")
-            result = self.execute(job, case, progress, cancelled)
+            result = self.execute(job, case, progress, cancelled, checkpoint=hook, resume=resume)
         except RunCancelled as e:
             return self._stopped(job, lost, str(e))
+        except WallClockExceeded as e:
+            self._failed(job, f"failed: {e}")
+            log.warning("job %s: %s", job.id, e)
+            return "failed"
         except RunFailed as e:
-            self.store.fail(job, f"run failed: {e}")
+            self._failed(job, f"run failed: {e}")
             log.warning("job %s failed: %s", job.id, e)
             return "failed"
         except CaseError as e:  # stored specs were valid when accepted; an engine update may not
-            self.store.fail(job, f"the case is no longer valid for this engine: {e}")
+            self._failed(job, f"the case is no longer valid for this engine: {e}")
             return "failed"
         except Exception as e:
             log.error("job %s: %s", job.id, traceback.format_exc())
-            self.store.fail(job, f"internal error while running: {type(e).__name__}: {e}")
+            self._failed(job, f"internal error while running: {type(e).__name__}: {e}")
             return "failed"
         seconds = time.perf_counter() - t0
         # a shutdown asked for now still writes the finished run; a dismissal does not
@@ -221,13 +271,87 @@ class JobWorker:
                     os.replace(tmp, final)
         except Exception as e:  # the status change was rolled back
             log.error("job %s: %s", job.id, traceback.format_exc())
-            self.store.fail(job, f"internal error while storing results: {type(e).__name__}: {e}")
+            self._failed(job, f"internal error while storing results: {type(e).__name__}: {e}")
             return "failed"
         if not ours:
             log.info("job %s was dismissed or taken over; its results are discarded", job.id)
             return "discarded"
+        files.remove_folder(self.checkpoint_dir(job))
         log.info("job %s successful in %.1f s", job.id, seconds)
         return "successful"
+
+    def _failed(self, job: Job, message: str) -> None:
+        """Fail the job; its checkpoint goes (a failed job is not resumed)."""
+        if self.store.fail(job, message):
+            files.remove_folder(self.checkpoint_dir(job))
+
+    # ---- checkpoints --------------------------------------------------------------------
+
+    def _resume_from(self, job: Job, case: Any) -> tuple[Any, str | None]:
+        """The job's checkpoint if it has a usable one (and a progress note saying so)."""
+        from engine import case_hash
+        from wenosph.output.checkpoint import CheckpointUnreadable, read_checkpoint
+
+        folder = self.checkpoint_dir(job)
+        if not (folder / "state.h5").is_file():
+            return None, None
+        try:
+            ckpt = read_checkpoint(folder)
+        except CheckpointUnreadable as e:
+            log.warning("job %s: checkpoint unreadable, starting from step 0: %s", job.id, e)
+            files.remove_folder(folder)
+            return None, f"its checkpoint was unreadable ({e}); starting from step 0"
+        if ckpt.case_hash != case_hash(case):
+            log.warning("job %s: checkpoint of another engine version; from step 0", job.id)
+            files.remove_folder(folder)
+            return None, "its checkpoint is of another engine version; starting from step 0"
+        where = []
+        if ckpt.done:
+            where.append(f"{len(ckpt.done)} finished runs")
+        if ckpt.current is not None:
+            where.append(f"step {ckpt.current.step}")
+        note = f"resumed from its checkpoint at {', '.join(where) or 'its start'}"
+        log.info("job %s attempt %d %s on worker %s", job.id, job.attempts, note, self.id)
+        return ckpt, note
+
+    def _checkpointer(self, job: Job, lost: threading.Event, clock: JobClock) -> Callable | None:
+        """The engine's checkpoint hook: saves every WENOSPH_CHECKPOINT_SECONDS, and once more
+        when the worker is asked to stop (its job then resumes where it stopped)."""
+        interval = self.settings.checkpoint_seconds
+        if interval <= 0:
+            return None
+        from wenosph.output.checkpoint import write_checkpoint
+
+        folder = self.checkpoint_dir(job)
+        last = [time.monotonic()]
+        saved_for_stop = [False]
+
+        def hook(capture: Callable[[], Any]) -> None:
+            if lost.is_set():  # dismissed, or no longer this worker's: not ours to write
+                return
+            stopping = self.stop.is_set()
+            if stopping and saved_for_stop[0]:
+                return
+            if not stopping and time.monotonic() - last[0] < interval:
+                return
+            try:
+                ckpt = capture()
+                ckpt.meta = {
+                    "seconds": clock.elapsed(),
+                    "job": job.id,
+                    "attempt": job.attempts,
+                    "worker": self.id,
+                    "written": time.time(),
+                }
+                write_checkpoint(ckpt, folder)
+                if ckpt.current is not None:
+                    log.debug("job %s: checkpoint at step %d", job.id, ckpt.current.step)
+            except Exception:  # a full disk: the run goes on, a crash costs more work
+                log.exception("job %s: writing its checkpoint failed", job.id)
+            last[0] = time.monotonic()
+            saved_for_stop[0] = stopping
+
+        return hook
 
     def _stopped(self, job: Job, lost: threading.Event, where: str) -> str:
         if lost.is_set():
@@ -241,7 +365,11 @@ class JobWorker:
         return lambda: lost.is_set() or self.stop.is_set()
 
     def _progress_writer(
-        self, job: Job, lost: threading.Event, cancelled: Callable[[], bool]
+        self,
+        job: Job,
+        lost: threading.Event,
+        cancelled: Callable[[], bool],
+        clock: JobClock | None = None,
     ) -> Callable[[Any], bool]:
         from engine import RunCancelled
 
@@ -249,6 +377,8 @@ class JobWorker:
         asked = [False]
 
         def progress(p: Any) -> bool:
+            if clock is not None:
+                clock.check(describe(p) or "its start")
             if asked[0]:
                 # the stop was asked for and the run went on (a study between its runs, or a
                 # problem that does not check the answer): stop it from here
@@ -271,13 +401,22 @@ class JobWorker:
 
     # ---- executors ----------------------------------------------------------------------
 
-    def execute(self, job: Job, case: Any, progress: Callable, cancelled: Callable) -> Any:
-        """Run a case here, or a study's runs on Dask (WENOSPH_EXECUTOR=dask)."""
+    def execute(
+        self,
+        job: Job,
+        case: Any,
+        progress: Callable,
+        cancelled: Callable,
+        checkpoint: Callable | None = None,
+        resume: Any = None,
+    ) -> Any:
+        """Run a case here (saving and resuming checkpoints), or a study's runs on Dask
+        (WENOSPH_EXECUTOR=dask: lost runs are run again, there is no checkpoint)."""
         import engine
 
         if case.problem == "study" and self.settings.executor == "dask":
             return self._run_study_dask(job, case, progress, cancelled)
-        return engine.run(case, progress=progress)
+        return engine.run(case, progress=progress, checkpoint=checkpoint, resume=resume)
 
     def _dask(self) -> Any:
         if self._dask_client is None:

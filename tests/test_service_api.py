@@ -307,7 +307,7 @@ def test_failed_run_is_failed_with_its_message(client, settings) -> None:
     import engine
 
     class Failing(JobWorker):
-        def execute(self, job, case, progress, cancelled):
+        def execute(self, job, case, progress, cancelled, **kw):
             raise engine.RunFailed("v: NaN in the corrector of step 7 (t_hat = 0.0700)")
 
     job = submit(client, "reconstruction", {"n": 16})["jobID"]

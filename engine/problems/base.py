@@ -11,7 +11,9 @@ A problem is an instance of a :class:`Problem` subclass, exported by its module 
   engine, the writers, the plots and the service, and the API shows it as an example;
 * ``describe(case)`` -> :class:`Description`: box, dimension, fields and observables it writes,
   plots - everything writers and plots need;
-* ``size(case)`` -> particles and time steps (budgets, progress weights);
+* ``size(case)`` -> particles and time steps (budgets, progress weights), and
+  ``cost_factor(case)`` -> the cost of a particle-step in standard-SPH ones (:mod:`engine.cost`;
+  a flow case's scheme gives it);
 * ``exact(case, x, z, t)`` -> fields of the exact or reference solution at points, where one
   exists (plots overlay it);
 * ``run(case, progress)`` -> :class:`~engine.result.Result`.
@@ -118,6 +120,17 @@ class Problem:
 
     def size(self, case: Any) -> dict[str, int]:
         raise NotImplementedError
+
+    def cost_factor(self, case: Any) -> float:
+        """Cost of one particle-step in standard-SPH particle-steps (:mod:`engine.cost`): the
+        scheme's factor for a flow case, 1 otherwise unless the problem says better."""
+        from ..cost import PERIODIC_FACTOR, SCHEME_FACTORS, scheme_key
+        from ..schemes.options import SchemeOptions
+
+        if isinstance(case, SchemeOptions):
+            periodic = any(L > 0 for L in self.describe(case).box.lengths)
+            return SCHEME_FACTORS[scheme_key(case)] * (PERIODIC_FACTOR if periodic else 1.0)
+        return 1.0
 
     def exact(self, case: Any, x: np.ndarray, z: np.ndarray, t: float) -> dict[str, np.ndarray]:
         """Fields of the exact solution at (x, z) and time t (in seconds); {} if none."""

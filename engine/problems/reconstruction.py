@@ -226,6 +226,12 @@ class Reconstruction(Problem):
         """Particle count and number of time steps (0) for budget checks."""
         return {"particles": case.n * case.n, "steps": 0}
 
+    def cost_factor(self, case) -> float:
+        """One fit per particle, in standard-SPH particle-steps (:mod:`engine.cost`)."""
+        from ..cost import FIT_FACTORS
+
+        return FIT_FACTORS[case.fit]
+
     def describe(self, case) -> Description:
         return Description(
             problem=self.name,

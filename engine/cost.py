@@ -1,0 +1,112 @@
+"""What a case will cost, known before it runs: particles x steps x a per-scheme factor.
+
+The unit is one particle-step of standard SPH (a "cost unit"): a run of P particles (fluid and
+boundary, as ``size()`` counts them) over S time steps whose scheme has the factor F costs
+P S F units. A study costs the sum of its runs. A problem without time steps (the
+reconstruction study) costs its particle count times the factor of one fit per particle.
+
+The factors are the time per particle-step of each scheme over standard SPH's, measured side by
+side in one process (``python -m bench.cost_factors``: the vortex at R/dx = 40, one thread, 3
+interleaved rounds, medians) and rounded; Table 1 of docs/results.md measured the Lagrangian ones
+at R/dx = 80 (MUSCL 3.3, WENO 13.1), which are kept. Measured: constant 1.0, MUSCL 3.1 (Eulerian
+2.3), WENO 12 (Eulerian 7.9: its matrices are inverted once, docs/design.md), WENO with MLS fits
+60 (Eulerian too), WENO with ALE shifting 12.5; one fit per particle of the reconstruction study
+1.8 (corrected SPH) and 5.4 (MLS). A periodic box costs about twice the vortex's per particle-step
+(PERIODIC_FACTOR: measured 1.4-2.9 at L/dx = 40 for standard SPH, MUSCL and WENO; every particle
+owns a neighbour row there, where the vortex's dummies own none, and every pair vector takes the
+minimum image).
+
+``SECONDS_PER_UNIT`` turns units into seconds: Table 1's standard SPH, 0.0212 s per step at
+R/dx = 80 (24,313 particles) on the 2-core development machine with 2 threads. On one thread or
+a loaded machine a unit took 2-3 times that (1.4e-6 to 2.9e-6 s in bench.cost_factors runs), so
+``Cost.seconds`` is an estimate of the wall time, not a promise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+#: time per particle-step over standard SPH's, by scheme_key (bench.cost_factors)
+SCHEME_FACTORS: dict[str, float] = {
+    "sph": 1.0,
+    "rsph constant": 1.0,
+    "rsph constant eulerian": 1.0,
+    "rsph muscl": 3.3,
+    "rsph muscl eulerian": 2.3,
+    "rsph weno csph": 13.0,
+    "rsph weno csph eulerian": 8.0,
+    "rsph weno mls": 60.0,
+    "rsph weno mls eulerian": 60.0,
+}
+#: a periodic box costs more per particle-step: every particle owns a row (a vortex's dummies
+#: own none) and every pair vector takes the minimum image (measured 1.4-2.9 at L/dx = 40)
+PERIODIC_FACTOR = 2.0
+#: one fit per particle (the reconstruction study) in the same unit
+FIT_FACTORS: dict[str, float] = {"csph": 2.0, "mls": 5.5}
+#: seconds per cost unit on the 2-core development machine (2 Numba threads)
+SECONDS_PER_UNIT = 0.0212 / 24_313
+
+
+def scheme_key(options: Any) -> str:
+    """The SCHEME_FACTORS key of a flow case's scheme options."""
+    if options.scheme == "sph":
+        return "sph"
+    key = f"rsph {options.reconstruction}"
+    if options.reconstruction == "weno":
+        key += f" {options.fit}"
+    if options.transport == "eulerian":
+        key += " eulerian"
+    return key
+
+
+@dataclass(frozen=True)
+class Cost:
+    """The estimate of one case: ``units`` = particles x max(steps, 1) x factor, summed over a
+    study's runs (``particles`` then the largest run's, ``steps`` the sum)."""
+
+    units: float
+    particles: int
+    steps: int
+    runs: int
+
+    @property
+    def seconds(self) -> float:
+        """Estimated wall time on the development machine (SECONDS_PER_UNIT)."""
+        return self.units * SECONDS_PER_UNIT
+
+
+def factor(case: Any) -> float:
+    """The cost factor of one (non-study) case: its scheme's, or its problem's own."""
+    from . import problems
+
+    return float(problems.get(case.problem).cost_factor(case))
+
+
+def estimate(case: Any) -> Cost:
+    """The cost of a validated case or study; finite whatever the case (sizes are capped)."""
+    from .case import StudyCase
+
+    if isinstance(case, StudyCase):
+        parts = [estimate(c) for _, _, c in case.expand()]
+        return Cost(
+            units=math.fsum(p.units for p in parts),
+            particles=max(p.particles for p in parts),
+            steps=sum(p.steps for p in parts),
+            runs=len(parts),
+        )
+    size = case.size()
+    units = float(size["particles"]) * float(max(1, size["steps"])) * factor(case)
+    return Cost(units=units, particles=size["particles"], steps=size["steps"], runs=1)
+
+
+__all__ = [
+    "FIT_FACTORS",
+    "PERIODIC_FACTOR",
+    "SCHEME_FACTORS",
+    "SECONDS_PER_UNIT",
+    "Cost",
+    "estimate",
+    "scheme_key",
+]
