@@ -74,6 +74,7 @@ from .schemas import (
     status_info,
 )
 from .settings import Settings, get_settings
+from .store import Store, new_worker_id
 
 log = logging.getLogger("wenosph.api")
 
@@ -512,17 +513,27 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 
 class Workers:
-    """Worker subprocesses on one data directory, restarted if one dies while serving."""
+    """Worker subprocesses on one data directory, restarted if one dies while serving.
+
+    Each worker gets its id from here (``WENOSPH_WORKER_ID``), so that when one dies its running
+    job is put back in the queue at once (:meth:`Store.release_worker`), not a lease later.
+    """
+
+    #: seconds between two looks at the worker processes
+    WATCH_SECONDS = 0.5
 
     def __init__(self, settings: Settings, count: int):
         self.settings = settings
         self.count = count
         self.procs: list[subprocess.Popen] = []
+        self.ids: list[str] = []
         self._stop = threading.Event()
         self._watch: threading.Thread | None = None
+        self._store: Store | None = None
 
-    def _env(self) -> dict[str, str]:
+    def _env(self, worker_id: str) -> dict[str, str]:
         env = dict(os.environ)
+        env["WENOSPH_WORKER_ID"] = worker_id
         env["WENOSPH_DATA_DIR"] = str(Path(self.settings.data_dir).resolve())
         env["WENOSPH_WORKERS"] = str(self.count)
         # size each worker's Numba pool before numba is imported there: cores / workers
@@ -531,25 +542,44 @@ class Workers:
         env["WENOSPH_SUPERVISOR_PID"] = str(os.getpid())
         return env
 
-    def _spawn(self) -> subprocess.Popen:
+    def _spawn(self) -> tuple[subprocess.Popen, str]:
+        worker_id = f"{new_worker_id()}-w"
         # own session: a terminal's Ctrl-C reaches `serve` only, which then stops the workers
         p = subprocess.Popen(
-            [sys.executable, "-m", "service.worker"], env=self._env(), start_new_session=True
+            [sys.executable, "-m", "service.worker"],
+            env=self._env(worker_id),
+            start_new_session=True,
         )
-        log.info("started worker process %d", p.pid)
-        return p
+        log.info("started worker process %d (%s)", p.pid, worker_id)
+        return p, worker_id
 
     def start(self) -> None:
-        self.procs = [self._spawn() for _ in range(self.count)]
+        self._store = Store(self.settings.db_path)
+        spawned = [self._spawn() for _ in range(self.count)]
+        self.procs = [p for p, _ in spawned]
+        self.ids = [i for _, i in spawned]
         self._watch = threading.Thread(target=self._supervise, name="workers", daemon=True)
         self._watch.start()
 
     def _supervise(self) -> None:
-        while not self._stop.wait(2.0):
+        while not self._stop.wait(self.WATCH_SECONDS):
             for k, p in enumerate(self.procs):
                 if p.poll() is not None and not self._stop.is_set():
-                    log.warning("worker %d exited with %s; starting another", p.pid, p.returncode)
-                    self.procs[k] = self._spawn()
+                    self._lost(k, p)
+
+    def _lost(self, k: int, p: subprocess.Popen) -> None:
+        """Worker k died: its job back in the queue now, and another worker in its place."""
+        why = f"worker process {p.pid} ({self.ids[k]}) exited with {p.returncode}"
+        log.warning("%s; starting another", why)
+        try:
+            requeued, failed = self._store.release_worker(self.ids[k], why)
+            for j in requeued:
+                log.warning("job %s re-queued at once: %s", j, why)
+            for j in failed:
+                log.warning("job %s failed: %s on its last attempt", j, why)
+        except Exception:  # the database is busy: the lease expires and the sweep does it
+            log.exception("releasing the job of %s failed", self.ids[k])
+        self.procs[k], self.ids[k] = self._spawn()
 
     def stop(self, timeout: float = 20.0) -> None:
         """SIGTERM every worker (each puts its running job back in the queue), then wait."""
@@ -567,6 +597,8 @@ class Workers:
                 log.warning("worker %d did not stop; killing it", p.pid)
                 p.kill()
                 p.wait()
+        if self._store is not None:
+            self._store.close()
 
 
 def serve(host: str | None = None, port: int | None = None) -> int:

@@ -348,6 +348,36 @@ class Store:
             ).all()
         return [r[0] for r in requeued], [r[0] for r in failed]
 
+    def release_worker(self, worker: str, why: str) -> tuple[list[str], list[str]]:
+        """Re-queue (or fail, after its last attempt) the job of a worker known to be dead, at
+        once rather than when its lease expires: (re-queued ids, failed ids). The attempt
+        counts: the job was running when its worker died."""
+        now = time.time()
+        why = why[:300]
+        with self.write() as c:
+            requeued = c.execute(
+                text(
+                    "UPDATE job SET status = 'accepted', lease_expires = NULL, progress = 0,"
+                    " updated = :now, message = 're-queued: ' || :why || ' during attempt '"
+                    " || attempts || ' of ' || max_attempts, worker = NULL"
+                    " WHERE status = 'running' AND worker = :w AND attempts < max_attempts"
+                    " RETURNING id"
+                ),
+                {"now": now, "w": worker, "why": why},
+            ).all()
+            failed = c.execute(
+                text(
+                    "UPDATE job SET status = 'failed', lease_expires = NULL, finished = :now,"
+                    " updated = :now, message = 'failed: ' || :why || ' in its last attempt ('"
+                    " || attempts || ' of ' || max_attempts || ')'"
+                    " WHERE status = 'running' AND worker = :w AND attempts >= max_attempts"
+                    " RETURNING id"
+                ),
+                {"now": now, "w": worker, "why": why},
+            ).all()
+            c.execute(text("DELETE FROM worker WHERE id = :w"), {"w": worker})
+        return [r[0] for r in requeued], [r[0] for r in failed]
+
     def running_attempts(self) -> set[tuple[str, int]]:
         """(job id, attempt) of every running job."""
         with self.session() as s:

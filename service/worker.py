@@ -476,7 +476,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     settings = get_settings()
     threads = set_numba_threads(settings)
-    w = JobWorker(settings)
+    # a supervising `wenosph serve` names its workers, to release a dead one's job at once
+    w = JobWorker(settings, worker_id=os.environ.get("WENOSPH_WORKER_ID") or None)
     log.info("numba threads %d", threads)
 
     def _stop(signum: int, _frame: Any) -> None:

@@ -196,3 +196,53 @@ def http_request(method: str, path: str, body: bytes = b"", **headers: str) -> b
         lines += ["Content-Type: application/json", f"Content-Length: {len(body)}"]
     lines += [f"{k.replace('_', '-')}: {v}" for k, v in headers.items()]
     return ("\r\n".join(lines) + "\r\n\r\n").encode() + body
+
+
+class ServeProcess:
+    """``wenosph serve`` as a subprocess on a free port of 127.0.0.1, logging to a file."""
+
+    def __init__(self, settings: Settings, log: Path, **env: str):
+        import socket
+
+        with socket.socket() as sk:
+            sk.bind(("127.0.0.1", 0))
+            self.port = sk.getsockname()[1]
+        self.base = f"http://127.0.0.1:{self.port}"
+        fh = open(log, "w")  # noqa: SIM115 - the process holds it
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "wenosph", "serve"],
+            env=worker_env(settings, WENOSPH_PORT=str(self.port), **env),
+            cwd=ROOT,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+        )
+        fh.close()
+
+    def stop(self, timeout: float = 30.0) -> int:
+        """SIGTERM (serve stops its workers), then kill if it is still there."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait(10)
+
+
+def serve_process(settings: Settings, log: Path, **env: str) -> ServeProcess:
+    return ServeProcess(settings, log, **env)
+
+
+def wait_healthy(client: Any, log: Path, workers: int = 1, timeout: float = 60.0) -> None:
+    """Until /health answers with ``workers`` workers seen."""
+    import httpx
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            if client.get("/health").json()["workers"] == workers:
+                return
+        except httpx.TransportError:
+            pass
+        assert time.monotonic() < deadline, log.read_text()
+        time.sleep(0.1)

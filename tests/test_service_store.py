@@ -136,3 +136,24 @@ def test_jobs_filters_and_paging(tmp_path: Path) -> None:
     assert total == 1 and jobs[0].id == made[0].id
     jobs, total = store.jobs(processes=["vortex"])
     assert total == 0 and jobs == []
+
+
+def test_a_dead_workers_job_is_released_at_once_and_counts_an_attempt(tmp_path: Path) -> None:
+    """Issue 11 item 5: the supervisor's release, no lease to wait out."""
+    store = Store(tmp_path / "jobs.sqlite")
+    a, last = new(store, 0), new(store, 1, max_attempts=1)
+    other = new(store, 2)
+    assert store.claim("w1", 600.0).id == a.id
+    assert store.claim("w1", 600.0).id == last.id  # (a worker runs one job; two show both paths)
+    assert store.claim("w2", 600.0).id == other.id
+    store.worker_seen("w1", time.time())
+    requeued, failed = store.release_worker("w1", "worker process 123 (w1) exited with -9")
+    assert requeued == [a.id] and failed == [last.id]
+    row = store.get(a.id)
+    assert row.status == "accepted" and row.attempts == 1 and row.worker is None
+    assert row.message.startswith("re-queued: worker process 123 (w1) exited with -9")
+    row = store.get(last.id)
+    assert row.status == "failed" and "last attempt" in row.message
+    assert store.get(other.id).status == "running"  # another worker's job is untouched
+    assert "w1" not in {w.id for w in store.workers_alive(600)}
+    assert store.claim("w3", 600.0).id == a.id  # and it is claimed again
