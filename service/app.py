@@ -146,9 +146,15 @@ def _info(request: Request, job: Any) -> StatusInfo:
     return status_info(job, _links(request, job))
 
 
-def _require_results(svc: jobs.Service, job: Any) -> Path:
-    """The job's result folder, or 404 naming the job's status."""
+def _require_results(svc: jobs.Service, job: Any, digest: tuple[str, ...] = ()) -> Path:
+    """The job's result folder, or 404 naming the job's status.
+
+    Its files are checked against the record of the finish first (sizes; SHA-256 of
+    result.json and of the names in ``digest``): a damaged job is failed, saying so.
+    """
     folder = svc.job_dir(job.id)
+    if job.status == "successful":
+        job = jobs.check_files(svc, job, digest)
     if job.status != "successful" or not (folder / "result.json").is_file():
         state = job.status if job.status != "successful" else "successful but its files are gone"
         detail = f"job {job.id} is {state}"
@@ -167,15 +173,24 @@ def _require_results(svc: jobs.Service, job: Any) -> Path:
     return folder
 
 
-def _file_infos(request: Request, job_id: str, folder: Path) -> list[FileInfo]:
+def _job_files(job: Any, folder: Path) -> list[Path]:
+    """The job's result files: those recorded at its finish (else, for a job of an earlier
+    version, those in its folder)."""
+    recorded = job.files_manifest()
+    if recorded is None:
+        return files.list_files(folder)
+    return [folder / name for name in sorted(recorded)]
+
+
+def _file_infos(request: Request, job: Any, folder: Path) -> list[FileInfo]:
     return [
         FileInfo(
             name=p.name,
-            href=str(request.url_for("get_file", job_id=job_id, name=p.name)),
+            href=str(request.url_for("get_file", job_id=job.id, name=p.name)),
             type=files.MEDIA_TYPES.get(p.suffix, "application/octet-stream"),
             size=p.stat().st_size,
         )
-        for p in files.list_files(folder)
+        for p in _job_files(job, folder)
     ]
 
 
@@ -432,7 +447,7 @@ def get_results(request: Request, svc: ServiceDep, job: JobDep) -> dict[str, Any
     404 with the job's status (``jobStatus``) while the job is not successful."""
     folder = _require_results(svc, job)
     data = json.loads((folder / "result.json").read_text())
-    infos = _file_infos(request, job.id, folder)
+    infos = _file_infos(request, job, folder)
     data["jobID"] = job.id
     data["files"] = [i.model_dump() for i in infos]
     data["links"] = [
@@ -443,14 +458,17 @@ def get_results(request: Request, svc: ServiceDep, job: JobDep) -> dict[str, Any
 
 @api.get("/jobs/{job_id}/files", response_model=list[FileInfo], tags=["jobs"])
 def list_job_files(request: Request, svc: ServiceDep, job: JobDep) -> list[FileInfo]:
-    return _file_infos(request, job.id, _require_results(svc, job))
+    return _file_infos(request, job, _require_results(svc, job))
 
 
 @api.get("/jobs/{job_id}/files/{name}", tags=["jobs"], response_class=FileResponse)
 def get_file(svc: ServiceDep, job: JobDep, name: str) -> FileResponse:
     """One of the job's own files (names as listed by ``/jobs/{jobID}/files``)."""
     folder = _require_results(svc, job)
-    match = [p for p in files.list_files(folder) if p.name == name]
+    match = [p for p in _job_files(job, folder) if p.name == name]
+    if match:
+        # the file itself whole (SHA-256 once, then while it stays untouched)
+        folder = _require_results(svc, job, (name,))
     if not match:
         raise Problem(404, "No such file", f"job {job.id} has no file {name!r}", type=NO_SUCH_JOB)
     p = match[0]

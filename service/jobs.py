@@ -35,6 +35,8 @@ class Service:
     settings: Settings
     store: Store = field(init=False)
     _last_sweep: float = field(default=0.0, init=False)
+    #: files whose SHA-256 matched their record, by path: (inode, size, mtime_ns) then
+    _verified: dict[Path, tuple[int, int, int]] = field(default_factory=dict, init=False)
 
     def __post_init__(self) -> None:
         self.settings.jobs_dir.mkdir(parents=True, exist_ok=True)
@@ -43,6 +45,26 @@ class Service:
 
     def job_dir(self, job_id: str) -> Path:
         return self.settings.jobs_dir / job_id
+
+    @staticmethod
+    def _stamp(path: Path) -> tuple[int, int, int] | None:
+        try:
+            st = path.stat()
+        except OSError:
+            return None
+        return (st.st_ino, st.st_size, st.st_mtime_ns)
+
+    def verified(self, path: Path) -> bool:
+        """Whether ``path`` matched its SHA-256 and has not been touched since."""
+        stamp = self._stamp(path)
+        return stamp is not None and self._verified.get(path) == stamp
+
+    def mark_verified(self, path: Path) -> None:
+        stamp = self._stamp(path)
+        if stamp is not None:
+            if len(self._verified) > 100_000:
+                self._verified.clear()
+            self._verified[path] = stamp
 
     def maybe_sweep(self) -> None:
         """Re-queue or fail jobs of dead workers (at most once per heartbeat interval)."""
@@ -207,11 +229,51 @@ def submit(svc: Service, process: str, body: bytes) -> Job:
     return svc.store.create(new)
 
 
+def damage(svc: Service, job: Job, digest: tuple[str, ...] | str = ()) -> str | None:
+    """What is wrong with a successful job's files, or None: each recorded file present with
+    its recorded size, result.json (and the names in ``digest``, or ``"all"``) with its
+    recorded SHA-256. A job finished before manifests were recorded: result.json must parse."""
+    folder = svc.job_dir(job.id)
+    recorded = job.files_manifest()
+    if recorded is None:
+        try:
+            json.loads((folder / "result.json").read_text())
+        except (OSError, ValueError) as e:
+            return f"result.json is unreadable ({type(e).__name__})"
+        return None
+    wanted = "all" if digest == "all" else ("result.json", *digest)
+    todo = wanted if wanted == "all" else tuple(n for n in wanted if not svc.verified(folder / n))
+    problems = files.check_manifest(folder, recorded, todo)
+    if not problems:
+        for name in recorded if todo == "all" else todo:
+            svc.mark_verified(folder / name)
+    return "; ".join(problems) or None
+
+
+def check_files(svc: Service, job: Job, digest: tuple[str, ...] | str = ()) -> Job:
+    """The job as it is if its files are whole; else marked damaged (failed, never reused)."""
+    problem = damage(svc, job, digest)
+    if problem is None:
+        return job
+    log.error("job %s: result files damaged: %s", job.id, problem)
+    msg = (
+        f"damaged: its result files changed after it finished ({problem}); they are not served "
+        "and never reused: submit the case again to compute it anew"
+    )
+    return svc.store.mark_damaged(job.id, msg) or job
+
+
 def _reuse(svc: Service, new: JobCreate) -> Job | None:
-    """A new successful job whose files are linked from an earlier one of the same spec hash."""
+    """A new successful job whose files are linked from an earlier one of the same spec hash.
+
+    The earlier job's files are checked whole (sizes and SHA-256) first: a damaged job is
+    marked so and never copied.
+    """
     import uuid
 
     for src in svc.store.find_successful(new.spec_hash):
+        if check_files(svc, src, "all").status != "successful":
+            continue
         job_id = uuid.uuid4().hex
         try:
             files.clone_folder(svc.job_dir(src.id), svc.job_dir(job_id))
@@ -227,6 +289,7 @@ def _reuse(svc: Service, new: JobCreate) -> Job | None:
                 started=now,
                 finished=now,
                 reused_from=src.id,
+                manifest=src.manifest,
                 message=f"answered from job {src.id}, which ran the identical validated case",
             )
         except BaseException:

@@ -65,6 +65,13 @@ class Job(JobBase, table=True):
     worker: str | None = None
     lease_expires: float | None = None
     reused_from: str | None = None
+    #: JSON {file name: {size, sha256}} of the result folder, recorded when the job finished
+    manifest: str | None = None
+    #: a job waiting for an identical one (that job's id) instead of computing it again
+    attached_to: str | None = Field(default=None, index=True)
+
+    def files_manifest(self) -> dict[str, dict[str, Any]] | None:
+        return json.loads(self.manifest) if self.manifest else None
 
     def case_spec(self) -> dict[str, Any]:
         return json.loads(self.spec)
@@ -120,11 +127,22 @@ class Store:
         for attempt in range(5):
             try:
                 SQLModel.metadata.create_all(self.engine)
+                self._add_columns()
                 return
             except OperationalError:
                 if attempt == 4:
                     raise
                 time.sleep(0.2 * (attempt + 1))
+
+    #: columns added since the first release: a database of an earlier version gets them
+    ADDED_COLUMNS = {"manifest": "TEXT", "attached_to": "VARCHAR"}
+
+    def _add_columns(self) -> None:
+        with self.write() as c:
+            have = {row[1] for row in c.execute(text("PRAGMA table_info(job)")).all()}
+            for name, kind in self.ADDED_COLUMNS.items():
+                if name not in have:
+                    c.execute(text(f"ALTER TABLE job ADD COLUMN {name} {kind}"))
 
     def close(self) -> None:
         self.engine.dispose()
@@ -267,21 +285,38 @@ class Store:
             return r.rowcount == 1
 
     @contextmanager
-    def finishing(self, job: Job, message: str) -> Iterator[bool]:
+    def finishing(
+        self, job: Job, message: str, manifest: dict[str, Any] | None = None
+    ) -> Iterator[bool]:
         """Mark ``job`` successful inside a write transaction; yields whether it is still ours.
 
         While the block runs the database's write lock is held, so a dismissal cannot come
         between the block's work (moving the result folder into place) and the commit. An
-        exception in the block rolls the status change back.
+        exception in the block rolls the status change back. ``manifest`` is the result
+        folder's files with their sizes and SHA-256 (checked before they are served or reused).
         """
         with self.write() as c:
             yield self._transition(
                 c,
                 job,
                 "status = 'successful', progress = 100, message = :m, finished = :now,"
-                " updated = :now, lease_expires = NULL",
+                " updated = :now, lease_expires = NULL, manifest = :manifest",
                 message,
+                manifest=json.dumps(manifest, sort_keys=True) if manifest is not None else None,
             )
+
+    def mark_damaged(self, job_id: str, message: str) -> Job | None:
+        """A successful job whose files are damaged: failed, with ``message`` (never reused)."""
+        now = time.time()
+        with self.write() as c:
+            c.execute(
+                text(
+                    "UPDATE job SET status = 'failed', message = :m, updated = :now"
+                    " WHERE id = :id AND status = 'successful'"
+                ),
+                {"id": job_id, "m": message[:2000], "now": now},
+            )
+        return self.get(job_id)
 
     def fail(self, job: Job, message: str) -> bool:
         with self.write() as c:
@@ -305,7 +340,7 @@ class Store:
             )
 
     @staticmethod
-    def _transition(c, job: Job, assignments: str, message: str) -> bool:
+    def _transition(c, job: Job, assignments: str, message: str, **params: Any) -> bool:
         """One guarded state change of a running job: applied only while the row still names
         this worker and attempt and the job is running; True if it was applied.
 
@@ -316,7 +351,14 @@ class Store:
                 f"UPDATE job SET {assignments}"
                 " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
             ),
-            {"id": job.id, "w": job.worker, "a": job.attempts, "now": time.time(), "m": message},
+            {
+                "id": job.id,
+                "w": job.worker,
+                "a": job.attempts,
+                "now": time.time(),
+                "m": message,
+                **params,
+            },
         )
         return r.rowcount == 1
 

@@ -265,7 +265,13 @@ class JobWorker:
         final = self.settings.jobs_dir / job.id
         message = f"done in {seconds:.1f} s"
         try:
-            with self.store.finishing(job, message) as ours:
+            recorded = files.manifest(tmp)  # sizes and SHA-256, checked before serving
+        except Exception as e:
+            log.error("job %s: %s", job.id, traceback.format_exc())
+            self._failed(job, f"internal error while recording results: {type(e).__name__}: {e}")
+            return "failed"
+        try:
+            with self.store.finishing(job, message, recorded) as ours:
                 if ours:
                     files.remove_folder(final)  # a stale folder of an abandoned attempt
                     os.replace(tmp, final)

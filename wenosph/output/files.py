@@ -17,6 +17,7 @@ Each file is written to a temporary name in the same folder and moved into place
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
 import shutil
@@ -149,6 +150,43 @@ def list_files(folder: Path) -> list[Path]:
         for p in folder.iterdir()
         if p.is_file() and not p.is_symlink() and not p.name.startswith(".")
     )
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def manifest(folder: Path) -> dict[str, dict[str, Any]]:
+    """{name: {"size", "sha256"}} of a finished result folder's files (recorded at finish)."""
+    return {
+        p.name: {"size": p.stat().st_size, "sha256": sha256_file(p)} for p in list_files(folder)
+    }
+
+
+def check_manifest(
+    folder: Path, recorded: dict[str, dict[str, Any]], digest: tuple[str, ...] | str = ()
+) -> list[str]:
+    """What differs between ``folder`` and its recorded manifest: every file there with its
+    size, and the SHA-256 of the names in ``digest`` (``"all"``: every file). [] if whole."""
+    folder = Path(folder)
+    problems = []
+    for name, want in sorted(recorded.items()):
+        p = folder / name
+        try:
+            size = p.stat().st_size
+        except OSError:
+            problems.append(f"{name} is missing")
+            continue
+        if size != want["size"]:
+            problems.append(f"{name} has {size} bytes, {want['size']} were written")
+        elif (digest == "all" or name in digest) and sha256_file(p) != want["sha256"]:
+            problems.append(f"{name} has changed since it was written (SHA-256 differs)")
+    return problems
 
 
 def clone_folder(src: Path, dst: Path) -> None:

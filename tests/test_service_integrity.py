@@ -1,0 +1,119 @@
+"""Stored files are checked, not trusted (issue 11, item 6), and the database at start-up (7).
+
+Each file's size and SHA-256 are recorded when its job finishes; a file found shorter, missing or
+changed is never served nor copied by identical-spec reuse: the job is failed with a message
+saying so, and submitting the case again computes it anew.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import pytest
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # starlette's deprecation note about httpx2
+    from fastapi.testclient import TestClient
+
+from service_helpers import fast_settings, submit
+
+from service.app import create_app
+from service.worker import JobWorker
+from wenosph.output.files import sha256_file
+
+CASE = {"n": 16, "name": "one"}
+
+
+@pytest.fixture
+def settings(tmp_path: Path):
+    return fast_settings(tmp_path / "data")
+
+
+@pytest.fixture
+def client(settings):
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+def finished(client, settings, case=CASE) -> str:
+    job = submit(client, "reconstruction", case)["jobID"]
+    JobWorker(settings).loop(max_jobs=1)
+    assert client.get(f"/jobs/{job}").json()["status"] == "successful"
+    return job
+
+
+def truncate(path: Path) -> None:
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+
+
+def flip_a_byte(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))  # same size: only the SHA-256 tells
+
+
+def assert_damaged(client, job: str, r, words: str) -> None:
+    assert r.status_code == 404, r.text
+    body = r.json()
+    assert body["jobStatus"] == "failed" and "damaged" in body["detail"] and words in body["detail"]
+    info = client.get(f"/jobs/{job}").json()
+    assert info["status"] == "failed" and info["message"].startswith("damaged: ")
+    assert "submit the case again" in info["message"]
+
+
+def test_each_file_is_recorded_with_its_size_and_sha256(client, settings) -> None:
+    job = finished(client, settings)
+    row = JobWorker(settings).store.get(job)
+    recorded = json.loads(row.manifest)
+    folder = settings.jobs_dir / job
+    assert set(recorded) == {p.name for p in folder.iterdir()}
+    for name, rec in recorded.items():
+        assert rec == {"size": (folder / name).stat().st_size, "sha256": sha256_file(folder / name)}
+    listed = {f["name"]: f["size"] for f in client.get(f"/jobs/{job}/files").json()}
+    assert listed == {n: r["size"] for n, r in recorded.items()}
+
+
+def test_a_truncated_result_json_is_a_damaged_job_not_a_500(client, settings) -> None:
+    job = finished(client, settings)
+    truncate(settings.jobs_dir / job / "result.json")
+    r = client.get(f"/jobs/{job}/results")
+    assert_damaged(client, job, r, "result.json has")
+    # never reused: the identical case is computed anew, and then served whole
+    again = submit(client, "reconstruction", {**CASE, "name": "two"})
+    assert again["status"] == "accepted" and again.get("reusedFrom") is None
+    JobWorker(settings).loop(max_jobs=1)
+    res = client.get(f"/jobs/{again['jobID']}/results")
+    assert res.status_code == 200 and res.json()["summary"]["n"] == 16
+
+
+def test_a_truncated_result_h5_is_never_served(client, settings) -> None:
+    job = finished(client, settings)
+    truncate(settings.jobs_dir / job / "result.h5")
+    assert_damaged(client, job, client.get(f"/jobs/{job}/files/result.h5"), "result.h5 has")
+    assert client.get(f"/jobs/{job}/files").status_code == 404
+
+
+def test_a_file_changed_in_place_is_never_served(client, settings) -> None:
+    job = finished(client, settings)
+    ok = client.get(f"/jobs/{job}/files/result.h5")
+    assert ok.status_code == 200  # whole: served, and its digest remembered
+    flip_a_byte(settings.jobs_dir / job / "result.h5")
+    r = client.get(f"/jobs/{job}/files/result.h5")
+    assert_damaged(client, job, r, "result.h5 has changed")
+
+
+def test_identical_spec_reuse_never_copies_a_damaged_job(client, settings) -> None:
+    first = finished(client, settings)
+    flip_a_byte(settings.jobs_dir / first / "table.csv")  # a file no route read yet
+    again = submit(client, "reconstruction", {**CASE, "name": "again"})
+    assert again["status"] == "accepted" and again.get("reusedFrom") is None, again
+    info = client.get(f"/jobs/{first}").json()
+    assert info["status"] == "failed" and "table.csv has changed" in info["message"]
+    # a whole job is still reused, with its record
+    JobWorker(settings).loop(max_jobs=1)
+    third = submit(client, "reconstruction", {**CASE, "name": "third"})
+    assert third["status"] == "successful" and third["reusedFrom"] == again["jobID"]
+    assert client.get(f"/jobs/{third['jobID']}/files/result.h5").status_code == 200
