@@ -74,7 +74,7 @@ from .schemas import (
     status_info,
 )
 from .settings import Settings, get_settings
-from .store import Store, new_worker_id
+from .store import DatabaseDamaged, Store, new_worker_id
 
 log = logging.getLogger("wenosph.api")
 
@@ -627,7 +627,11 @@ def serve(host: str | None = None, port: int | None = None) -> int:
     settings = get_settings()
     host = host or settings.host
     port = port or settings.port
-    app = create_app(settings)  # creates the data directory and tables before the workers start
+    try:
+        app = create_app(settings)  # creates the data directory and tables before the workers
+    except DatabaseDamaged as e:
+        print(f"wenosph serve: {e}", file=sys.stderr)
+        return 2
     workers = Workers(settings, settings.workers)
     workers.start()
     log.info(

@@ -41,7 +41,30 @@ class Service:
     def __post_init__(self) -> None:
         self.settings.jobs_dir.mkdir(parents=True, exist_ok=True)
         self.settings.tmp_dir.mkdir(parents=True, exist_ok=True)
-        self.store = Store(self.settings.db_path)
+        self.store = Store(self.settings.db_path)  # DatabaseDamaged if it is
+        self.orphans = self.report_orphans()
+
+    def report_orphans(self) -> list[str]:
+        """Result folders that no job row names (the database was replaced or deleted): logged
+        in one line at start-up; they are not served."""
+        known = self.store.job_ids()
+        orphans = sorted(
+            p.name
+            for p in self.settings.jobs_dir.iterdir()
+            if p.is_dir() and not p.name.startswith(".") and p.name not in known
+        )
+        if orphans:
+            shown = ", ".join(orphans[:5]) + (" ..." if len(orphans) > 5 else "")
+            log.warning(
+                "%d result folders under %s belong to no job of %s (%s): the database was "
+                "replaced or deleted? They are not served; restore the database, or move them "
+                "away",
+                len(orphans),
+                self.settings.jobs_dir,
+                self.settings.db_path,
+                shown,
+            )
+        return orphans
 
     def job_dir(self, job_id: str) -> Path:
         return self.settings.jobs_dir / job_id

@@ -108,6 +108,49 @@ def make_engine(db_path: Path) -> Engine:
     return engine
 
 
+class DatabaseDamaged(RuntimeError):
+    """The job database cannot be used; str() says in one line what is wrong and what to do."""
+
+
+def check_database(db_path: Path) -> None:
+    """Refuse a damaged job database before anything uses it (SQLite's integrity check).
+
+    A missing file is fine (a new one is created). Raises :class:`DatabaseDamaged` with one
+    line naming the file, the fault and the remedy.
+    """
+    import sqlite3
+
+    db_path = Path(db_path)
+    if not db_path.exists():
+        return
+    remedy = (
+        f"move it aside (mv {db_path} {db_path}.damaged, and its -wal and -shm files) and start "
+        "again: a new, empty job database is created; the result folders stay on disk, and the "
+        "start-up names those no job knows"
+    )
+    try:
+        con = sqlite3.connect(db_path, timeout=30.0)
+        try:
+            rows = con.execute("PRAGMA integrity_check").fetchall()
+            names = con.execute("SELECT name FROM sqlite_master WHERE type = 'table'").fetchall()
+        finally:
+            con.close()
+        tables = {r[0] for r in names}
+    except sqlite3.DatabaseError as e:  # not a database, malformed, unreadable
+        raise DatabaseDamaged(f"the job database {db_path} is damaged ({e}); {remedy}") from None
+    problems = [r[0] for r in rows if r[0] != "ok"]
+    if problems:
+        first = problems[0] + (f" and {len(problems) - 1} more" if len(problems) > 1 else "")
+        raise DatabaseDamaged(
+            f"the job database {db_path} is damaged (integrity check: {first}); {remedy}"
+        )
+    if tables and "job" not in tables:
+        raise DatabaseDamaged(
+            f"{db_path} is an SQLite database but not a wenosph job database (no job table); "
+            "point WENOSPH_DATA_DIR elsewhere or move the file aside"
+        )
+
+
 def new_worker_id() -> str:
     return f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
 
@@ -115,11 +158,17 @@ def new_worker_id() -> str:
 class Store:
     """The job database of one data directory."""
 
-    def __init__(self, db_path: Path):
+    def __init__(self, db_path: Path, check: bool = True):
         self.db_path = Path(db_path)
         self.db_path.parent.mkdir(parents=True, exist_ok=True)
+        if check:
+            check_database(self.db_path)
         self.engine = make_engine(self.db_path)
         self._init()
+
+    def job_ids(self) -> set[str]:
+        with self.session() as s:
+            return set(s.exec(select(Job.id)).all())
 
     def _init(self) -> None:
         # several processes may start at once on a fresh directory: create_all checks first,

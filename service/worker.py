@@ -44,7 +44,7 @@ from sqlalchemy.exc import OperationalError
 from wenosph.output import files
 
 from .settings import Settings, get_settings
-from .store import Job, Store, new_worker_id
+from .store import DatabaseDamaged, Job, Store, new_worker_id
 
 log = logging.getLogger("wenosph.worker")
 
@@ -483,7 +483,11 @@ def main(argv: list[str] | None = None) -> int:
     settings = get_settings()
     threads = set_numba_threads(settings)
     # a supervising `wenosph serve` names its workers, to release a dead one's job at once
-    w = JobWorker(settings, worker_id=os.environ.get("WENOSPH_WORKER_ID") or None)
+    try:
+        w = JobWorker(settings, worker_id=os.environ.get("WENOSPH_WORKER_ID") or None)
+    except DatabaseDamaged as e:
+        print(f"wenosph worker: {e}", file=sys.stderr)
+        return 2
     log.info("numba threads %d", threads)
 
     def _stop(signum: int, _frame: Any) -> None:

@@ -117,3 +117,71 @@ def test_identical_spec_reuse_never_copies_a_damaged_job(client, settings) -> No
     third = submit(client, "reconstruction", {**CASE, "name": "third"})
     assert third["status"] == "successful" and third["reusedFrom"] == again["jobID"]
     assert client.get(f"/jobs/{third['jobID']}/files/result.h5").status_code == 200
+
+
+# ---- the database at start-up (item 7) -------------------------------------------------------
+
+
+def malformed_database(settings) -> None:
+    """A real job database with a few hundred rows, then cut in half (as a full disk would)."""
+    import sqlite3
+
+    from service.store import JobCreate, Store
+
+    store = Store(settings.db_path)
+    for k in range(400):
+        store.create(
+            JobCreate(process="reconstruction", name=f"j{k}", spec="{}" * 50, spec_hash="h")
+        )
+    store.close()
+    con = sqlite3.connect(settings.db_path)
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    con.close()
+    for extra in settings.db_path.parent.glob("jobs.sqlite-*"):
+        extra.unlink()
+    truncate(settings.db_path)
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated"])
+def test_a_damaged_database_stops_serve_with_one_line(tmp_path: Path, damage: str) -> None:
+    import subprocess
+    import sys
+
+    from service_helpers import ROOT, worker_env
+
+    s = fast_settings(tmp_path / "data", workers=1)
+    s.data_dir.mkdir(parents=True)
+    if damage == "garbage":
+        s.db_path.write_bytes(b"this is not a database\n" * 200)
+    else:
+        malformed_database(s)
+    for argv in (["-m", "wenosph", "serve"], ["-m", "service.worker"]):
+        r = subprocess.run(
+            [sys.executable, *argv],
+            env=worker_env(s),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert r.returncode == 2, (r.stdout, r.stderr)
+        lines = [line for line in r.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1, r.stderr
+        assert "Traceback" not in r.stderr + r.stdout
+        assert str(s.db_path) in lines[0] and "damaged" in lines[0]
+        assert "move it aside" in lines[0] and "start again" in lines[0]
+
+
+def test_a_deleted_database_reports_the_result_folders_it_hides(client, settings, caplog) -> None:
+    job = finished(client, settings)
+    client.app.state.service.store.close()
+    for p in settings.data_dir.glob("jobs.sqlite*"):
+        p.unlink()
+    with caplog.at_level("WARNING", logger="wenosph.api"):
+        app = create_app(settings)
+    assert app.state.service.orphans == [job]
+    (line,) = [r.getMessage() for r in caplog.records if "belong to no job" in r.getMessage()]
+    assert "1 result folders" in line and job in line and str(settings.jobs_dir) in line
+    with TestClient(app) as c:  # and the service runs on its new, empty database
+        assert c.get("/jobs").json()["numberMatched"] == 0
+        assert c.get(f"/jobs/{job}/results").status_code == 404
