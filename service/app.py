@@ -125,7 +125,7 @@ def known_job(svc: ServiceDep, job_id: str) -> Any:
     job = svc.store.get(job_id)
     if job is None:
         raise Problem(404, "No such job", f"there is no job {job_id!r}", type=NO_SUCH_JOB)
-    return job
+    return jobs.resolve(svc, job)
 
 
 JobDep = Annotated[Any, Depends(known_job)]
@@ -249,7 +249,7 @@ def health(svc: ServiceDep) -> Health:
         status="ok",
         version=engine.__version__,
         workers=len(alive),
-        queued=svc.store.count("accepted"),
+        queued=svc.store.count_queue(),
         running=svc.store.count("running"),
     )
 
@@ -421,7 +421,7 @@ def list_jobs(
         prev = request.url.include_query_params(offset=max(0, offset - limit))
         links.append(Link(href=str(prev), rel="prev", type=JSON, title="previous page"))
     return JobList(
-        jobs=[_info(request, j) for j in rows],
+        jobs=[_info(request, jobs.resolve(svc, j)) for j in rows],
         numberMatched=total,
         numberReturned=len(rows),
         links=links,

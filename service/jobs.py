@@ -237,8 +237,11 @@ def submit(svc: Service, process: str, body: bytes) -> Job:
         job = _reuse(svc, new)
         if job is not None:
             return job
-    queued = svc.store.count("accepted")
-    if queued >= svc.settings.max_queued:
+    # one statement: the queue limit holds under concurrent submissions, and an identical case
+    # already queued or running takes the new job as a follower (no second computation)
+    job = svc.store.create_queued(new, svc.settings.max_queued, attach=svc.settings.reuse)
+    if job is None:
+        queued = svc.store.count_queue()
         retry = max(1, math.ceil(svc.settings.poll_seconds * 10))
         raise Problem(
             503,
@@ -249,7 +252,46 @@ def submit(svc: Service, process: str, body: bytes) -> Job:
             headers={"Retry-After": str(retry)},
             limit={"name": "queued", "limit": svc.settings.max_queued, "queued": queued},
         )
-    return svc.store.create(new)
+    return job
+
+
+def resolve(svc: Service, job: Job) -> Job:
+    """A job attached to an identical one, as it stands: the source's outcome once it has one
+    (its files copied, or its failure), else the source's status and progress (shown, not
+    stored). A source that will not give a result (dismissed, gone, damaged) hands the wait on:
+    its oldest follower is queued to compute the case itself."""
+    if job.attached_to is None or job.status != "accepted":
+        return job
+    src = svc.store.get(job.attached_to)
+    if src is not None and src.status == "successful":
+        src = check_files(svc, src, "all")
+    if (
+        src is None
+        or src.status == "dismissed"
+        or (src.status == "failed" and src.message.startswith("damaged: "))
+    ):
+        why = f"job {job.attached_to}, which ran the identical case, gave no result"
+        svc.store.detach_followers(job.attached_to, why)
+        return svc.store.get(job.id) or job
+    if src.status == "successful":
+        dst = svc.job_dir(job.id)
+        try:
+            files.clone_folder(svc.job_dir(src.id), dst)
+        except FileNotFoundError:
+            return job  # dismissed this very moment: the next look detaches
+        msg = f"answered from job {src.id}, which ran the identical validated case"
+        if not svc.store.settle_follower(job.id, src, "successful", msg, src.manifest):
+            files.remove_folder(dst)  # dismissed meanwhile
+        return svc.store.get(job.id) or job
+    if src.status == "failed":
+        msg = f"failed: the identical case failed in job {src.id}: {src.message}"
+        svc.store.settle_follower(job.id, src, "failed", msg)
+        return svc.store.get(job.id) or job
+    shown = job.model_copy()
+    shown.status, shown.progress = src.status, src.progress
+    shown.started = src.started
+    shown.message = f"attached to job {src.id} (the identical case): {src.message}".rstrip(": ")
+    return shown
 
 
 def damage(svc: Service, job: Job, digest: tuple[str, ...] | str = ()) -> str | None:
@@ -326,6 +368,8 @@ def dismiss(svc: Service, job_id: str) -> Job | None:
     job = svc.store.dismiss(job_id)
     if job is None:
         return None
+    # jobs waiting for this one's result: the oldest computes the case itself
+    svc.store.detach_followers(job_id, f"job {job_id}, whose result it waited for, was dismissed")
     files.remove_folder(svc.job_dir(job_id))
     files.remove_folder(svc.settings.checkpoints_dir / job_id)
     for tmp in svc.settings.tmp_dir.glob(f"{job_id}.*"):

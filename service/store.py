@@ -224,6 +224,113 @@ class Store:
             s.commit()
         return job
 
+    def create_queued(self, new: JobCreate, max_queued: int, attach: bool = True) -> Job | None:
+        """Queue a new job unless the queue is full, in one statement (atomic under SQLite's
+        write lock: concurrent submissions never overshoot ``max_queued``).
+
+        With ``attach``, a job identical to one already queued or running (same spec hash) is
+        attached to it instead: it waits for that job's result and takes no queue place.
+        Returns the new row, or None when the queue is full.
+        """
+        now = time.time()
+        row = None
+        with self.write() as c:
+            row = c.execute(
+                text(
+                    "WITH src AS (SELECT id FROM job WHERE :attach AND spec_hash = :hash"
+                    "             AND status IN ('accepted', 'running') AND attached_to IS NULL"
+                    "             ORDER BY created, rowid LIMIT 1)"
+                    " INSERT INTO job (id, process, name, spec, spec_hash, status, progress,"
+                    "  message, created, updated, attempts, max_attempts, attached_to)"
+                    " SELECT :id, :process, :name, :spec, :hash, 'accepted', 0,"
+                    "  CASE WHEN src.id IS NULL THEN '' ELSE 'attached to job ' || src.id ||"
+                    "   ', which runs the identical validated case' END,"
+                    "  :now, :now, 0, :max_attempts, src.id"
+                    " FROM (SELECT 1) LEFT JOIN src ON 1"
+                    " WHERE src.id IS NOT NULL OR (SELECT count(*) FROM job"
+                    "  WHERE status = 'accepted' AND attached_to IS NULL) < :max_queued"
+                    " RETURNING id"
+                ),
+                {
+                    "attach": 1 if attach else 0,
+                    "id": uuid.uuid4().hex,
+                    "process": new.process,
+                    "name": new.name,
+                    "spec": new.spec,
+                    "hash": new.spec_hash,
+                    "now": now,
+                    "max_attempts": new.max_attempts,
+                    "max_queued": max_queued,
+                },
+            ).first()
+        return self.get(row[0]) if row else None
+
+    def followers_of(self, src: str) -> list[Job]:
+        with self.session() as s:
+            q = select(Job).where(Job.attached_to == src, Job.status == "accepted")
+            return list(s.exec(q.order_by(col(Job.created))).all())
+
+    def detach_followers(self, src: str, why: str) -> str | None:
+        """``src`` will not give its result (dismissed, gone, damaged): its oldest waiting
+        follower becomes a queued job of its own (it was accepted: no queue limit) and the
+        others wait for that one. Returns the promoted job's id."""
+        now = time.time()
+        with self.write() as c:
+            row = c.execute(
+                text(
+                    "UPDATE job SET attached_to = NULL, message = :m, updated = :now"
+                    " WHERE id = (SELECT id FROM job WHERE attached_to = :src"
+                    "             AND status = 'accepted' ORDER BY created, rowid LIMIT 1)"
+                    " RETURNING id"
+                ),
+                {"src": src, "now": now, "m": f"queued: {why}"[:500]},
+            ).first()
+            if row is None:
+                return None
+            c.execute(
+                text(
+                    "UPDATE job SET attached_to = :new, updated = :now,"
+                    " message = 'attached to job ' || :new || ', which runs the identical"
+                    " validated case'"
+                    " WHERE attached_to = :src AND status = 'accepted'"
+                ),
+                {"src": src, "new": row[0], "now": now},
+            )
+        return row[0]
+
+    def settle_follower(
+        self, job_id: str, src: Job, status: str, message: str, manifest: str | None = None
+    ) -> bool:
+        """A follower takes its source's outcome: 'successful' (its files were copied) or
+        'failed'. False if the follower changed meanwhile (dismissed, detached)."""
+        now = time.time()
+        with self.write() as c:
+            r = c.execute(
+                text(
+                    "UPDATE job SET status = :st, message = :m, progress = :p, updated = :now,"
+                    " started = COALESCE(started, :now), finished = :now, attached_to = NULL,"
+                    " reused_from = :rf, manifest = :manifest"
+                    " WHERE id = :id AND status = 'accepted' AND attached_to = :src"
+                ),
+                {
+                    "st": status,
+                    "m": message[:2000],
+                    "p": 100 if status == "successful" else 0,
+                    "now": now,
+                    "rf": src.id if status == "successful" else None,
+                    "manifest": manifest,
+                    "id": job_id,
+                    "src": src.id,
+                },
+            )
+            return r.rowcount == 1
+
+    def count_queue(self) -> int:
+        """Jobs waiting for a worker (attached ones wait for another job, not in the queue)."""
+        with self.session() as s:
+            q = select(func.count()).select_from(Job).where(Job.status == "accepted")
+            return int(s.exec(q.where(col(Job.attached_to).is_(None))).one())
+
     def get(self, job_id: str) -> Job | None:
         with self.session() as s:
             return s.get(Job, job_id)
@@ -293,7 +400,7 @@ class Store:
                     " started = COALESCE(started, :now), lease_expires = :exp, updated = :now,"
                     " progress = 0, message = 'claimed by worker ' || :w"
                     " WHERE id = (SELECT id FROM job WHERE status = 'accepted'"
-                    "             ORDER BY created, rowid LIMIT 1)"
+                    "             AND attached_to IS NULL ORDER BY created, rowid LIMIT 1)"
                     " AND status = 'accepted' RETURNING id"
                 ),
                 {"w": worker, "now": now, "exp": now + lease_seconds},

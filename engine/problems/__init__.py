@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import threading
 from importlib.metadata import entry_points
 
 from .base import Description, FlowProblem, FlowView, PlotSpec, Problem
 
 _REGISTRY: dict[str, Problem] = {}
 _DISCOVERED = False
+_DONE = False
+_LOCK = threading.RLock()
 #: the name a study takes in the ``problem`` key (not a problem of its own)
 STUDY = "study"
 
@@ -39,19 +42,25 @@ def unregister(name: str) -> None:
 
 
 def _discover() -> None:
-    global _DISCOVERED
-    if _DISCOVERED:
+    # threads asking at once (an API's first requests) wait for one discovery; a problem module
+    # that asks the registry while it is imported finds it being discovered (re-entrant lock)
+    global _DISCOVERED, _DONE
+    if _DONE:
         return
-    _DISCOVERED = True
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        if info.name == "base" or info.name.startswith("_"):
-            continue
-        module = importlib.import_module(f"{__name__}.{info.name}")
-        problem = getattr(module, "PROBLEM", None)
-        if problem is not None:
-            register(problem)
-    for ep in entry_points(group="wenosph.problems"):
-        register(ep.load())
+    with _LOCK:
+        if _DISCOVERED:
+            return
+        _DISCOVERED = True
+        for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+            if info.name == "base" or info.name.startswith("_"):
+                continue
+            module = importlib.import_module(f"{__name__}.{info.name}")
+            problem = getattr(module, "PROBLEM", None)
+            if problem is not None:
+                register(problem)
+        for ep in entry_points(group="wenosph.problems"):
+            register(ep.load())
+        _DONE = True
 
 
 def problems() -> dict[str, Problem]:
