@@ -238,3 +238,73 @@ def test_xdmf_view_points_at_the_hdf5_datasets(tmp_path: Path, vortex_result) ->
                     assert f[path].shape == shape
                     start = [int(x) for x in sel.text.split()][: len(shape)]
                     assert start[0] == k
+
+
+# ---- names and modes (issue 11, item 9) -------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("mask", "file_mode", "dir_mode"), [(0o022, 0o644, 0o755), (0o027, 0o640, 0o750)]
+)
+def test_result_files_get_the_umask_mode_not_0600(
+    tmp_path: Path, recon_result, mask, file_mode, dir_mode
+) -> None:
+    import os
+    import stat
+
+    old = os.umask(mask)
+    try:
+        write_result(recon_result, tmp_path / "a")
+        clone_folder(tmp_path / "a", tmp_path / "b")
+    finally:
+        os.umask(old)
+    for folder in ("a", "b"):
+        names = list_files(tmp_path / folder)
+        assert names and all(stat.S_IMODE(p.stat().st_mode) == file_mode for p in names)
+    assert stat.S_IMODE((tmp_path / "b").stat().st_mode) == dir_mode
+
+
+def test_a_cli_case_named_dotdot_writes_nothing_outside_out(tmp_path: Path, monkeypatch, capsys):
+    from wenosph.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    case = tmp_path / "c.toml"
+    case.write_text('problem = "reconstruction"\nname = ".."\nn = 16\n')
+    assert main(["run", str(case), "--quiet"]) == 2
+    assert "name" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
+    # a file whose stem is hidden gets a visible name of its own
+    hidden = tmp_path / ".hidden.toml"
+    hidden.write_text('problem = "reconstruction"\nn = 16\n')
+    assert engine.load_case(hidden).name == "hidden"
+
+
+def test_a_study_of_hidden_labels_lists_every_file_it_wrote(tmp_path: Path) -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from fastapi.testclient import TestClient
+    from service_helpers import fast_settings, submit
+
+    from service.app import create_app
+    from service.worker import JobWorker
+
+    s = fast_settings(tmp_path / "data")
+    study = {
+        "name": "s",
+        "base": {"problem": "reconstruction"},
+        "values": [16, 20],
+        "series": [{"label": ".hidden"}, {"label": "..x"}],
+    }
+    with TestClient(create_app(s)) as c:
+        bad = c.post(
+            "/processes/reconstruction/execution", json={"inputs": {"n": 16, "name": ".h"}}
+        )
+        assert bad.status_code == 422 and bad.json()["field"] == "inputs.name"
+        job = submit(c, "study", study)["jobID"]
+        JobWorker(s).loop(max_jobs=1)
+        listed = {f["name"] for f in c.get(f"/jobs/{job}/files").json()}
+    on_disk = {p.name for p in (s.jobs_dir / job).iterdir()}
+    assert listed == on_disk and not any(n.startswith(".") for n in on_disk)
+    assert len([n for n in on_disk if n.endswith(".h5")]) == 4

@@ -29,7 +29,11 @@ def run_case_file(
         for key, msg in e.errors:
             print(f"  {key}: {msg}", file=sys.stderr)
         return 2
+    # a validated name starts with a letter or a digit: out/<name> never climbs out of out/
     folder = out if out is not None else Path("out") / case.name
+    if out is None and folder.resolve().parent != Path("out").resolve():
+        print(f"wenosph: the case name {case.name!r} does not name a folder", file=sys.stderr)
+        return 2
     executor = None
     if dask:
         if case.problem != "study":
