@@ -1,0 +1,75 @@
+"""Fuzzing the live OpenAPI document: no input gets a server error (issue 11).
+
+The API is served by uvicorn on 127.0.0.1 (no worker: submitted jobs stay queued); schemathesis
+(its command line) reads /openapi.json from it and sends what the schema allows and what it
+does not (its coverage, fuzzing and stateful phases: boundary values, wrong types, huge
+numbers, request sequences that follow the responses' links) for a bounded time, checking that
+no answer is a 5xx. The default suite spends about a minute (WENOSPH_FUZZ_SECONDS); ``pytest -m
+slow`` runs ten minutes with other seeds. Against the code before issue 11 the same run found
+500s within a minute (POST /processes/vortex/execution, GET /jobs?offset=...).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from service_helpers import LiveServer, fast_settings
+
+from service.app import create_app
+
+SECONDS = int(os.environ.get("WENOSPH_FUZZ_SECONDS", "45"))
+
+
+def fuzz(tmp_path: Path, seconds: int, seed: int, caplog) -> str:
+    exe = shutil.which("schemathesis")
+    if exe is None:  # the test extra installs it (pyproject.toml)
+        pytest.fail("schemathesis is not installed: python -m pip install -e '.[test]'")
+    # a queue that never fills (503 is a 5xx): what is tested is the answer to each input
+    s = fast_settings(tmp_path / "data", workers=0, max_queued=10**6)
+    app = create_app(s)
+    log = tmp_path / "schemathesis.txt"
+    with caplog.at_level(logging.ERROR, logger="wenosph.api"), LiveServer(app) as srv:
+        r = subprocess.run(
+            [
+                exe,
+                "run",
+                f"{srv.base}/openapi.json",
+                "--checks",
+                "not_a_server_error",
+                "--max-time",
+                str(seconds),
+                "--seed",
+                str(seed),
+                "--workers",
+                "1",
+                "--request-timeout",
+                "30",
+            ],
+            cwd=tmp_path,  # its hypothesis database stays out of the repository
+            capture_output=True,
+            text=True,
+            timeout=seconds + 300,
+        )
+    out = r.stdout + r.stderr
+    log.write_text(out)
+    assert r.returncode == 0, out[-6000:]
+    assert "Server error" not in out
+    faults = [rec.getMessage() for rec in caplog.records if "unhandled error" in rec.getMessage()]
+    assert not faults, faults
+    return out
+
+
+def test_fuzzing_the_live_openapi_finds_no_server_error(tmp_path: Path, caplog) -> None:
+    out = fuzz(tmp_path, SECONDS, 11, caplog)
+    assert "generated" in out and "passed" in out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2])
+def test_fuzzing_the_live_openapi_longer(tmp_path: Path, caplog, seed: int) -> None:
+    fuzz(tmp_path, 300, seed, caplog)
