@@ -44,3 +44,17 @@ def test_cited_docs_exist_and_spec_sections_resolve():
     assert not missing, missing
     assert not unresolved, unresolved
     assert not [p for p in SOURCES if "SPEC " in p.read_text() and p.name != "test_docs.py"]
+
+
+def test_every_test_the_readme_names_exists():
+    """The README's guarantees each name the test that backs them: those tests must exist."""
+    text = (ROOT / "README.md").read_text()
+    named = set(re.findall(r"tests/(test_\w+\.py)::(test_\w+)", text))
+    assert len(named) >= 25, named
+    missing = [
+        f"{f}::{t}"
+        for f, t in sorted(named)
+        if not (ROOT / "tests" / f).is_file()
+        or not re.search(rf"^def {t}\(", (ROOT / "tests" / f).read_text(), re.M)
+    ]
+    assert not missing, missing
