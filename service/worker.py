@@ -212,6 +212,7 @@ class JobWorker:
 
         t0 = time.perf_counter()
         cancelled = self._cancel_check(lost)
+        hook = None
         try:
             case = load_case(job.case_spec())
             resume, note = self._resume_from(job, case)
@@ -232,6 +233,8 @@ class JobWorker:
                 return self._stopped(job, lost, "before it started")
             result = self.execute(job, case, progress, cancelled, checkpoint=hook, resume=resume)
         except RunCancelled as e:
+            if not lost.is_set() and hook is not None:
+                hook.flush()  # type: ignore[attr-defined]
             return self._stopped(job, lost, str(e))
         except WallClockExceeded as e:
             self._failed(job, f"failed: {e}")
@@ -331,11 +334,13 @@ class JobWorker:
         folder = self.checkpoint_dir(job)
         last = [time.monotonic()]
         saved_for_stop = [False]
+        latest: list[Callable[[], Any] | None] = [None]
 
-        def hook(capture: Callable[[], Any]) -> None:
+        def hook(capture: Callable[[], Any], force: bool = False) -> None:
+            latest[0] = capture
             if lost.is_set():  # dismissed, or no longer this worker's: not ours to write
                 return
-            stopping = self.stop.is_set()
+            stopping = self.stop.is_set() or force
             if stopping and saved_for_stop[0]:
                 return
             if not stopping and time.monotonic() - last[0] < interval:
@@ -357,6 +362,12 @@ class JobWorker:
             last[0] = time.monotonic()
             saved_for_stop[0] = stopping
 
+        def flush() -> None:
+            """Save where the run stopped (a shutdown between a study's runs, say)."""
+            if latest[0] is not None:
+                hook(latest[0], force=True)
+
+        hook.flush = flush  # type: ignore[attr-defined]
         return hook
 
     def _stopped(self, job: Job, lost: threading.Event, where: str) -> str:

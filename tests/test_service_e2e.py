@@ -276,10 +276,17 @@ def test_serve_runs_api_and_worker_and_a_restart_keeps_jobs(tmp_path: Path) -> N
             row = Store(s.db_path).get(job)
             assert row.status == "accepted" and row.attempts == 0, row
             assert "shut down" in row.message
+            # ... after saving where it stopped: the study's finished runs
+            assert (s.checkpoints_dir / job / "state.h5").is_file()
             procs.append(_serve(tmp_path, s, port, 1))
             _wait_healthy(c, tmp_path / "serve-1.log")
             info = wait_status(c, job, timeout=TIMEOUT)
             assert info["status"] == "successful" and info["attempts"] == 1, info
+            log = (tmp_path / "serve-1.log").read_text()
+            assert re.search(
+                rf"job {job} attempt 1 resumed from its checkpoint at \d+ finished", log
+            )
+            assert not (s.checkpoints_dir / job).exists()
             assert c.get(f"/jobs/{done}").json()["status"] == "successful"
             assert c.get("/jobs").json()["numberMatched"] == 2
             _stop_serve(procs[1], s)
