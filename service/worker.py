@@ -209,6 +209,7 @@ class JobWorker:
 
     def _run(self, job: Job, lost: threading.Event, tmp: Path) -> str:
         from engine import CaseError, RunCancelled, RunFailed, load_case
+        from engine.checkpoint import CheckpointMismatch
 
         t0 = time.perf_counter()
         cancelled = self._cancel_check(lost)
@@ -236,6 +237,11 @@ class JobWorker:
             if not lost.is_set() and hook is not None:
                 hook.flush()  # type: ignore[attr-defined]
             return self._stopped(job, lost, str(e))
+        except CheckpointMismatch as e:  # read back, but not of this case: start afresh
+            log.warning("job %s: %s; its checkpoint is removed", job.id, e)
+            files.remove_folder(self.checkpoint_dir(job))
+            self.store.release(job, f"re-queued: {e}; it starts again from step 0")
+            return "released"
         except WallClockExceeded as e:
             self._failed(job, f"failed: {e}")
             log.warning("job %s: %s", job.id, e)

@@ -185,3 +185,31 @@ def test_a_deleted_database_reports_the_result_folders_it_hides(client, settings
     with TestClient(app) as c:  # and the service runs on its new, empty database
         assert c.get("/jobs").json()["numberMatched"] == 0
         assert c.get(f"/jobs/{job}/results").status_code == 404
+
+
+@pytest.mark.parametrize("bad", ["garbage", "another case"])
+def test_a_checkpoint_that_does_not_fit_is_not_resumed(client, settings, bad, caplog) -> None:
+    """A damaged checkpoint, or one of another case, is dropped: the job runs from step 0."""
+    import engine
+    from wenosph.output.checkpoint import write_checkpoint
+
+    case = {"resolution": 8, "outputs": [0.05]}
+    job = submit(client, "vortex", case)["jobID"]
+    folder = settings.checkpoints_dir / job
+    if bad == "garbage":
+        folder.mkdir(parents=True)
+        (folder / "state.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 100)
+    else:
+        other = engine.load_case({"problem": "vortex", "resolution": 10, "outputs": [0.05]})
+        saved = []
+        engine.run(other, checkpoint=lambda cap: saved or saved.append(cap()))
+        write_checkpoint(saved[0], folder)
+    with caplog.at_level("WARNING", logger="wenosph.worker"):
+        JobWorker(settings).loop(max_jobs=1)
+    info = client.get(f"/jobs/{job}").json()
+    assert info["status"] == "successful" and info["attempts"] == 1, info
+    assert "starting from step 0" in caplog.text or "from step 0" in caplog.text
+    whole = engine.run(engine.load_case({"problem": "vortex", **case}))
+    res = client.get(f"/jobs/{job}/results").json()
+    assert res["summary"]["p_l2_rms"] == whole.summary["p_l2_rms"]
+    assert not folder.exists()
