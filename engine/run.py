@@ -54,7 +54,7 @@ def run(
     if not isinstance(problem, str) or problem not in registry.names():
         raise TypeError(f"not a case: {type(case).__name__}; use engine.load_case first")
     prob = registry.get(problem)
-    if isinstance(prob, registry.FlowProblem) and (checkpoint is not None or resume is not None):
+    if _steps_in_time(prob) and (checkpoint is not None or resume is not None):
         from .driver import run_flow
 
         h = case_hash(case)
@@ -68,6 +68,13 @@ def run(
             prob, case, progress, checkpoint=flow_hook, resume=resume.current if resume else None
         )
     return prob.run(case, progress)
+
+
+def _steps_in_time(problem: Any) -> bool:
+    """Whether the generic driver runs this problem (only then can it save and resume)."""
+    return (
+        isinstance(problem, registry.FlowProblem) and type(problem).run is registry.FlowProblem.run
+    )
 
 
 def weight(case: Any) -> int:
@@ -139,7 +146,7 @@ class LocalExecutor:
     def _resumable(case, sub, checkpoint, current, results) -> Result:
         """One run with the study's hook and its state, if the problem steps in time."""
         prob = registry.get(case.problem)
-        if not isinstance(prob, registry.FlowProblem):
+        if not _steps_in_time(prob):
             return run(case, sub)
         from .driver import run_flow
 
