@@ -215,6 +215,7 @@ def run_flow(
         "steps": integ.step_count,
         "neighbours_mean": scheme.lists.mean_neighbours,
         "rebuilds": scheme.lists.version,
+        **scheme.stats(),
         **rows[-1],
     }
     return Result(case=case, summary=summary, table=rows, snapshots=snaps, timings=timings)

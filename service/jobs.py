@@ -255,6 +255,31 @@ def submit(svc: Service, process: str, body: bytes) -> Job:
     return job
 
 
+def settle(store: Store, jobs_dir: Path, job: Job, src: Job) -> None:
+    """A follower takes its finished source's outcome: a copy of its files, or its failure."""
+    if src.status == "successful":
+        dst = jobs_dir / job.id
+        try:
+            files.clone_folder(jobs_dir / src.id, dst)
+        except FileNotFoundError:
+            return  # dismissed this very moment: the next look detaches
+        msg = f"answered from job {src.id}, which ran the identical validated case"
+        if not store.settle_follower(job.id, src, "successful", msg, src.manifest):
+            files.remove_folder(dst)  # dismissed meanwhile
+    elif src.status == "failed":
+        msg = f"failed: the identical case failed in job {src.id}: {src.message}"
+        store.settle_follower(job.id, src, "failed", msg)
+
+
+def settle_followers(store: Store, jobs_dir: Path, src_id: str) -> None:
+    """Every job waiting for ``src_id`` takes its outcome (the worker, when a job ends)."""
+    src = store.get(src_id)
+    if src is None or src.status not in ("successful", "failed"):
+        return
+    for job in store.followers_of(src_id):
+        settle(store, jobs_dir, job, src)
+
+
 def resolve(svc: Service, job: Job) -> Job:
     """A job attached to an identical one, as it stands: the source's outcome once it has one
     (its files copied, or its failure), else the source's status and progress (shown, not
@@ -273,19 +298,8 @@ def resolve(svc: Service, job: Job) -> Job:
         why = f"job {job.attached_to}, which ran the identical case, gave no result"
         svc.store.detach_followers(job.attached_to, why)
         return svc.store.get(job.id) or job
-    if src.status == "successful":
-        dst = svc.job_dir(job.id)
-        try:
-            files.clone_folder(svc.job_dir(src.id), dst)
-        except FileNotFoundError:
-            return job  # dismissed this very moment: the next look detaches
-        msg = f"answered from job {src.id}, which ran the identical validated case"
-        if not svc.store.settle_follower(job.id, src, "successful", msg, src.manifest):
-            files.remove_folder(dst)  # dismissed meanwhile
-        return svc.store.get(job.id) or job
-    if src.status == "failed":
-        msg = f"failed: the identical case failed in job {src.id}: {src.message}"
-        svc.store.settle_follower(job.id, src, "failed", msg)
+    if src.status in ("successful", "failed"):
+        settle(svc.store, svc.settings.jobs_dir, job, src)
         return svc.store.get(job.id) or job
     shown = job.model_copy()
     shown.status, shown.progress = src.status, src.progress

@@ -292,6 +292,7 @@ class JobWorker:
             log.info("job %s was dismissed or taken over; its results are discarded", job.id)
             return "discarded"
         files.remove_folder(self.checkpoint_dir(job))
+        self._settle_followers(job)
         log.info("job %s successful in %.1f s", job.id, seconds)
         return "successful"
 
@@ -299,6 +300,17 @@ class JobWorker:
         """Fail the job; its checkpoint goes (a failed job is not resumed)."""
         if self.store.fail(job, message):
             files.remove_folder(self.checkpoint_dir(job))
+            self._settle_followers(job)
+
+    def _settle_followers(self, job: Job) -> None:
+        """Jobs attached to this one (identical cases) take its outcome now (the API would at
+        their next look; this way event streams see them end too)."""
+        from .jobs import settle_followers
+
+        try:
+            settle_followers(self.store, self.settings.jobs_dir, job.id)
+        except Exception:  # the API settles them when they are next looked at
+            log.exception("job %s: settling the jobs attached to it failed", job.id)
 
     # ---- checkpoints --------------------------------------------------------------------
 

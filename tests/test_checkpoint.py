@@ -35,7 +35,7 @@ def assert_same_run(a: engine.Result, b: engine.Result) -> None:
         for k, v in sa.observables.items():
             assert sb.observables[k] == pytest.approx(v, rel=RTOL, abs=0, nan_ok=True), k
     assert [r.keys() for r in a.table] == [r.keys() for r in b.table]
-    for k in ("steps", "rebuilds", "particles_fluid", "neighbours_mean"):
+    for k in ("steps", "rebuilds", "particles_fluid", "neighbours_mean", "weno_flagged_fraction"):
         if k in a.summary:
             assert a.summary[k] == b.summary[k], k
     for (la, va, ra), (lb, vb, rb) in zip(a.runs, b.runs, strict=True):
@@ -65,6 +65,8 @@ def saved_at(case: Any, call: int, folder: Path) -> tuple[engine.Result, int]:
         {"reconstruction": "constant"},
         {"fit": "mls"},
         {"scheme": "sph"},
+        {"weno_stencils": "central"},
+        {"weno_stencils": "adaptive", "weno_sensor": 0.01},
     ],
 )
 def test_a_resumed_vortex_is_the_uninterrupted_one(over, tmp_path: Path) -> None:

@@ -35,6 +35,8 @@ VARIANTS = [
     {"reconstruction": "constant"},
     {"transport": "eulerian"},
     {"scheme": "sph"},
+    {"weno_stencils": "central"},
+    {"weno_stencils": "adaptive"},
 ]
 
 
@@ -160,7 +162,12 @@ def test_flow_case_knows_its_box_smoothing_length_and_radius(name) -> None:
         assert setup.h == pytest.approx(case.h, rel=1e-15)
         assert setup.boundary.box.lengths == case.periodic_lengths()
         scheme = build_scheme(registry.get(name), case)
-        assert scheme.lists.radius == pytest.approx(case.search_radius(case.h), rel=1e-15)
+        if case.weno_stencils == "adaptive" and case.reconstruction == "weno":
+            # its rows at 2h + skin, and 4h rows (no skin) for the particles it flags
+            assert case.search_radius(case.h) == pytest.approx(4.0 * case.h, rel=1e-15)
+            assert scheme.lists.radius < case.search_radius(case.h)
+        else:
+            assert scheme.lists.radius == pytest.approx(case.search_radius(case.h), rel=1e-15)
 
 
 class _PeriodicCase(FlowCase):

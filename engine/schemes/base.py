@@ -126,6 +126,8 @@ class Scheme(ABC):
     #: the scheme's own arrays that, with positions and volumes, make its state between steps
     #: (everything else is recomputed from them at the next stage): see :meth:`state_arrays`
     state_keys: ClassVar[tuple[str, ...]] = ()
+    #: counters summed over the run that its results report (saved with the state)
+    counter_keys: ClassVar[tuple[str, ...]] = ("fallbacks",)
 
     # ---- shared -------------------------------------------------------------------------
     D: list[np.ndarray]
@@ -136,6 +138,7 @@ class Scheme(ABC):
         p = self.particles
         out = {"x": p.x, "z": p.z, "V": p.V}
         out.update({k: getattr(self, k) for k in self.state_keys})
+        out.update({f"count.{k}": np.array([getattr(self, k)]) for k in self.counter_keys})
         return {k: np.array(v, dtype=np.float64, copy=True) for k, v in out.items()}
 
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
@@ -152,6 +155,9 @@ class Scheme(ABC):
             if a.shape != target.shape:
                 raise ValueError(f"saved {k} has shape {a.shape}, the scheme's {target.shape}")
             target[...] = a
+        for k in self.counter_keys:
+            if f"count.{k}" in arrays:
+                setattr(self, k, int(np.asarray(arrays[f"count.{k}"])[0]))
         self._synced = None  # the boundary is placed again at the next stage
         self.refresh()
 
@@ -186,6 +192,10 @@ class Scheme(ABC):
         f = self.nf
         for u, u0, d in zip(self.conserved(), U0, D, strict=True):
             axpy(u, u0, d, dt, f)
+
+    def stats(self) -> dict[str, float]:
+        """Scheme-specific counts for the run's summary (none by default)."""
+        return {}
 
     def timing_dict(self) -> dict[str, float]:
         tm = self.timings

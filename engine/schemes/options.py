@@ -58,6 +58,18 @@ class SchemeOptions(BaseModel):
     weno_lambda: float = Field(1e5, ge=1e-3, le=1e12, description="central stencil weight")
     weno_eps: float = Field(1e-14, ge=1e-100, le=1.0, description="epsilon of eq. (14)")
     weno_power: float = Field(4.0, ge=0.5, le=16.0, description="power of eq. (14)")
+    weno_stencils: Literal["all", "central", "adaptive"] = Field(
+        "all",
+        description="WENO stencils: the paper's nine everywhere; the central one alone (no "
+        "WENO); or the nine only where the central fit's sensor exceeds weno_sensor",
+    )
+    weno_sensor: float = Field(
+        0.3,
+        gt=0.0,
+        le=10.0,
+        description="adaptive WENO: relative residual of the central fit on its own members "
+        "above which a particle gets the nine stencils (docs/design.md)",
+    )
 
     def option_errors(self) -> list[tuple[str, str]]:
         """Checks across the options, as (key, message) pairs.
@@ -79,12 +91,16 @@ class SchemeOptions(BaseModel):
         return []
 
     def search_radius(self, h: float) -> float:
-        """The neighbour search radius of this scheme: 4h for WENO's lateral stencils, else the
-        kernel support 2h, plus the Verlet skin when particles move (engine.particles)."""
+        """The largest neighbour search radius of this scheme: its rows, 4h for WENO's lateral
+        stencils everywhere, else the kernel support 2h, plus the Verlet skin when particles
+        move (engine.particles); adaptive WENO also searches 4h (no skin) for the particles its
+        sensor flags."""
         from ..particles import SKIN
 
-        factor = 4.0 if self.scheme == "rsph" and self.reconstruction == "weno" else 2.0
-        return factor * h + (SKIN * h if self.moving else 0.0)
+        weno = self.scheme == "rsph" and self.reconstruction == "weno"
+        factor = 4.0 if weno and self.weno_stencils == "all" else 2.0
+        rows = factor * h + (SKIN * h if self.moving else 0.0)
+        return max(rows, 4.0 * h) if weno and self.weno_stencils == "adaptive" else rows
 
     def scheme_options(self) -> SchemeOptions:
         """These options alone (a flow case is a SchemeOptions plus its problem's keys)."""
