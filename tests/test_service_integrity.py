@@ -213,3 +213,12 @@ def test_a_checkpoint_that_does_not_fit_is_not_resumed(client, settings, bad, ca
     res = client.get(f"/jobs/{job}/results").json()
     assert res["summary"]["p_l2_rms"] == whole.summary["p_l2_rms"]
     assert not folder.exists()
+
+
+def test_the_web_pages_never_serve_a_damaged_file_either(client, settings) -> None:
+    job = finished(client, settings)
+    assert client.get(f"/ui/jobs/{job}/files/result.h5").status_code == 200
+    truncate(settings.jobs_dir / job / "result.h5")
+    assert client.get(f"/ui/jobs/{job}/files/result.h5").status_code == 404
+    page = client.get(f"/ui/jobs/{job}").text
+    assert "damaged" in page and "result.h5 has" in page
