@@ -128,8 +128,9 @@ def test_the_wall_clock_counts_the_attempts_before_a_resume(tmp_path: Path) -> N
 
         engine.run(engine.load_case({"problem": "vortex", **case}), checkpoint=hook)
         ckpt = read_checkpoint(s.checkpoints_dir / job)
-        ckpt.meta = {"seconds": 3599.9}
+        ckpt.meta = {"seconds": 3600.5}  # over the limit before this attempt starts
         write_checkpoint(ckpt, s.checkpoints_dir / job)
         JobWorker(s).loop(max_jobs=1)
         info = c.get(f"/jobs/{job}").json()
     assert info["status"] == "failed" and "wall-clock limit of 3600 s" in info["message"], info
+    assert "stopped at step 3" in info["message"]  # its first step after the resume at step 2
