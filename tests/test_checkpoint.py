@@ -18,6 +18,7 @@ import pytest
 
 import engine
 from engine.checkpoint import CheckpointMismatch
+from engine.problems.base import FlowProblem
 from wenosph.output.checkpoint import CheckpointUnreadable, read_checkpoint, write_checkpoint
 
 RTOL = 1e-12
@@ -128,3 +129,17 @@ def test_a_damaged_checkpoint_is_unreadable_not_trusted(tmp_path: Path) -> None:
         read_checkpoint(tmp_path)
     with pytest.raises(CheckpointUnreadable):
         read_checkpoint(tmp_path / "none")
+
+
+@pytest.mark.parametrize(
+    "name",
+    [n for n in engine.problems.names() if isinstance(engine.problems.get(n), FlowProblem)],
+)
+def test_every_flow_problem_resumes_as_if_uninterrupted(name, tmp_path: Path) -> None:
+    """Generic over the registry: each flow problem's example, saved halfway."""
+    p = engine.problems.get(name)
+    case = engine.load_case({"problem": name, **p.example})
+    whole = engine.run(case)
+    assert whole.summary["steps"] >= 2, whole.summary
+    saved_at(case, whole.summary["steps"] // 2, tmp_path)
+    assert_same_run(whole, engine.run(case, resume=read_checkpoint(tmp_path)))

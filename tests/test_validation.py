@@ -42,7 +42,9 @@ VARIANTS = [
 
 def numeric_fields(model) -> dict[str, dict[str, Any]]:
     props = model.model_json_schema()["properties"]
-    return {k: p for k, p in props.items() if p.get("type") in ("integer", "number")}
+    return {
+        k: p for k, p in props.items() if p.get("type") in ("integer", "number") and "enum" not in p
+    }
 
 
 def lower(prop: dict[str, Any]) -> float | None:
@@ -93,22 +95,35 @@ def test_a_key_at_either_bound_keeps_the_size_estimate_finite(name) -> None:
 
 @pytest.mark.parametrize("bad", [5e-324, 1e-310, 0.0, -1.0, math.inf, math.nan])
 def test_subnormal_and_non_finite_floats_are_refused(bad) -> None:
+    """cfl = 5e-324 once overflowed the size estimate: a float key is refused below its bound,
+    and where its range holds such a value (alpha = 0, say) every derived scale stays finite."""
+    from engine.cost import estimate
+
     for name in NAMES:
-        for key, prop in numeric_fields(registry.get(name).Case).items():
+        problem = registry.get(name)
+        for key, prop in numeric_fields(problem.Case).items():
             if prop["type"] != "number":
                 continue
-            if math.isfinite(bad) and lower(prop) <= bad <= upper(prop):
-                continue  # e.g. alpha = 0: a key whose range holds zero
-            with pytest.raises(engine.CaseError) as e:
-                engine.load_case({**example(name), key: bad})
-            assert key in dict(e.value.errors), e.value.errors
+            try:
+                case = engine.load_case({**example(name), key: bad})
+            except engine.CaseError as e:
+                assert key in dict(e.errors) or e.errors[0][0] != "(case)", e.errors
+                continue
+            assert math.isfinite(bad) and lower(prop) <= bad <= upper(prop), (name, key, bad)
+            size = case.size()
+            assert 0 <= size["steps"] <= MAX_STEPS_ESTIMATE, (name, key, bad, size)
+            assert math.isfinite(estimate(case).units), (name, key, bad)
+            if isinstance(problem, FlowProblem):
+                assert math.isfinite(problem.time_scale(case)) and problem.time_scale(case) > 0
 
 
-def smallest_accepted(name: str, key: str, lo: int, hi: int) -> tuple[int, Any]:
+def smallest_accepted(
+    name: str, key: str, lo: int, hi: int, over: dict[str, Any] | None = None
+) -> tuple[int, Any]:
     """The smallest value from ``lo`` that validates, and its case (others from the example)."""
     for value in range(lo, min(hi, lo + 64) + 1):
         try:
-            return value, engine.load_case({**example(name), key: value})
+            return value, engine.load_case({**example(name), **(over or {}), key: value})
         except engine.CaseError:
             continue
     raise AssertionError(f"{name}: no value of {key} in [{lo}, {lo + 64}] is accepted")
@@ -133,17 +148,40 @@ def integer_keys() -> list[tuple[str, str, int, int]]:
     return out
 
 
+def choices(model) -> list[dict[str, Any]]:
+    """Every other value of every enumerated or boolean key, one key at a time (a new option
+    of any problem is covered as soon as it exists)."""
+    out: list[dict[str, Any]] = [{}]
+    for key, prop in model.model_json_schema()["properties"].items():
+        if key == "problem":
+            continue
+        values = prop.get("enum", [True, False] if prop.get("type") == "boolean" else [])
+        out += [{key: v} for v in values if v != prop.get("default")]
+    return out
+
+
 @pytest.mark.parametrize(("name", "key", "lo", "hi"), integer_keys())
 def test_smallest_accepted_integer_of_every_problem_runs(name, key, lo, hi) -> None:
-    """Issue 11 item 2: ``{"n": 8}`` validated, then always failed in the neighbour search."""
-    value, case = smallest_accepted(name, key, lo, hi)
-    variants = VARIANTS if isinstance(case, FlowCase) else [{}]
+    """Issue 11 item 2: ``{"n": 8}`` validated, then always failed in the neighbour search.
+
+    The problem's resolution key is run at its smallest accepted value with every choice of
+    every other key (e.g. a degree whose stencils reach further); other integer keys with the
+    scheme variants whose neighbour radii differ."""
+    model = registry.get(name).Case
+    resolution = key == registry.get(name).resolution_key
+    variants = choices(model) if resolution else VARIANTS
+    if not issubclass(model, FlowCase) and not resolution:
+        variants = [{}]
     for over in variants:
-        spec = {**case.model_dump(mode="json"), **over}
         try:
-            short = few_steps(engine.load_case(spec))
+            engine.load_case({**example(name), **over})
         except engine.CaseError:
-            continue  # this variant's own checks refuse it: not accepted, nothing to run
+            continue  # a choice the example's other keys refuse
+        value, case = smallest_accepted(name, key, lo, hi, over)
+        try:
+            short = few_steps(case)
+        except engine.CaseError:
+            continue  # the shortened outputs are refused: nothing to run
         result = engine.run(short)
         assert result.table, (name, key, value, over)
         for row in result.table:

@@ -31,6 +31,11 @@ class SchemeOptions(BaseModel):
     )
     limiter: Literal["minmod", "vanleer"] = Field("minmod", description="MUSCL slope limiter")
     fit: Literal["csph", "mls"] = Field("csph", description="WENO polynomial coefficients")
+    degree: Literal[1, 2, 3] = Field(
+        2,
+        description="degree of the WENO polynomials (the paper's 2); stencil radii scale with "
+        "sqrt(unknowns / 5)",
+    )
     csph_form: Literal["reduced", "full"] = Field(
         "reduced",
         description="corrected SPH system; 'full' is unreliable inside WENO (docs/design.md)",
@@ -95,12 +100,20 @@ class SchemeOptions(BaseModel):
         stencils everywhere, else the kernel support 2h, plus the Verlet skin when particles
         move (engine.particles); adaptive WENO also searches 4h (no skin) for the particles its
         sensor flags."""
+        from ..numerics.basis import ncoef
+        from ..numerics.containers import stencil_scale
         from ..particles import SKIN
 
         weno = self.scheme == "rsph" and self.reconstruction == "weno"
-        factor = 4.0 if weno and self.weno_stencils == "all" else 2.0
+        sc = stencil_scale(ncoef(self.degree)) if weno else 1.0  # radii scale with the degree
+        if weno and self.weno_stencils == "all":
+            factor = 4.0 * sc
+        else:
+            factor = 2.0 * max(1.0, sc)
         rows = factor * h + (SKIN * h if self.moving else 0.0)
-        return max(rows, 4.0 * h) if weno and self.weno_stencils == "adaptive" else rows
+        if weno and self.weno_stencils == "adaptive":
+            return max(rows, 4.0 * sc * h)
+        return rows
 
     def scheme_options(self) -> SchemeOptions:
         """These options alone (a flow case is a SchemeOptions plus its problem's keys)."""
