@@ -56,22 +56,26 @@ def saved_at(case: Any, call: int, folder: Path) -> tuple[engine.Result, int]:
     return engine.run(case, checkpoint=hook), calls[0]
 
 
-@pytest.mark.parametrize(
-    "over",
-    [
-        {},
-        {"transport": "eulerian"},
-        {"transport": "shifting"},
-        {"reconstruction": "muscl"},
-        {"reconstruction": "constant"},
-        {"fit": "mls"},
-        {"scheme": "sph"},
-        {"weno_stencils": "central"},
-        {"weno_stencils": "adaptive", "weno_sensor": 0.01},
-    ],
-)
+def scheme_choices() -> list[dict[str, Any]]:
+    """Every other value of every enumerated or boolean scheme option, one at a time (a new
+    option, with any state it keeps between steps, is covered as soon as it exists)."""
+    from engine.schemes.options import SchemeOptions
+
+    out: list[dict[str, Any]] = [{}, {"weno_stencils": "adaptive", "weno_sensor": 0.01}]
+    for key, prop in SchemeOptions.model_json_schema()["properties"].items():
+        values = prop.get("enum", [True, False] if prop.get("type") == "boolean" else [])
+        out += [{key: v} for v in values if v != prop.get("default")]
+    # options that need another one
+    out.append({"riemann_dissipation": "sensor", "weno_stencils": "adaptive"})
+    return out
+
+
+@pytest.mark.parametrize("over", scheme_choices(), ids=lambda o: ",".join(map(str, o.values())))
 def test_a_resumed_vortex_is_the_uninterrupted_one(over, tmp_path: Path) -> None:
-    case = engine.load_case({**VORTEX, **over})
+    try:
+        case = engine.load_case({**VORTEX, **over})
+    except engine.CaseError:
+        pytest.skip(f"{over}: not a valid choice alone")
     whole = engine.run(case)
     # the hook is called after every step: 3 is between outputs, the last lands on the last one
     for call in (3, whole.summary["steps"]):
