@@ -75,9 +75,12 @@ from .schemas import (
     status_info,
 )
 from .settings import Settings, get_settings
+from .store import DatabaseDamaged, Store, new_worker_id
 
 log = logging.getLogger("wenosph.api")
 
+#: largest offset of GET /jobs (SQLite's integers are 64-bit; no table is near this)
+MAX_OFFSET = 1_000_000_000
 STUDY_TITLE = "Convergence study: a case of any problem over several resolutions"
 JSON = "application/json"
 
@@ -123,7 +126,7 @@ def known_job(svc: ServiceDep, job_id: str) -> Any:
     job = svc.store.get(job_id)
     if job is None:
         raise Problem(404, "No such job", f"there is no job {job_id!r}", type=NO_SUCH_JOB)
-    return job
+    return jobs.resolve(svc, job)
 
 
 JobDep = Annotated[Any, Depends(known_job)]
@@ -144,9 +147,15 @@ def _info(request: Request, job: Any) -> StatusInfo:
     return status_info(job, _links(request, job))
 
 
-def _require_results(svc: jobs.Service, job: Any) -> Path:
-    """The job's result folder, or 404 naming the job's status."""
+def _require_results(svc: jobs.Service, job: Any, digest: tuple[str, ...] = ()) -> Path:
+    """The job's result folder, or 404 naming the job's status.
+
+    Its files are checked against the record of the finish first (sizes; SHA-256 of
+    result.json and of the names in ``digest``): a damaged job is failed, saying so.
+    """
     folder = svc.job_dir(job.id)
+    if job.status == "successful":
+        job = jobs.check_files(svc, job, digest)
     if job.status != "successful" or not (folder / "result.json").is_file():
         state = job.status if job.status != "successful" else "successful but its files are gone"
         detail = f"job {job.id} is {state}"
@@ -165,15 +174,24 @@ def _require_results(svc: jobs.Service, job: Any) -> Path:
     return folder
 
 
-def _file_infos(request: Request, job_id: str, folder: Path) -> list[FileInfo]:
+def _job_files(job: Any, folder: Path) -> list[Path]:
+    """The job's result files: those recorded at its finish (else, for a job of an earlier
+    version, those in its folder)."""
+    recorded = job.files_manifest()
+    if recorded is None:
+        return files.list_files(folder)
+    return [folder / name for name in sorted(recorded)]
+
+
+def _file_infos(request: Request, job: Any, folder: Path) -> list[FileInfo]:
     return [
         FileInfo(
             name=p.name,
-            href=str(request.url_for("get_file", job_id=job_id, name=p.name)),
+            href=str(request.url_for("get_file", job_id=job.id, name=p.name)),
             type=files.MEDIA_TYPES.get(p.suffix, "application/octet-stream"),
             size=p.stat().st_size,
         )
-        for p in files.list_files(folder)
+        for p in _job_files(job, folder)
     ]
 
 
@@ -232,7 +250,7 @@ def health(svc: ServiceDep) -> Health:
         status="ok",
         version=engine.__version__,
         workers=len(alive),
-        queued=svc.store.count("accepted"),
+        queued=svc.store.count_queue(),
         running=svc.store.count("running"),
     )
 
@@ -388,7 +406,7 @@ def list_jobs(
         Query(description="filter by process (a process id of GET /processes)"),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0,
 ) -> JobList:
     """Jobs, newest first; ``numberMatched`` counts every job matching the filters."""
     known = processes(request)
@@ -404,7 +422,7 @@ def list_jobs(
         prev = request.url.include_query_params(offset=max(0, offset - limit))
         links.append(Link(href=str(prev), rel="prev", type=JSON, title="previous page"))
     return JobList(
-        jobs=[_info(request, j) for j in rows],
+        jobs=[_info(request, jobs.resolve(svc, j)) for j in rows],
         numberMatched=total,
         numberReturned=len(rows),
         links=links,
@@ -430,7 +448,7 @@ def get_results(request: Request, svc: ServiceDep, job: JobDep) -> dict[str, Any
     404 with the job's status (``jobStatus``) while the job is not successful."""
     folder = _require_results(svc, job)
     data = json.loads((folder / "result.json").read_text())
-    infos = _file_infos(request, job.id, folder)
+    infos = _file_infos(request, job, folder)
     data["jobID"] = job.id
     data["files"] = [i.model_dump() for i in infos]
     data["links"] = [
@@ -441,14 +459,17 @@ def get_results(request: Request, svc: ServiceDep, job: JobDep) -> dict[str, Any
 
 @api.get("/jobs/{job_id}/files", response_model=list[FileInfo], tags=["jobs"])
 def list_job_files(request: Request, svc: ServiceDep, job: JobDep) -> list[FileInfo]:
-    return _file_infos(request, job.id, _require_results(svc, job))
+    return _file_infos(request, job, _require_results(svc, job))
 
 
 @api.get("/jobs/{job_id}/files/{name}", tags=["jobs"], response_class=FileResponse)
 def get_file(svc: ServiceDep, job: JobDep, name: str) -> FileResponse:
     """One of the job's own files (names as listed by ``/jobs/{jobID}/files``)."""
     folder = _require_results(svc, job)
-    match = [p for p in files.list_files(folder) if p.name == name]
+    match = [p for p in _job_files(job, folder) if p.name == name]
+    if match:
+        # the file itself whole (SHA-256 once, then while it stays untouched)
+        folder = _require_results(svc, job, (name,))
     if not match:
         raise Problem(404, "No such file", f"job {job.id} has no file {name!r}", type=NO_SUCH_JOB)
     p = match[0]
@@ -503,17 +524,27 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 
 class Workers:
-    """Worker subprocesses on one data directory, restarted if one dies while serving."""
+    """Worker subprocesses on one data directory, restarted if one dies while serving.
+
+    Each worker gets its id from here (``WENOSPH_WORKER_ID``), so that when one dies its running
+    job is put back in the queue at once (:meth:`Store.release_worker`), not a lease later.
+    """
+
+    #: seconds between two looks at the worker processes
+    WATCH_SECONDS = 0.5
 
     def __init__(self, settings: Settings, count: int):
         self.settings = settings
         self.count = count
         self.procs: list[subprocess.Popen] = []
+        self.ids: list[str] = []
         self._stop = threading.Event()
         self._watch: threading.Thread | None = None
+        self._store: Store | None = None
 
-    def _env(self) -> dict[str, str]:
+    def _env(self, worker_id: str) -> dict[str, str]:
         env = dict(os.environ)
+        env["WENOSPH_WORKER_ID"] = worker_id
         env["WENOSPH_DATA_DIR"] = str(Path(self.settings.data_dir).resolve())
         env["WENOSPH_WORKERS"] = str(self.count)
         # size each worker's Numba pool before numba is imported there: cores / workers
@@ -522,25 +553,44 @@ class Workers:
         env["WENOSPH_SUPERVISOR_PID"] = str(os.getpid())
         return env
 
-    def _spawn(self) -> subprocess.Popen:
+    def _spawn(self) -> tuple[subprocess.Popen, str]:
+        worker_id = f"{new_worker_id()}-w"
         # own session: a terminal's Ctrl-C reaches `serve` only, which then stops the workers
         p = subprocess.Popen(
-            [sys.executable, "-m", "service.worker"], env=self._env(), start_new_session=True
+            [sys.executable, "-m", "service.worker"],
+            env=self._env(worker_id),
+            start_new_session=True,
         )
-        log.info("started worker process %d", p.pid)
-        return p
+        log.info("started worker process %d (%s)", p.pid, worker_id)
+        return p, worker_id
 
     def start(self) -> None:
-        self.procs = [self._spawn() for _ in range(self.count)]
+        self._store = Store(self.settings.db_path)
+        spawned = [self._spawn() for _ in range(self.count)]
+        self.procs = [p for p, _ in spawned]
+        self.ids = [i for _, i in spawned]
         self._watch = threading.Thread(target=self._supervise, name="workers", daemon=True)
         self._watch.start()
 
     def _supervise(self) -> None:
-        while not self._stop.wait(2.0):
+        while not self._stop.wait(self.WATCH_SECONDS):
             for k, p in enumerate(self.procs):
                 if p.poll() is not None and not self._stop.is_set():
-                    log.warning("worker %d exited with %s; starting another", p.pid, p.returncode)
-                    self.procs[k] = self._spawn()
+                    self._lost(k, p)
+
+    def _lost(self, k: int, p: subprocess.Popen) -> None:
+        """Worker k died: its job back in the queue now, and another worker in its place."""
+        why = f"worker process {p.pid} ({self.ids[k]}) exited with {p.returncode}"
+        log.warning("%s; starting another", why)
+        try:
+            requeued, failed = self._store.release_worker(self.ids[k], why)
+            for j in requeued:
+                log.warning("job %s re-queued at once: %s", j, why)
+            for j in failed:
+                log.warning("job %s failed: %s on its last attempt", j, why)
+        except Exception:  # the database is busy: the lease expires and the sweep does it
+            log.exception("releasing the job of %s failed", self.ids[k])
+        self.procs[k], self.ids[k] = self._spawn()
 
     def stop(self, timeout: float = 20.0) -> None:
         """SIGTERM every worker (each puts its running job back in the queue), then wait."""
@@ -558,6 +608,8 @@ class Workers:
                 log.warning("worker %d did not stop; killing it", p.pid)
                 p.kill()
                 p.wait()
+        if self._store is not None:
+            self._store.close()
 
 
 def serve(host: str | None = None, port: int | None = None) -> int:
@@ -568,7 +620,11 @@ def serve(host: str | None = None, port: int | None = None) -> int:
     settings = get_settings()
     host = host or settings.host
     port = port or settings.port
-    app = create_app(settings)  # creates the data directory and tables before the workers start
+    try:
+        app = create_app(settings)  # creates the data directory and tables before the workers
+    except DatabaseDamaged as e:
+        print(f"wenosph serve: {e}", file=sys.stderr)
+        return 2
     workers = Workers(settings, settings.workers)
     workers.start()
     log.info(

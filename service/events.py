@@ -117,16 +117,23 @@ async def job_list_events(
 async def job_events(request: Request, job_id: str) -> StreamingResponse:
     """The job's status now and at each change; ``event: end`` and the stream closes once the
     job is successful, failed or dismissed."""
-    store = request.app.state.service.store
+    svc = request.app.state.service
+    store = svc.store
     if await run_in_threadpool(store.get, job_id) is None:
         raise Problem(404, "No such job", f"there is no job {job_id!r}", type=NO_SUCH_JOB)
+
+    def current() -> Job | None:
+        from .jobs import resolve
+
+        job = store.get(job_id)
+        return resolve(svc, job) if job is not None else None  # an attached job as its source
 
     async def gen() -> AsyncIterator[str]:
         seen: tuple | None = None
         quiet = time.monotonic()
         yield "retry: 2000\n\n"
         while not await request.is_disconnected():
-            job = await run_in_threadpool(store.get, job_id)
+            job = await run_in_threadpool(current)
             if job is None:
                 yield sse("end", {"jobID": job_id, "status": "gone"})
                 return

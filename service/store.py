@@ -65,6 +65,13 @@ class Job(JobBase, table=True):
     worker: str | None = None
     lease_expires: float | None = None
     reused_from: str | None = None
+    #: JSON {file name: {size, sha256}} of the result folder, recorded when the job finished
+    manifest: str | None = None
+    #: a job waiting for an identical one (that job's id) instead of computing it again
+    attached_to: str | None = Field(default=None, index=True)
+
+    def files_manifest(self) -> dict[str, dict[str, Any]] | None:
+        return json.loads(self.manifest) if self.manifest else None
 
     def case_spec(self) -> dict[str, Any]:
         return json.loads(self.spec)
@@ -101,6 +108,49 @@ def make_engine(db_path: Path) -> Engine:
     return engine
 
 
+class DatabaseDamaged(RuntimeError):
+    """The job database cannot be used; str() says in one line what is wrong and what to do."""
+
+
+def check_database(db_path: Path) -> None:
+    """Refuse a damaged job database before anything uses it (SQLite's integrity check).
+
+    A missing file is fine (a new one is created). Raises :class:`DatabaseDamaged` with one
+    line naming the file, the fault and the remedy.
+    """
+    import sqlite3
+
+    db_path = Path(db_path)
+    if not db_path.exists():
+        return
+    remedy = (
+        f"move it aside (mv {db_path} {db_path}.damaged, and its -wal and -shm files) and start "
+        "again: a new, empty job database is created; the result folders stay on disk, and the "
+        "start-up names those no job knows"
+    )
+    try:
+        con = sqlite3.connect(db_path, timeout=30.0)
+        try:
+            rows = con.execute("PRAGMA integrity_check").fetchall()
+            names = con.execute("SELECT name FROM sqlite_master WHERE type = 'table'").fetchall()
+        finally:
+            con.close()
+        tables = {r[0] for r in names}
+    except sqlite3.DatabaseError as e:  # not a database, malformed, unreadable
+        raise DatabaseDamaged(f"the job database {db_path} is damaged ({e}); {remedy}") from None
+    problems = [r[0] for r in rows if r[0] != "ok"]
+    if problems:
+        first = problems[0] + (f" and {len(problems) - 1} more" if len(problems) > 1 else "")
+        raise DatabaseDamaged(
+            f"the job database {db_path} is damaged (integrity check: {first}); {remedy}"
+        )
+    if tables and "job" not in tables:
+        raise DatabaseDamaged(
+            f"{db_path} is an SQLite database but not a wenosph job database (no job table); "
+            "point WENOSPH_DATA_DIR elsewhere or move the file aside"
+        )
+
+
 def new_worker_id() -> str:
     return f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
 
@@ -108,11 +158,17 @@ def new_worker_id() -> str:
 class Store:
     """The job database of one data directory."""
 
-    def __init__(self, db_path: Path):
+    def __init__(self, db_path: Path, check: bool = True):
         self.db_path = Path(db_path)
         self.db_path.parent.mkdir(parents=True, exist_ok=True)
+        if check:
+            check_database(self.db_path)
         self.engine = make_engine(self.db_path)
         self._init()
+
+    def job_ids(self) -> set[str]:
+        with self.session() as s:
+            return set(s.exec(select(Job.id)).all())
 
     def _init(self) -> None:
         # several processes may start at once on a fresh directory: create_all checks first,
@@ -120,11 +176,22 @@ class Store:
         for attempt in range(5):
             try:
                 SQLModel.metadata.create_all(self.engine)
+                self._add_columns()
                 return
             except OperationalError:
                 if attempt == 4:
                     raise
                 time.sleep(0.2 * (attempt + 1))
+
+    #: columns added since the first release: a database of an earlier version gets them
+    ADDED_COLUMNS = {"manifest": "TEXT", "attached_to": "VARCHAR"}
+
+    def _add_columns(self) -> None:
+        with self.write() as c:
+            have = {row[1] for row in c.execute(text("PRAGMA table_info(job)")).all()}
+            for name, kind in self.ADDED_COLUMNS.items():
+                if name not in have:
+                    c.execute(text(f"ALTER TABLE job ADD COLUMN {name} {kind}"))
 
     def close(self) -> None:
         self.engine.dispose()
@@ -156,6 +223,113 @@ class Store:
             s.add(job)
             s.commit()
         return job
+
+    def create_queued(self, new: JobCreate, max_queued: int, attach: bool = True) -> Job | None:
+        """Queue a new job unless the queue is full, in one statement (atomic under SQLite's
+        write lock: concurrent submissions never overshoot ``max_queued``).
+
+        With ``attach``, a job identical to one already queued or running (same spec hash) is
+        attached to it instead: it waits for that job's result and takes no queue place.
+        Returns the new row, or None when the queue is full.
+        """
+        now = time.time()
+        row = None
+        with self.write() as c:
+            row = c.execute(
+                text(
+                    "WITH src AS (SELECT id FROM job WHERE :attach AND spec_hash = :hash"
+                    "             AND status IN ('accepted', 'running') AND attached_to IS NULL"
+                    "             ORDER BY created, rowid LIMIT 1)"
+                    " INSERT INTO job (id, process, name, spec, spec_hash, status, progress,"
+                    "  message, created, updated, attempts, max_attempts, attached_to)"
+                    " SELECT :id, :process, :name, :spec, :hash, 'accepted', 0,"
+                    "  CASE WHEN src.id IS NULL THEN '' ELSE 'attached to job ' || src.id ||"
+                    "   ', which runs the identical validated case' END,"
+                    "  :now, :now, 0, :max_attempts, src.id"
+                    " FROM (SELECT 1) LEFT JOIN src ON 1"
+                    " WHERE src.id IS NOT NULL OR (SELECT count(*) FROM job"
+                    "  WHERE status = 'accepted' AND attached_to IS NULL) < :max_queued"
+                    " RETURNING id"
+                ),
+                {
+                    "attach": 1 if attach else 0,
+                    "id": uuid.uuid4().hex,
+                    "process": new.process,
+                    "name": new.name,
+                    "spec": new.spec,
+                    "hash": new.spec_hash,
+                    "now": now,
+                    "max_attempts": new.max_attempts,
+                    "max_queued": max_queued,
+                },
+            ).first()
+        return self.get(row[0]) if row else None
+
+    def followers_of(self, src: str) -> list[Job]:
+        with self.session() as s:
+            q = select(Job).where(Job.attached_to == src, Job.status == "accepted")
+            return list(s.exec(q.order_by(col(Job.created))).all())
+
+    def detach_followers(self, src: str, why: str) -> str | None:
+        """``src`` will not give its result (dismissed, gone, damaged): its oldest waiting
+        follower becomes a queued job of its own (it was accepted: no queue limit) and the
+        others wait for that one. Returns the promoted job's id."""
+        now = time.time()
+        with self.write() as c:
+            row = c.execute(
+                text(
+                    "UPDATE job SET attached_to = NULL, message = :m, updated = :now"
+                    " WHERE id = (SELECT id FROM job WHERE attached_to = :src"
+                    "             AND status = 'accepted' ORDER BY created, rowid LIMIT 1)"
+                    " RETURNING id"
+                ),
+                {"src": src, "now": now, "m": f"queued: {why}"[:500]},
+            ).first()
+            if row is None:
+                return None
+            c.execute(
+                text(
+                    "UPDATE job SET attached_to = :new, updated = :now,"
+                    " message = 'attached to job ' || :new || ', which runs the identical"
+                    " validated case'"
+                    " WHERE attached_to = :src AND status = 'accepted'"
+                ),
+                {"src": src, "new": row[0], "now": now},
+            )
+        return row[0]
+
+    def settle_follower(
+        self, job_id: str, src: Job, status: str, message: str, manifest: str | None = None
+    ) -> bool:
+        """A follower takes its source's outcome: 'successful' (its files were copied) or
+        'failed'. False if the follower changed meanwhile (dismissed, detached)."""
+        now = time.time()
+        with self.write() as c:
+            r = c.execute(
+                text(
+                    "UPDATE job SET status = :st, message = :m, progress = :p, updated = :now,"
+                    " started = COALESCE(started, :now), finished = :now, attached_to = NULL,"
+                    " reused_from = :rf, manifest = :manifest"
+                    " WHERE id = :id AND status = 'accepted' AND attached_to = :src"
+                ),
+                {
+                    "st": status,
+                    "m": message[:2000],
+                    "p": 100 if status == "successful" else 0,
+                    "now": now,
+                    "rf": src.id if status == "successful" else None,
+                    "manifest": manifest,
+                    "id": job_id,
+                    "src": src.id,
+                },
+            )
+            return r.rowcount == 1
+
+    def count_queue(self) -> int:
+        """Jobs waiting for a worker (attached ones wait for another job, not in the queue)."""
+        with self.session() as s:
+            q = select(func.count()).select_from(Job).where(Job.status == "accepted")
+            return int(s.exec(q.where(col(Job.attached_to).is_(None))).one())
 
     def get(self, job_id: str) -> Job | None:
         with self.session() as s:
@@ -226,7 +400,7 @@ class Store:
                     " started = COALESCE(started, :now), lease_expires = :exp, updated = :now,"
                     " progress = 0, message = 'claimed by worker ' || :w"
                     " WHERE id = (SELECT id FROM job WHERE status = 'accepted'"
-                    "             ORDER BY created, rowid LIMIT 1)"
+                    "             AND attached_to IS NULL ORDER BY created, rowid LIMIT 1)"
                     " AND status = 'accepted' RETURNING id"
                 ),
                 {"w": worker, "now": now, "exp": now + lease_seconds},
@@ -267,21 +441,38 @@ class Store:
             return r.rowcount == 1
 
     @contextmanager
-    def finishing(self, job: Job, message: str) -> Iterator[bool]:
+    def finishing(
+        self, job: Job, message: str, manifest: dict[str, Any] | None = None
+    ) -> Iterator[bool]:
         """Mark ``job`` successful inside a write transaction; yields whether it is still ours.
 
         While the block runs the database's write lock is held, so a dismissal cannot come
         between the block's work (moving the result folder into place) and the commit. An
-        exception in the block rolls the status change back.
+        exception in the block rolls the status change back. ``manifest`` is the result
+        folder's files with their sizes and SHA-256 (checked before they are served or reused).
         """
         with self.write() as c:
             yield self._transition(
                 c,
                 job,
                 "status = 'successful', progress = 100, message = :m, finished = :now,"
-                " updated = :now, lease_expires = NULL",
+                " updated = :now, lease_expires = NULL, manifest = :manifest",
                 message,
+                manifest=json.dumps(manifest, sort_keys=True) if manifest is not None else None,
             )
+
+    def mark_damaged(self, job_id: str, message: str) -> Job | None:
+        """A successful job whose files are damaged: failed, with ``message`` (never reused)."""
+        now = time.time()
+        with self.write() as c:
+            c.execute(
+                text(
+                    "UPDATE job SET status = 'failed', message = :m, updated = :now"
+                    " WHERE id = :id AND status = 'successful'"
+                ),
+                {"id": job_id, "m": message[:2000], "now": now},
+            )
+        return self.get(job_id)
 
     def fail(self, job: Job, message: str) -> bool:
         with self.write() as c:
@@ -305,7 +496,7 @@ class Store:
             )
 
     @staticmethod
-    def _transition(c, job: Job, assignments: str, message: str) -> bool:
+    def _transition(c, job: Job, assignments: str, message: str, **params: Any) -> bool:
         """One guarded state change of a running job: applied only while the row still names
         this worker and attempt and the job is running; True if it was applied.
 
@@ -316,7 +507,14 @@ class Store:
                 f"UPDATE job SET {assignments}"
                 " WHERE id = :id AND worker = :w AND attempts = :a AND status = 'running'"
             ),
-            {"id": job.id, "w": job.worker, "a": job.attempts, "now": time.time(), "m": message},
+            {
+                "id": job.id,
+                "w": job.worker,
+                "a": job.attempts,
+                "now": time.time(),
+                "m": message,
+                **params,
+            },
         )
         return r.rowcount == 1
 
@@ -346,6 +544,36 @@ class Store:
                 ),
                 {"now": now},
             ).all()
+        return [r[0] for r in requeued], [r[0] for r in failed]
+
+    def release_worker(self, worker: str, why: str) -> tuple[list[str], list[str]]:
+        """Re-queue (or fail, after its last attempt) the job of a worker known to be dead, at
+        once rather than when its lease expires: (re-queued ids, failed ids). The attempt
+        counts: the job was running when its worker died."""
+        now = time.time()
+        why = why[:300]
+        with self.write() as c:
+            requeued = c.execute(
+                text(
+                    "UPDATE job SET status = 'accepted', lease_expires = NULL, progress = 0,"
+                    " updated = :now, message = 're-queued: ' || :why || ' during attempt '"
+                    " || attempts || ' of ' || max_attempts, worker = NULL"
+                    " WHERE status = 'running' AND worker = :w AND attempts < max_attempts"
+                    " RETURNING id"
+                ),
+                {"now": now, "w": worker, "why": why},
+            ).all()
+            failed = c.execute(
+                text(
+                    "UPDATE job SET status = 'failed', lease_expires = NULL, finished = :now,"
+                    " updated = :now, message = 'failed: ' || :why || ' in its last attempt ('"
+                    " || attempts || ' of ' || max_attempts || ')'"
+                    " WHERE status = 'running' AND worker = :w AND attempts >= max_attempts"
+                    " RETURNING id"
+                ),
+                {"now": now, "w": worker, "why": why},
+            ).all()
+            c.execute(text("DELETE FROM worker WHERE id = :w"), {"w": worker})
         return [r[0] for r in requeued], [r[0] for r in failed]
 
     def running_attempts(self) -> set[tuple[str, int]]:

@@ -299,6 +299,7 @@ def job_list(
     procs = [process] if process in names else []
     offset = max(0, offset)
     rows, total = svc.store.jobs(statuses, procs, PAGE_SIZE, offset)
+    rows = [jobs.resolve(svc, j) for j in rows]
     query = {k: v for k, v in (("status", status), ("process", process)) if v}
 
     def page(off: int) -> str:
@@ -334,7 +335,7 @@ def _job(request: Request, job_id: str) -> Any:
     job = _svc(request).store.get(job_id)
     if job is None:
         raise Problem(404, "No such job", f"there is no job {job_id!r}")
-    return job
+    return jobs.resolve(_svc(request), job)  # an attached job as its source stands
 
 
 @router.get("/jobs/{job_id}", name="ui_job")
@@ -343,6 +344,8 @@ def job_page(request: Request, job_id: str) -> Response:
     svc = _svc(request)
     svc.maybe_sweep()
     job = _job(request, job_id)
+    if job.status == "successful":
+        job = jobs.check_files(svc, job)  # damaged files: the job says so, nothing is shown
     folder = svc.job_dir(job.id)
     result: dict[str, Any] = {}
     listing: list[Path] = []
@@ -388,6 +391,8 @@ def job_file(request: Request, job_id: str, name: str) -> Response:
     if not auth.authorized(request):
         raise auth.unauthorized()
     job = _job(request, job_id)
+    if job.status == "successful":
+        job = jobs.check_files(_svc(request), job, (name,))  # never serve a damaged file
     folder = _svc(request).job_dir(job.id)
     match = (
         [p for p in files.list_files(folder) if p.name == name]

@@ -140,7 +140,7 @@ def test_size_budget_is_422_with_the_limit(tmp_path: Path) -> None:
             "setting": "WENOSPH_MAX_PARTICLES",
         }
         assert "1000" in body["detail"]
-        study = {"base": {"problem": "reconstruction"}, "values": [8, 10, 12, 14]}
+        study = {"base": {"problem": "reconstruction"}, "values": [10, 12, 14, 16]}
         body = problem(c.post("/processes/study/execution", json={"inputs": study}), 422)
         assert body["limit"]["name"] == "runs" and body["limit"]["limit"] == 3
 
@@ -307,7 +307,7 @@ def test_failed_run_is_failed_with_its_message(client, settings) -> None:
     import engine
 
     class Failing(JobWorker):
-        def execute(self, job, case, progress, cancelled):
+        def execute(self, job, case, progress, cancelled, **kw):
             raise engine.RunFailed("v: NaN in the corrector of step 7 (t_hat = 0.0700)")
 
     job = submit(client, "reconstruction", {"n": 16})["jobID"]

@@ -103,7 +103,7 @@ def test_forms_come_from_the_input_schema(client) -> None:
     assert re.search(r'<option value="weno" selected>weno</option>', form)
     assert re.search(r'id="in-cfl" name="cfl" value="0.2"', form)
     assert re.search(r'id="in-tensile" name="tensile">\s*<option value="true" selected>', form)
-    assert "(&gt; 0, &lt;= 1)" in form  # the allowed range beside the field
+    assert "(&gt;= 0.0001, &lt;= 1)" in form  # the allowed range beside the field
     study = client.get("/ui/processes/study").text
     assert '<textarea id="in-base" name="base"' in study
 

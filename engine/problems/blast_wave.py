@@ -61,7 +61,7 @@ from ..boundary import Periodic
 from ..numerics.norms import rms
 from ..particles import Box, Fluid
 from ..setup import Setup
-from ..spec import FlowCase
+from ..spec import FlowCase, step_estimate
 from . import blast_reference as ref_solver
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
@@ -92,10 +92,11 @@ class BlastWaveCase(FlowCase):
         max_length=50,
         description="output times t_hat = c0 t / r_b, strictly increasing",
     )
-    half_width: float = Field(1.0, gt=0.0, le=1e3, description="L: the box is [-L, L]^2, m")
-    radius: float = Field(0.25, gt=0.0, le=1e3, description="r_b: radius of the raised region, m")
+    # lower bounds keep every derived scale (the jump's pressure, time scale, step) finite
+    half_width: float = Field(1.0, ge=1e-3, le=1e3, description="L: the box is [-L, L]^2, m")
+    radius: float = Field(0.25, ge=1e-4, le=1e3, description="r_b: radius of the raised region, m")
     jump: float = Field(
-        0.05, gt=0.0, le=4.0, description="(rho_in - rho0) / rho0: the initial density jump"
+        0.05, ge=1e-6, le=4.0, description="(rho_in - rho0) / rho0: the initial density jump"
     )
     smoothing: float = Field(
         0.0,
@@ -103,8 +104,8 @@ class BlastWaveCase(FlowCase):
         le=1.0,
         description="width of the initial ramp in particle spacings (0: sharp step)",
     )
-    c0: float = Field(1.0, gt=0.0, le=1e3, description="speed of sound, m/s")
-    rho0: float = Field(1.0, gt=0.0, le=1e4, description="reference density, kg/m^2")
+    c0: float = Field(1.0, ge=1e-3, le=1e3, description="speed of sound, m/s")
+    rho0: float = Field(1.0, ge=1e-3, le=1e4, description="reference density, kg/m^2")
     reference_cells: int = Field(
         2048, ge=64, le=65536, description="cells per r_b of the 1-D reference solution"
     )
@@ -401,7 +402,7 @@ class BlastWave(FlowProblem):
         h = 2.0 * case.dx
         t_end = case.outputs[-1] * self.time_scale(case)
         dt = case.cfl * h / case.c0  # the CFL step: c0 dominates (|v| << c0)
-        return {"particles": n * n, "fluid": n * n, "steps": int(math.ceil(t_end / dt))}
+        return {"particles": n * n, "fluid": n * n, "steps": step_estimate(t_end, dt)}
 
 
 PROBLEM = BlastWave()

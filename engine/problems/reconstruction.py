@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..numerics.basis import evaluate_np, ncoef
 from ..numerics.containers import FitParams, Points, Rows, stencil_scale
@@ -28,13 +28,16 @@ from ..numerics.norms import linf, rms
 from ..particles import Box
 from ..progress import Progress, RunCancelled
 from ..result import Result, Snapshot
-from ..spec import ProblemCase
+from ..spec import PERIOD_MARGIN, CaseError, ProblemCase
 from .base import Description, PlotSpec, Problem
 
 L = 2.0
 ORIGIN = -1.0
 H_DX = 2.0  # h = 2 dx
 RADIUS_DX = 4.0  # neighbourhood radius, = the kernel support 2h
+#: the smallest n whose neighbourhood (radius 4 dx = 8 / n) fits in half the period L / 2 = 1,
+#: with the neighbour search's margin (engine.numerics.neighbours): n = 8 gives exactly 1
+MIN_N = 9
 
 
 class ReconstructionCase(ProblemCase):
@@ -48,7 +51,15 @@ class ReconstructionCase(ProblemCase):
     """
 
     problem: Literal["reconstruction"]
-    n: int = Field(ge=8, le=2000, description="particles per side of the periodic square")
+    n: int = Field(
+        ge=MIN_N,
+        le=2000,
+        description="particles per side of the periodic square",
+        json_schema_extra={
+            "minimumReason": "the neighbourhood of radius 4 dx = 8 / n must fit in half the "
+            "period (1) for the neighbour search"
+        },
+    )
     fit: Literal["csph", "mls"] = Field("csph", description="corrected SPH or moving least squares")
     csph_form: Literal["reduced", "full"] = Field(
         "reduced", description="corrected SPH system: 5x5 (constant fixed) or 6x6"
@@ -69,6 +80,23 @@ class ReconstructionCase(ProblemCase):
         description="polynomial degree (the paper's 2); the neighbourhood radius 4 dx scales "
         "with sqrt(unknowns / 5), the kernel's support with it",
     )
+
+    @model_validator(mode="after")
+    def _fits_the_period(self) -> ReconstructionCase:
+        # a degree-3 neighbourhood reaches 4 dx sqrt(9 / 5) = 5.4 dx: n >= 11 (n >= 9 for 4 dx)
+        radius = RADIUS_DX * stencil_scale(ncoef(self.degree))
+        if radius * PERIOD_MARGIN > 0.5 * self.n:
+            least = math.floor(2.0 * radius * PERIOD_MARGIN) + 1
+            raise CaseError(
+                [
+                    (
+                        "n",
+                        f"at least {least} for degree {self.degree}: the neighbourhood of radius "
+                        f"{radius:.3g} dx must fit in half the period for the neighbour search",
+                    )
+                ]
+            )
+        return self
 
     @property
     def dx(self) -> float:
@@ -221,6 +249,12 @@ class Reconstruction(Problem):
     def size(self, case) -> dict[str, int]:
         """Particle count and number of time steps (0) for budget checks."""
         return {"particles": case.n * case.n, "steps": 0}
+
+    def cost_factor(self, case) -> float:
+        """One fit per particle, in standard-SPH particle-steps (:mod:`engine.cost`)."""
+        from ..cost import FIT_FACTORS
+
+        return FIT_FACTORS[case.fit]
 
     def describe(self, case) -> Description:
         return Description(

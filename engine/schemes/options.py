@@ -7,11 +7,15 @@ schemes read them from :meth:`SchemeOptions.scheme_options` - nowhere else are t
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..errors import CaseError
+
+#: largest power log10(1 / eps) of the WENO weights (see SchemeOptions.option_errors)
+MAX_WEIGHT_DECADES = 200.0
 
 RECONSTRUCTIONS = {"constant": "constant", "muscl": "MUSCL", "weno": "WENO"}
 
@@ -58,7 +62,7 @@ class SchemeOptions(BaseModel):
     )
     alpha: float = Field(0.05, ge=0.0, le=10.0, description="artificial viscosity (SPH)")
     tensile: bool = Field(True, description="Monaghan's tensile correction (SPH)")
-    cfl: float = Field(0.2, gt=0.0, le=1.0, description="CFL number")
+    cfl: float = Field(0.2, ge=1e-4, le=1.0, description="CFL number")
     riemann_speed: Literal["c0", "max"] = Field(
         "c0", description="Rusanov speed: c0, or max over L, R of |(v - v0) . n| + c0"
     )
@@ -76,9 +80,9 @@ class SchemeOptions(BaseModel):
     sigma: Literal["scaled", "unscaled"] = Field(
         "scaled", description="WENO smoothness indicator in the common scaled basis or in x"
     )
-    weno_lambda: float = Field(1e5, gt=0.0, le=1e12, description="central stencil weight")
-    weno_eps: float = Field(1e-14, gt=0.0, le=1.0, description="epsilon of eq. (14)")
-    weno_power: float = Field(4.0, gt=0.0, le=16.0, description="power of eq. (14)")
+    weno_lambda: float = Field(1e5, ge=1e-3, le=1e12, description="central stencil weight")
+    weno_eps: float = Field(1e-14, ge=1e-100, le=1.0, description="epsilon of eq. (14)")
+    weno_power: float = Field(4.0, ge=0.5, le=16.0, description="power of eq. (14)")
     weno_stencils: Literal["all", "central", "adaptive"] = Field(
         "all",
         description="WENO stencils: the paper's nine everywhere; the central one alone (no "
@@ -100,6 +104,45 @@ class SchemeOptions(BaseModel):
             msg = "'sensor' needs the central fit's sensor: weno with weno_stencils 'adaptive'"
             raise CaseError([("riemann_dissipation", msg)])
         return self
+
+    def option_errors(self) -> list[tuple[str, str]]:
+        """Checks across the options, as (key, message) pairs.
+
+        The WENO weights hold ((eps + sigma_0) / (eps + sigma_s))^power, which overflows to inf
+        (and the weights to NaN) once eps^-power nears 1e308: power log10(1 / eps) is kept
+        below 200, leaving a hundred decades for the smoothness indicators themselves.
+        """
+        decades = self.weno_power * math.log10((1.0 + self.weno_eps) / self.weno_eps)
+        if decades > MAX_WEIGHT_DECADES:
+            return [
+                (
+                    "weno_power",
+                    f"with weno_eps = {self.weno_eps:g} at most "
+                    f"{MAX_WEIGHT_DECADES / math.log10((1.0 + self.weno_eps) / self.weno_eps):.3g}"
+                    " (the WENO weights would overflow)",
+                )
+            ]
+        return []
+
+    def search_radius(self, h: float) -> float:
+        """The largest neighbour search radius of this scheme: its rows, 4h for WENO's lateral
+        stencils everywhere, else the kernel support 2h, plus the Verlet skin when particles
+        move (engine.particles); adaptive WENO also searches 4h (no skin) for the particles its
+        sensor flags."""
+        from ..numerics.basis import ncoef
+        from ..numerics.containers import stencil_scale
+        from ..particles import SKIN
+
+        weno = self.scheme == "rsph" and self.reconstruction == "weno"
+        sc = stencil_scale(ncoef(self.degree)) if weno else 1.0  # radii scale with the degree
+        if weno and self.weno_stencils == "all":
+            factor = 4.0 * sc
+        else:
+            factor = 2.0 * max(1.0, sc)
+        rows = factor * h + (SKIN * h if self.moving else 0.0)
+        if weno and self.weno_stencils == "adaptive":
+            return max(rows, 4.0 * sc * h)
+        return rows
 
     def scheme_options(self) -> SchemeOptions:
         """These options alone (a flow case is a SchemeOptions plus its problem's keys)."""

@@ -667,6 +667,8 @@ class RSPH(Scheme):
     """ALE Riemann SPH with constant, MUSCL or WENO reconstruction; see the module docstring."""
 
     name = "rsph"
+    state_keys = ("m", "Px", "Pz", "shift_x", "shift_z")
+    counter_keys = ("fallbacks", "flagged")
 
     def __init__(self, setup, options):
         super().__init__(setup, options)

@@ -17,6 +17,7 @@ Each file is written to a temporary name in the same folder and moved into place
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
 import shutil
@@ -35,14 +36,33 @@ MEDIA_TYPES = {
 }
 
 
+def umask() -> int:
+    """The process's umask, read without changing it (Linux), else by setting it back at once."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextmanager
 def atomic_path(final: Path) -> Iterator[Path]:
-    """A temporary path beside ``final``; moved onto ``final`` if the block succeeds."""
+    """A temporary path beside ``final``; moved onto ``final`` if the block succeeds.
+
+    The file gets the mode a plain ``open`` would give it (0666 less the umask), not the 0600
+    of a temporary file: result files are for whoever may read the folder.
+    """
     final = Path(final)
     fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~umask())
         os.replace(tmp, final)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -151,6 +171,43 @@ def list_files(folder: Path) -> list[Path]:
     )
 
 
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def manifest(folder: Path) -> dict[str, dict[str, Any]]:
+    """{name: {"size", "sha256"}} of a finished result folder's files (recorded at finish)."""
+    return {
+        p.name: {"size": p.stat().st_size, "sha256": sha256_file(p)} for p in list_files(folder)
+    }
+
+
+def check_manifest(
+    folder: Path, recorded: dict[str, dict[str, Any]], digest: tuple[str, ...] | str = ()
+) -> list[str]:
+    """What differs between ``folder`` and its recorded manifest: every file there with its
+    size, and the SHA-256 of the names in ``digest`` (``"all"``: every file). [] if whole."""
+    folder = Path(folder)
+    problems = []
+    for name, want in sorted(recorded.items()):
+        p = folder / name
+        try:
+            size = p.stat().st_size
+        except OSError:
+            problems.append(f"{name} is missing")
+            continue
+        if size != want["size"]:
+            problems.append(f"{name} has {size} bytes, {want['size']} were written")
+        elif (digest == "all" or name in digest) and sha256_file(p) != want["sha256"]:
+            problems.append(f"{name} has changed since it was written (SHA-256 differs)")
+    return problems
+
+
 def clone_folder(src: Path, dst: Path) -> None:
     """Copy a finished result folder to ``dst`` (hard links where possible), atomically.
 
@@ -161,6 +218,7 @@ def clone_folder(src: Path, dst: Path) -> None:
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dst.name}.", dir=dst.parent))
     try:
+        os.chmod(tmp, 0o777 & ~umask())  # a folder as mkdir makes it, not mkdtemp's 0700
         names = list_files(src)
         if not (src / "result.json").is_file():
             raise FileNotFoundError(src / "result.json")
