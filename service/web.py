@@ -120,6 +120,7 @@ class FormField:
     help: str
     widget: str  # select, integer, number, text, list, json, boolean
     options: list[str] = field(default_factory=list)
+    choices: list[Any] = field(default_factory=list)  # the enum's values, typed as in the schema
     value: str = ""
     required: bool = False
     limits: str = ""
@@ -189,6 +190,7 @@ def form_fields(process: str) -> list[FormField]:
             help=p.get("description", ""),
             widget=widget,
             options=[str(o) for o in p.get("enum", [])],
+            choices=list(p.get("enum", [])),
             required=name in required and "default" not in prop,
             limits=_limits(p),
         )
@@ -209,6 +211,9 @@ def _parse(f: FormField, raw: str) -> tuple[bool, Any, str]:
     if raw == "":
         return False, None, ""
     try:
+        if f.widget == "select":
+            # an option's text back to its value: a numeric enum (degree 1, 2, 3) stays a number
+            return True, next((c for c in f.choices if str(c) == raw), raw), ""
         if f.widget == "integer":
             return True, int(raw), ""
         if f.widget == "number":

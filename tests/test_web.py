@@ -127,7 +127,7 @@ def test_form_errors_are_shown_next_to_their_fields(client) -> None:
 def test_form_submits_a_job(client, settings) -> None:
     r = client.post(
         "/ui/processes/vortex",
-        data={"name": "vortex12", "resolution": "12", "outputs": "0.05, 0.1"},
+        data={"name": "vortex12", "resolution": "12", "outputs": "0.05, 0.1", "degree": "3"},
         follow_redirects=False,
     )
     assert r.status_code == 303, r.text
@@ -136,6 +136,7 @@ def test_form_submits_a_job(client, settings) -> None:
     assert info["name"] == "vortex12" and info["status"] == "accepted"
     spec = json.loads(client.app.state.service.store.get(job_id).spec)
     assert spec["resolution"] == 12 and spec["outputs"] == [0.05, 0.1] and spec["cfl"] == 0.2
+    assert spec["degree"] == 3  # a numeric choice stays a number (the select sends text)
     page = client.get(f"/ui/jobs/{job_id}").text
     assert f'data-events="/jobs/{job_id}/events"' in page and "Dismiss (stop it)" in page
     # dismiss from the page: back to the job, now dismissed
