@@ -1,6 +1,6 @@
 """The benchmark suite: every figure of docs/performance.md, measured side by side in one run.
 
-    python -m bench                 # everything (about 10 minutes on 2 cores)
+    python -m bench                 # everything (about 7 minutes on 2 cores)
     python -m bench --quick         # small sizes (a smoke check, about a minute)
     python -m bench --only table1 threads
 
@@ -9,9 +9,9 @@ warm Numba compilation, in fresh processes), ``table1`` (per-step time of every 
 to standard SPH at R/dx 80, Lagrangian and Eulerian, exact and adaptive WENO), ``table2`` (the
 paper's equal-error comparison: standard SPH at R/dx 160 against WENO at R/dx 52),
 ``throughput`` (particle-steps and pair interactions per second at R/dx 40, 80, 160),
-``threads`` (1 against 2 threads), ``memory`` (peak resident memory per particle at R/dx 160, a
-fresh process per scheme) and ``gflops`` (the exact WENO reconstruction's achieved GFLOP/s
-against the measured peak).
+``threads`` (1 against 2 threads, interleaved rounds), ``memory`` (bytes per particle of every
+array a running simulation holds, R/dx 160) and ``gflops`` (the exact WENO reconstruction's
+achieved GFLOP/s against the measured peak and bandwidth).
 
 Times are wall-clock seconds per step of the time loop (compilation excluded: every variant runs
 once first), the minimum over interleaved rounds: the machine is shared, and only ratios measured
@@ -104,13 +104,31 @@ def machine(args) -> str:
     t = min(_timed(lambda: a @ a) for _ in range(3))
     peak = 2.0 * n**3 / t / 1e9
     args.peak = peak
+    bw = _triad_bandwidth(2_000_000 if args.quick else 16_000_000)
     cpu = _cpu_name()
     return (
         f"- CPU: {cpu}, {os.cpu_count()} cores, Numba {numba.__version__} with "
         f"{numba.get_num_threads()} threads, NumPy {np.__version__}, Python "
         f"{platform.python_version()}\n"
-        f"- measured peak: dgemm {n} x {n} reaches {peak:.1f} GFLOP/s"
+        f"- measured peak: dgemm {n} x {n} reaches {peak:.1f} GFLOP/s\n"
+        f"- measured memory bandwidth: a parallel triad a = b + s c reaches {bw:.1f} GB/s "
+        f"(the roofline's ridge at {peak / bw:.1f} flop/byte)"
     )
+
+
+@numba.njit(parallel=True, cache=True)
+def _triad(a, b, c, s):
+    for i in numba.prange(a.size):
+        a[i] = b[i] + s * c[i]
+
+
+def _triad_bandwidth(n: int) -> float:
+    """STREAM-style triad on three arrays far larger than the caches: GB/s moved (24 bytes a
+    element, write-allocate not counted, as STREAM reports it)."""
+    a, b, c = np.zeros(n), np.ones(n), np.full(n, 2.0)
+    _triad(a, b, c, 3.0)
+    t = min(_timed(lambda: _triad(a, b, c, 3.0)) for _ in range(5))
+    return 24.0 * n / t / 1e9
 
 
 def _cpu_name() -> str:
@@ -268,11 +286,14 @@ def threads(args) -> str:
     try:
         for label in ("standard SPH", "MUSCL", "WENO", "WENO adaptive"):
             case = vortex(n, 0.05, **SCHEMES[label])
-            t = {}
-            for k in (1, 2):
+            t = {1: float("inf"), 2: float("inf")}
+            for k in (1, 2):  # compile both thread counts' dispatch once
                 numba.set_num_threads(k)
                 per_step(case.model_copy(update={"outputs": (0.005,)}), 1)
-                t[k] = per_step(case, 2)[0]
+            for _ in range(1 if args.quick else 3):  # interleaved: noise hits both alike
+                for k in (1, 2):
+                    numba.set_num_threads(k)
+                    t[k] = min(t[k], per_step(case, 1)[0])
             rows.append(
                 {
                     "scheme": label,
@@ -414,7 +435,7 @@ SECTIONS = {
     "table2": ("Table 2: equal-error comparison", table2),
     "throughput": ("Throughput", throughput),
     "threads": ("1 against 2 threads", threads),
-    "memory": ("Peak memory per particle", memory),
+    "memory": ("Memory per particle (the arrays a simulation holds)", memory),
     "gflops": ("The exact WENO reconstruction against the peak", gflops),
 }
 

@@ -65,17 +65,15 @@ def scheme_choices() -> list[dict[str, Any]]:
     for key, prop in SchemeOptions.model_json_schema()["properties"].items():
         values = prop.get("enum", [True, False] if prop.get("type") == "boolean" else [])
         out += [{key: v} for v in values if v != prop.get("default")]
-    # options that need another one
-    out.append({"riemann_dissipation": "sensor", "weno_stencils": "adaptive"})
-    return out
+    # options that need another one are tried with it, not alone (a case with them alone is
+    # refused when loaded: tests/test_consistency.py checks that refusal)
+    needs = {("riemann_dissipation", "sensor"): {"weno_stencils": "adaptive"}}
+    return [{**o, **needs.get(next(iter(o.items()), None), {})} for o in out]
 
 
 @pytest.mark.parametrize("over", scheme_choices(), ids=lambda o: ",".join(map(str, o.values())))
 def test_a_resumed_vortex_is_the_uninterrupted_one(over, tmp_path: Path) -> None:
-    try:
-        case = engine.load_case({**VORTEX, **over})
-    except engine.CaseError:
-        pytest.skip(f"{over}: not a valid choice alone")
+    case = engine.load_case({**VORTEX, **over})
     whole = engine.run(case)
     # the hook is called after every step: 3 is between outputs, the last lands on the last one
     for call in (3, whole.summary["steps"]):

@@ -274,3 +274,17 @@ def test_lagrangian_order_restored_by_the_renormalised_operator():
     )
     p = math.log(e80 / e160) / math.log(2.0)
     assert p >= 2.0 and e160 <= 0.004, (e80, e160, p)
+
+
+@pytest.mark.parametrize(
+    "over",
+    [{}, {"weno_stencils": "all"}, {"reconstruction": "muscl"}, {"scheme": "sph"}],
+    ids=["default", "all-stencils", "muscl", "sph"],
+)
+def test_sensor_dissipation_without_the_adaptive_sensor_is_refused(over):
+    # the sensor is the central fit's residual, computed only by the adaptive WENO: any other
+    # scheme would silently run with full dissipation, so the case is refused, naming the fields
+    with pytest.raises(engine.CaseError, match="riemann_dissipation|sensor"):
+        engine.load_case(
+            {"problem": "vortex", "resolution": 20, "riemann_dissipation": "sensor", **over}
+        )
