@@ -8,6 +8,7 @@ Sections (``--only`` picks some): ``machine`` (CPU, measured dgemm peak), ``comp
 warm Numba compilation, in fresh processes), ``table1`` (per-step time of every scheme relative
 to standard SPH at R/dx 80, Lagrangian and Eulerian, exact and adaptive WENO), ``table2`` (the
 paper's equal-error comparison: standard SPH at R/dx 160 against WENO at R/dx 52),
+``consistency`` (per-step cost of the divergence forms, dissipation, transport and degree),
 ``throughput`` (particle-steps and pair interactions per second at R/dx 40, 80, 160),
 ``threads`` (1 against 2 threads, interleaved rounds), ``memory`` (bytes per particle of every
 array a running simulation holds, R/dx 160) and ``gflops`` (the exact WENO reconstruction's
@@ -231,6 +232,46 @@ def table2(args) -> str:
     )
 
 
+def consistency(args) -> str:
+    """Per-step cost of the divergence forms, the dissipation and the transport (issue 9)."""
+    n = 40 if args.quick else 80
+    base = {"reconstruction": "weno", "weno_stencils": "adaptive"}
+    variants = {
+        "standard, full dissipation": {},
+        "standard, sensor dissipation": {"riemann_dissipation": "sensor"},
+        "renormalised, sensor": {"divergence": "renormalised", "riemann_dissipation": "sensor"},
+        "corrected1, sensor": {"divergence": "corrected1", "riemann_dissipation": "sensor"},
+        "corrected3, sensor": {"divergence": "corrected3", "riemann_dissipation": "sensor"},
+        "renormalised, sensor, regularised": {
+            "divergence": "renormalised",
+            "riemann_dissipation": "sensor",
+            "transport": "regularised",
+        },
+        "renormalised, sensor, degree 3": {
+            "divergence": "renormalised",
+            "riemann_dissipation": "sensor",
+            "degree": 3,
+        },
+    }
+    cases = {"standard SPH": vortex(n, 0.05, **SCHEMES["standard SPH"])}
+    cases |= {k: vortex(n, 0.05, **base, **v) for k, v in variants.items()}
+    t = interleaved(cases, 1 if args.quick else 2)
+    ref = t["standard, full dissipation"]
+    rows = [
+        {
+            "variant": k,
+            "s per step": v,
+            "ratio to standard SPH": v / t["standard SPH"],
+            "ratio to adaptive WENO": v / ref,
+        }
+        for k, v in t.items()
+    ]
+    return (
+        f"R/dx = {n}, Lagrangian adaptive WENO, t_hat 0.05, min of interleaved rounds:\n\n"
+        + table(rows, ["variant", "s per step", "ratio to standard SPH", "ratio to adaptive WENO"])
+    )
+
+
 def _pairs_in_support(sim: Simulation) -> int:
     """Ordered pairs (i, j) of the fluid's rows within the kernel support 2h."""
     s = sim.scheme
@@ -433,6 +474,7 @@ SECTIONS = {
     "compile": ("Compilation", compile_times),
     "table1": ("Table 1: time per step relative to standard SPH", table1),
     "table2": ("Table 2: equal-error comparison", table2),
+    "consistency": ("The consistency options: cost per step", consistency),
     "throughput": ("Throughput", throughput),
     "threads": ("1 against 2 threads", threads),
     "memory": ("Memory per particle (the arrays a simulation holds)", memory),
