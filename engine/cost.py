@@ -40,6 +40,32 @@ SCHEME_FACTORS: dict[str, float] = {
     "rsph weno mls": 60.0,
     "rsph weno mls eulerian": 60.0,
 }
+#: the WENO fits' polynomial degree multiplies the WENO factor (degree 2 is the paper's, 1):
+#: measured side by side at R/dx = 40 (all stencils, 2 threads; degree 3 with adaptive stencils
+#: costs 3 times degree 2): corrected SPH 0.68 and 4.7, MLS 2.2 for degree 3 (priced 2.3; MLS
+#: degree 1 not measured, priced as corrected SPH's). The reconstruction study's fit factors
+#: take the same multipliers.
+DEGREE_FACTORS: dict[tuple[str, int], float] = {
+    ("csph", 1): 0.7,
+    ("csph", 2): 1.0,
+    ("csph", 3): 4.7,
+    ("mls", 1): 0.7,
+    ("mls", 2): 1.0,
+    ("mls", 3): 2.3,
+}
+#: a corrected divergence operator adds its own fit per particle, in standard-SPH units (the
+#: same for every reconstruction: measured +1.2 and +3.5 with WENO, +5.1 with MUSCL for
+#: corrected3 at R/dx = 40; the largest is taken). The renormalised form's 2 x 2 moment sum and
+#: the sensor-scaled dissipation cost under 5 % (docs/performance.md) and add nothing here.
+DIVERGENCE_ADD: dict[str, float] = {
+    "standard": 0.0,
+    "renormalised": 0.0,
+    "corrected1": 1.5,
+    "corrected3": 5.5,
+}
+#: the adaptive WENO stencils are priced as the full ones: how many particles the sensor flags
+#: is not known before the run, and the budget must bound the worst case
+
 #: a periodic box costs more per particle-step: every particle owns a row (a vortex's dummies
 #: own none) and every pair vector takes the minimum image (measured 1.4-2.9 at L/dx = 40)
 PERIODIC_FACTOR = 2.0
@@ -59,6 +85,18 @@ def scheme_key(options: Any) -> str:
     if options.transport == "eulerian":
         key += " eulerian"
     return key
+
+
+def scheme_factor(options: Any) -> float:
+    """Cost of one particle-step of a flow case's scheme, in standard-SPH particle-steps (a
+    periodic box's factor not included): the scheme's factor, times the WENO fits' degree
+    factor, plus the corrected divergence's own fit."""
+    f = SCHEME_FACTORS[scheme_key(options)]
+    if options.scheme == "sph":
+        return f
+    if options.reconstruction == "weno":
+        f *= DEGREE_FACTORS[(options.fit, options.degree)]
+    return f + DIVERGENCE_ADD[options.divergence]
 
 
 @dataclass(frozen=True)
@@ -102,11 +140,14 @@ def estimate(case: Any) -> Cost:
 
 
 __all__ = [
+    "DEGREE_FACTORS",
+    "DIVERGENCE_ADD",
     "FIT_FACTORS",
     "PERIODIC_FACTOR",
     "SCHEME_FACTORS",
     "SECONDS_PER_UNIT",
     "Cost",
     "estimate",
+    "scheme_factor",
     "scheme_key",
 ]

@@ -17,7 +17,15 @@ from service_helpers import fast_settings, submit
 
 import engine
 from engine import problems as registry
-from engine.cost import FIT_FACTORS, PERIODIC_FACTOR, SCHEME_FACTORS, estimate, scheme_key
+from engine.cost import (
+    DEGREE_FACTORS,
+    DIVERGENCE_ADD,
+    FIT_FACTORS,
+    PERIODIC_FACTOR,
+    SCHEME_FACTORS,
+    estimate,
+    scheme_key,
+)
 from service.app import create_app
 from service.settings import Settings
 from service.worker import JobWorker
@@ -68,6 +76,10 @@ def test_cost_is_particles_times_steps_times_the_documented_factor(name) -> None
         {"reconstruction": "muscl"},
         {"transport": "eulerian"},
         {"fit": "mls"},
+        {"degree": 3},
+        {"fit": "mls", "degree": 1},
+        {"divergence": "corrected3"},
+        {"reconstruction": "muscl", "divergence": "corrected1"},
     ]
     for over in variants:
         try:
@@ -78,9 +90,14 @@ def test_cost_is_particles_times_steps_times_the_documented_factor(name) -> None
         cost = estimate(case)
         if hasattr(case, "scheme"):
             periodic = any(L > 0 for L in p.describe(case).box.lengths)
-            f = SCHEME_FACTORS[scheme_key(case)] * (PERIODIC_FACTOR if periodic else 1.0)
+            f = SCHEME_FACTORS[scheme_key(case)]
+            if case.scheme == "rsph" and case.reconstruction == "weno":
+                f *= DEGREE_FACTORS[(case.fit, case.degree)]
+            if case.scheme == "rsph":
+                f += DIVERGENCE_ADD[case.divergence]
+            f *= PERIODIC_FACTOR if periodic else 1.0
         elif case.problem == "reconstruction":
-            f = FIT_FACTORS[case.fit]
+            f = FIT_FACTORS[case.fit] * DEGREE_FACTORS[(case.fit, case.degree)]
         else:
             f = 1.0
         assert cost.units == pytest.approx(size["particles"] * max(1, size["steps"]) * f)
@@ -89,6 +106,23 @@ def test_cost_is_particles_times_steps_times_the_documented_factor(name) -> None
     assert "WENOSPH_MAX_COST" in readme and "WENOSPH_MAX_JOB_SECONDS" in readme
     for key, factor in SCHEME_FACTORS.items():
         assert f"| {key} | {factor:g} |" in readme, key
+    for (fit, degree), factor in DEGREE_FACTORS.items():
+        assert f"| degree {degree}, {fit} | x {factor:g} |" in readme, (fit, degree)
+    for form, add in DIVERGENCE_ADD.items():
+        assert f"| divergence {form} | + {add:g} |" in readme, form
+
+
+def test_the_costlier_options_are_priced_higher() -> None:
+    # degree 3 and the corrected divergence forms cost several times the paper's scheme per
+    # step (docs/performance.md): a budget that ignored them would let such a case run 4x over
+    def units(**over):
+        return estimate(engine.load_case({"problem": "vortex", "resolution": 40, **over})).units
+
+    base = units(reconstruction="weno")
+    assert units(reconstruction="weno", degree=3) > 4 * base
+    assert units(reconstruction="weno", degree=1) < base
+    assert units(reconstruction="weno", divergence="corrected3") > base
+    assert units(reconstruction="weno", divergence="renormalised") == base
 
 
 def test_every_case_file_of_the_paper_fits_the_default_budget() -> None:

@@ -124,12 +124,12 @@ class Problem:
     def cost_factor(self, case: Any) -> float:
         """Cost of one particle-step in standard-SPH particle-steps (:mod:`engine.cost`): the
         scheme's factor for a flow case, 1 otherwise unless the problem says better."""
-        from ..cost import PERIODIC_FACTOR, SCHEME_FACTORS, scheme_key
+        from ..cost import PERIODIC_FACTOR, scheme_factor
         from ..schemes.options import SchemeOptions
 
         if isinstance(case, SchemeOptions):
             periodic = any(L > 0 for L in self.describe(case).box.lengths)
-            return SCHEME_FACTORS[scheme_key(case)] * (PERIODIC_FACTOR if periodic else 1.0)
+            return scheme_factor(case) * (PERIODIC_FACTOR if periodic else 1.0)
         return 1.0
 
     def exact(self, case: Any, x: np.ndarray, z: np.ndarray, t: float) -> dict[str, np.ndarray]:

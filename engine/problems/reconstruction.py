@@ -252,9 +252,9 @@ class Reconstruction(Problem):
 
     def cost_factor(self, case) -> float:
         """One fit per particle, in standard-SPH particle-steps (:mod:`engine.cost`)."""
-        from ..cost import FIT_FACTORS
+        from ..cost import DEGREE_FACTORS, FIT_FACTORS
 
-        return FIT_FACTORS[case.fit]
+        return FIT_FACTORS[case.fit] * DEGREE_FACTORS[(case.fit, case.degree)]
 
     def describe(self, case) -> Description:
         return Description(
