@@ -36,6 +36,36 @@ def test_every_pair_has_one_id_and_both_sides_find_it(rng):
             assert own != rest[0][2] and (own == (i < j))
 
 
+def test_pair_ids_are_the_serial_numbering_whatever_the_threads(rng):
+    # the owners are numbered in row-major slot order (three parallel passes build it): the
+    # same ids as a serial loop, for 1 and 2 threads, so the gathers' order never changes
+    import numba
+
+    x, z, dx = perturbed_lattice(24, 1.0, 0.3, rng)
+    nf = x.size - 50
+    nb = build_neighbours(x, z, 4.2 * dx, inner=2.2 * dx, nquery=nf, box=(1.0, 1.0))
+    serial, n = [], 0
+    for i in range(nf):
+        for j in sorted(nb.idx[nb.start[i] : nb.start[i] + nb.ninner[i]]):
+            if j > i or j >= nf:
+                serial.append(n)
+                n += 1
+            else:
+                serial.append(-1)  # filled from the owner's side below
+    old = numba.get_num_threads()
+    try:
+        got = []
+        for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(k)
+            idx = nb.idx.copy()
+            got.append(build_pairs(nb.start, idx, nb.ninner).pid.copy())
+    finally:
+        numba.set_num_threads(old)
+    owned = np.array(serial) >= 0
+    assert np.array_equal(got[0][owned], np.array(serial)[owned])
+    assert all(np.array_equal(got[0], g) for g in got[1:])
+
+
 @pytest.mark.parametrize(
     "spec",
     [

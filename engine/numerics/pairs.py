@@ -56,8 +56,14 @@ def _find(idx, lo, hi, target):
     return -1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, parallel=True, error_model="numpy")
 def _build(start, idx, ninner):
+    """Pair ids: the owner slots numbered in row-major slot order, the others looked up.
+
+    Three parallel passes (owner counts per row; the owners' ids from their prefix sum; the
+    reverse slots by binary search), each row writing only its own slots: the ids are those of
+    a serial numbering, whatever the threads.
+    """
     nrow = start.shape[0] - 1
     ioff = np.zeros(nrow + 1, np.int64)
     for i in range(nrow):
@@ -65,27 +71,40 @@ def _build(start, idx, ninner):
     total = ioff[nrow]
     pid = np.full(total, -1, np.int32)
     owner = np.zeros(total, np.bool_)
-    n = 0
-    for i in range(nrow):
+    nown = np.zeros(nrow + 1, np.int64)
+    for i in prange(nrow):
         s0 = start[i]
+        c = 0
+        for r in range(ninner[i]):
+            j = idx[s0 + r]
+            if j > i or j >= nrow:
+                c += 1
+        nown[i + 1] = c
+    for i in range(nrow):
+        nown[i + 1] += nown[i]
+    for i in prange(nrow):
+        s0 = start[i]
+        n = nown[i]
         for r in range(ninner[i]):
             j = idx[s0 + r]
             if j > i or j >= nrow:
                 pid[ioff[i] + r] = n
                 owner[ioff[i] + r] = True
                 n += 1
-    missing = 0
-    for i in range(nrow):
+    miss = np.zeros(nrow, np.int64)
+    for i in prange(nrow):
         s0 = start[i]
+        m = 0
         for r in range(ninner[i]):
             j = idx[s0 + r]
             if j < i:
                 t = _find(idx, start[j], start[j] + ninner[j], i)
                 if t < 0:
-                    missing += 1
+                    m += 1
                 else:
                     pid[ioff[i] + r] = pid[ioff[j] + (t - start[j])]
-    return ioff, pid, owner, n, missing
+        miss[i] = m
+    return ioff, pid, owner, nown[nrow], miss.sum()
 
 
 def build_pairs(start: np.ndarray, idx: np.ndarray, ninner: np.ndarray) -> Pairs:
