@@ -75,7 +75,8 @@ def view(scheme: Scheme, t: float, t_hat: float, step: int) -> FlowView:
     p = scheme.particles
     rho, vx, vz = (np.array(a, dtype=np.float64) for a in scheme.primitive())
     ps = ParticleSet(p.x.copy(), p.z.copy(), p.V.copy(), p.nf, p.h, p.box)
-    return FlowView(t, t_hat, step, ps, rho, vx, vz, scheme.totals(), scheme.name)
+    wx, wz = (np.array(a[: p.nf], dtype=np.float64) for a in scheme.transport())
+    return FlowView(t, t_hat, step, ps, rho, vx, vz, scheme.totals(), scheme.name, wx, wz)
 
 
 #: a checkpoint hook: called after every step with a function that captures the run's state

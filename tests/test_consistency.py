@@ -288,3 +288,27 @@ def test_sensor_dissipation_without_the_adaptive_sensor_is_refused(over):
         engine.load_case(
             {"problem": "vortex", "resolution": 20, "riemann_dissipation": "sensor", **over}
         )
+
+
+def test_regularised_particles_still_follow_the_flow():
+    # the regularising velocity is a small correction of v (measured at R/dx 20, t_hat 0.37:
+    # RMS |v0 - v| / u_theta(r0) = 0.0016), not a change of frame: against 0 for Lagrangian
+    # transport and 0.30 for Eulerian (v0 = 0), while |grad C| stays at the Lagrangian level
+    def run(transport):
+        case = engine.load_case(
+            {
+                "problem": "vortex",
+                "resolution": 20,
+                "outputs": [0.37],
+                "reconstruction": "weno",
+                "weno_stencils": "adaptive",
+                "transport": transport,
+            }
+        )
+        return engine.run(case).summary
+
+    lag, eul, reg = run("lagrangian"), run("eulerian"), run("regularised")
+    assert lag["transport_rms"] == 0.0
+    assert eul["transport_rms"] > 0.2
+    assert 0.0 < reg["transport_rms"] < 0.02 * eul["transport_rms"]
+    assert reg["gradc_max"] <= lag["gradc_max"] and reg["gradc_mean"] <= 1.1 * lag["gradc_mean"]

@@ -156,6 +156,10 @@ class FlowView:
     vz: np.ndarray
     totals: dict[str, float]
     scheme: str
+    #: the fluid's transport velocity v0 of the latest stage (eqs. 5-6: v for Lagrangian
+    #: transport, 0 for Eulerian, v plus the shifting or regularising velocity otherwise)
+    w_x: np.ndarray | None = None
+    w_z: np.ndarray | None = None
 
     @property
     def nf(self) -> int:

@@ -239,6 +239,10 @@ class Vortex(FlowProblem):
             "gradc_mean": float(np.mean(gcf) * case.r0) if f else math.nan,
             "dvol_maxabs": float(np.max(np.abs(dvol[:f]))) if f else math.nan,
         }
+        if v.w_x is not None:
+            # how far the transport velocity departs from the flow (0: Lagrangian; 1: Eulerian)
+            e_w = np.hypot(v.w_x - v.vx[:f], v.w_z - v.vz[:f]) / u0
+            obs["transport_rms"] = rms(e_w, Vf)
         return {"p_hat": p_hat, "grad_c": gc, "dvol": dvol}, obs
 
     def describe(self, case: VortexCase) -> Description:
@@ -264,6 +268,8 @@ class Vortex(FlowProblem):
                 "gradc_max": "max |grad C| r0",
                 "gradc_mean": "mean |grad C| r0",
                 "dvol_maxabs": "max |V - dx^2| / dx^2",
+                "transport_rms": "RMS of |v0 - v| / u_theta(r0): the transport velocity's "
+                "departure from the flow's (0 Lagrangian, about 1 Eulerian)",
                 "mass": "total fluid mass",
                 "momentum_x": "total fluid x momentum",
                 "momentum_z": "total fluid z momentum",
