@@ -840,8 +840,14 @@ def long_runs(rn: Runner, item: Item) -> str:
                     "t_hat": s.t_hat,
                     "step": s.step,
                     **{
-                        k: s.observables[k]
-                        for k in ("p_l2_rms", "gradc_mean", "gradc_max", "dvol_maxabs")
+                        k: s.observables.get(k, math.nan)
+                        for k in (
+                            "p_l2_rms",
+                            "gradc_mean",
+                            "gradc_max",
+                            "dvol_maxabs",
+                            "transport_rms",
+                        )
                     },
                 }
             )
