@@ -715,15 +715,20 @@ def blast(rn: Runner, item: Item) -> str:
 
 def consistency(rn: Runner, item: Item) -> str:
     """Issue 9's vortex convergence: which operators and dissipation restore the high order."""
-    study = rn.load(item.files[0], item.quick)
-    res = rn.run(study)
-    _save_fig(convergence(res), rn.out / "consistency.png")
-    _csv(rn.out / "consistency.csv", res.table)
     keys = ["series", "resolution", "p_l2_rms", "order", "gradc_mean", "dvol_maxabs", "seconds"]
+    table: list[dict] = []
+    lines = []
+    for name in item.files:  # degree 2, then degree 3 (a study holds at most 12 series)
+        res = rn.run(rn.load(name, item.quick))
+        stem = Path(name).stem.replace("_vortex", "")
+        _save_fig(convergence(res), rn.out / f"{stem}.png")
+        table += res.table
+        lines.append(f"![{stem}]({stem}.png)\n")
+    _csv(rn.out / "consistency.csv", table)
     last = {}
-    for r in res.table:
+    for r in table:
         last[r["series"]] = r
-    lines = ["![consistency](consistency.png)\n", _md_table(res.table, keys), ""]
+    lines += [_md_table(table, keys), ""]
     for lab, r in last.items():
         lines.append(
             f"- {lab}: error {r['p_l2_rms']:.3g} at R/dx {r['resolution']}, last order "
@@ -963,7 +968,7 @@ def items() -> list[Item]:
         Item(
             "consistency",
             "Beyond the paper: corrected operators, sensor-scaled dissipation, regularisation",
-            ["consistency_vortex.toml"],
+            ["consistency_vortex.toml", "consistency_vortex_degree3.toml"],
             {"values": [16, 24, 32]},
             consistency,
         ),
