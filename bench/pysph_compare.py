@@ -18,7 +18,7 @@ What is measured, per stage (one evaluation of every pair's force):
   minimum of the rounds, compilation excluded).
 
 Pair interactions a stage: ordered pairs (i, j), i != j, within the kernel's support, counted on
-the lattice (PySPH: quintic spline, support 3h, h = hdx dx; wenosph: Wendland C2, support 2h,
+the lattice (PySPH: quintic spline, support 3h, h = hdx dx; wenosph: cubic spline, support 2h,
 h = 2 dx). Both include the neighbour search each code does in a step. Threads: PySPH with
 ``--openmp`` and OMP_NUM_THREADS, wenosph with NUMBA_NUM_THREADS, both set to ``--threads``.
 Nothing here asserts a time; the numbers mean something only side by side, in one run.
