@@ -713,6 +713,22 @@ def blast(rn: Runner, item: Item) -> str:
     return "\n".join(lines)
 
 
+def degrees(rn: Runner, item: Item) -> str:
+    """Fig. 2's reconstruction study for each polynomial degree (issue 9)."""
+    res = rn.run(rn.load(item.files[0], item.quick))
+    _save_fig(convergence(res), rn.out / "degrees.png")
+    _csv(rn.out / "degrees.csv", res.table)
+    lines = ["![degrees](degrees.png)\n", _md_table(res.table, ["series", "n", "l2", "order"]), ""]
+    by: dict[str, list] = {}
+    for r in res.table:
+        by.setdefault(r["series"], []).append(r)
+    for lab, rows in by.items():
+        orders = [r["order"] for r in rows if r["order"] is not None and math.isfinite(r["order"])]
+        if orders:
+            lines.append(f"- {lab}: orders {min(orders):.2f} to {max(orders):.2f}.")
+    return "\n".join(lines)
+
+
 def consistency(rn: Runner, item: Item) -> str:
     """Issue 9's vortex convergence: which operators and dissipation restore the high order."""
     keys = ["series", "resolution", "p_l2_rms", "order", "gradc_mean", "dvol_maxabs", "seconds"]
@@ -964,6 +980,13 @@ def items() -> list[Item]:
             },
             blast,
             extra=lambda quick: 2 * 12,  # the interleaved timing: twelve schemes, two rounds
+        ),
+        Item(
+            "degrees",
+            "Beyond the paper: the reconstruction study for polynomial degrees 1, 2 and 3",
+            ["degrees_reconstruction.toml"],
+            {"values": [16, 32]},
+            degrees,
         ),
         Item(
             "consistency",
