@@ -72,14 +72,18 @@ def per_step(case, rounds: int = 2) -> tuple[float, dict]:
     return best, summary
 
 
-def interleaved(cases: dict, rounds: int) -> dict[str, float]:
-    """Per-step times of several cases, run round by round (noise hits them alike)."""
+def interleaved(cases: dict, rounds: int, per_round: list | None = None) -> dict[str, float]:
+    """Per-step times of several cases, run round by round (noise hits them alike): the
+    minimum over the rounds; each round's times are appended to ``per_round`` if given."""
     for c in cases.values():  # compile and warm every variant first
         engine.run(c.model_copy(update={"outputs": (0.005,)}))
     best = {k: float("inf") for k in cases}
     for _ in range(rounds):
-        for k, c in cases.items():
-            best[k] = min(best[k], per_step(c, 1)[0])
+        this = {k: per_step(c, 1)[0] for k, c in cases.items()}
+        for k, t in this.items():
+            best[k] = min(best[k], t)
+        if per_round is not None:
+            per_round.append(this)
     return best
 
 
@@ -182,21 +186,28 @@ def compile_times(args) -> str:
 
 def table1(args) -> str:
     n = 40 if args.quick else 80
-    cases = {k: vortex(n, 0.05 if args.quick else 0.1, **v) for k, v in SCHEMES.items()}
-    t = interleaved(cases, 1 if args.quick else 2)
+    rounds = 1 if args.quick else 5
+    cases = {k: vortex(n, 0.05, **v) for k, v in SCHEMES.items()}
+    per_round: list[dict[str, float]] = []
+    t = interleaved(cases, rounds, per_round)
     ref = t["standard SPH"]
-    rows = [
-        {
-            "scheme": k,
-            "s per step": v,
-            "ratio to SPH": v / ref,
-            "paper": PAPER_TABLE1.get(k, ""),
-        }
-        for k, v in t.items()
-    ]
+    rows = []
+    for k, v in t.items():
+        ratios = sorted(r[k] / r["standard SPH"] for r in per_round)
+        rows.append(
+            {
+                "scheme": k,
+                "s per step": v,
+                "ratio to SPH": v / ref,
+                "ratio per round, min-max": f"{ratios[0]:.3g}-{ratios[-1]:.3g}",
+                "paper": PAPER_TABLE1.get(k, ""),
+            }
+        )
     args.table1 = t
-    return f"R/dx = {n}, t_hat 0.1, min of interleaved rounds:\n\n" + table(
-        rows, ["scheme", "s per step", "ratio to SPH", "paper"]
+    return (
+        f"R/dx = {n}, t_hat 0.05, minimum of {rounds} interleaved rounds (and the spread of the "
+        "ratio over the rounds):\n\n"
+        + table(rows, ["scheme", "s per step", "ratio to SPH", "ratio per round, min-max", "paper"])
     )
 
 

@@ -762,7 +762,7 @@ def operators(rn: Runner, item: Item) -> str:
 
     values = [16, 24, 32] if rn.quick else [20, 40, 80, 160, 320]
     forms = ["standard", "renormalised", "corrected1", "corrected3"]
-    parts = ["exact", "central", "full"]
+    parts = ["exact", "central", "sensor", "full"]
     rows = []
     for pert in (0.0, 0.1):
         for form in forms:
@@ -802,7 +802,7 @@ def operators(rn: Runner, item: Item) -> str:
         zip(("lattice", "perturbed 10 %"), fig.subplots(1, 2), strict=True)
     ):
         for form, ls in zip(forms, ("-", "--", "-.", ":"), strict=True):
-            for part, mk in zip(parts, ("o", "s", "^"), strict=True):
+            for part, mk in zip(parts, ("o", "s", "D", "^"), strict=True):
                 sel = [
                     r
                     for r in rows

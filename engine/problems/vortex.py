@@ -373,7 +373,8 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
     """The steady residual of one part of the RSPH operator on the exact vortex (t = 0).
 
     ``full``: the rates as the scheme computes them (reconstruction, Rusanov flux, divergence
-    form); ``central``: the same without the Rusanov dissipation (the central flux of the
+    form); ``sensor``: the same with the dissipation scaled by the adaptive WENO's smoothness
+    sensor (``riemann_dissipation = "sensor"``); ``central``: without the Rusanov dissipation (the central flux of the
     reconstructed states); ``exact``: the divergence form alone, applied to the exact flux at
     every pair midpoint (no reconstruction, no dissipation: the operator's own truncation
     error). RMS of dm/dt / V and |dP/dt| / V over the fluid, as :func:`steady_residual`.
@@ -387,9 +388,14 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
         raise ValueError("operator_residual needs an Eulerian case (frozen particles)")
     if part == "central":
         case = case.model_copy(update={"riemann_dissipation": "none"})
+    elif part == "sensor":
+        over = {"riemann_dissipation": "sensor", "weno_stencils": "adaptive"}
+        case = case.model_copy(update=over)
+    elif part not in ("full", "exact"):
+        raise ValueError(f"part must be 'full', 'sensor', 'central' or 'exact', got {part!r}")
     s = build_scheme(PROBLEM, case)
     D = s.rates(0.0)
-    if part in ("full", "central"):
+    if part in ("full", "central", "sensor"):
         dm, dPx, dPz = D[1], D[2], D[3]
     elif part == "exact":
         p = s.particles
