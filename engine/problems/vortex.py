@@ -374,11 +374,12 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
 
     ``full``: the rates as the scheme computes them (reconstruction, Rusanov flux, divergence
     form); ``sensor``: the same with the dissipation scaled by the adaptive WENO's smoothness
-    sensor (``riemann_dissipation = "sensor"``); ``central``: without the Rusanov dissipation (the central flux of the
-    reconstructed states); ``exact``: the divergence form alone, applied to the exact flux at
-    every pair midpoint (no reconstruction, no dissipation: the operator's own truncation
-    error). RMS of dm/dt / V and |dP/dt| / V over the fluid, as :func:`steady_residual`.
-    Eulerian transport (particles frozen, on the lattice or perturbed by ``perturbation``).
+    sensor (``riemann_dissipation = "sensor"``); ``central``: without the Rusanov dissipation
+    (the central flux of the reconstructed states); ``exact``: the divergence form alone,
+    applied to the exact flux at every pair midpoint (no reconstruction, no dissipation: the
+    operator's own truncation error). RMS of dm/dt / V and |dP/dt| / V over the fluid, as
+    :func:`steady_residual`. Eulerian transport (particles frozen, on the lattice or perturbed
+    by ``perturbation``).
     """
     from ..driver import build_scheme
     from ..numerics.riemann import physical_tensor
