@@ -263,6 +263,11 @@ def consistency(args) -> str:
             "riemann_dissipation": "sensor",
             "degree": 3,
         },
+        "corrected3, sensor, degree 3": {
+            "divergence": "corrected3",
+            "riemann_dissipation": "sensor",
+            "degree": 3,
+        },
     }
     cases = {"standard SPH": vortex(n, 0.05, **SCHEMES["standard SPH"])}
     cases |= {k: vortex(n, 0.05, **base, **v) for k, v in variants.items()}
