@@ -312,3 +312,43 @@ def test_regularised_particles_still_follow_the_flow():
     assert eul["transport_rms"] > 0.2
     assert 0.0 < reg["transport_rms"] < 0.02 * eul["transport_rms"]
     assert reg["gradc_max"] <= lag["gradc_max"] and reg["gradc_mean"] <= 1.1 * lag["gradc_mean"]
+
+
+def test_sensor_scaled_dissipation_lifts_the_momentum_residual_to_third_order():
+    # the exact vortex's steady residual on the lattice (engine.problems.vortex.operator_residual):
+    # with the full Rusanov dissipation the momentum residual converges at second order (measured
+    # 1.84 between R/dx 40 and 80, 1.98 at 160-320: c0 (Q_R - Q_L) ~ h^3 against grad W ~ 1/h);
+    # scaled by the sensor, at 2.89 (3.00 at 160-320). Bands: 2.6 for the third order, 2.1 for
+    # the second, each about 0.25 from the measured pre-asymptotic value
+    from engine.problems.vortex import operator_residual
+
+    def order(part):
+        r = [
+            operator_residual(
+                engine.load_case({"problem": "vortex", "resolution": n, "transport": "eulerian"}),
+                part,
+            )["momentum_rate"]
+            for n in (40, 80)
+        ]
+        return math.log(r[0] / r[1]) / math.log(2.0), r[1]
+
+    p_full, r_full = order("full")
+    p_sensor, r_sensor = order("sensor")
+    assert p_full < 2.1 and p_sensor > 2.6, (p_full, p_sensor)
+    assert r_sensor < 0.5 * r_full
+
+
+@pytest.mark.slow
+def test_regularised_order_between_80_and_160():
+    # issue 9's target for the quasi-Lagrangian (regularised) transport: order >= 2 between R/dx
+    # 80 and 160, error <= 0.004 at 160. Measured (renormalised operator, sensor-scaled
+    # dissipation, adaptive WENO): 1.609e-3 and 2.503e-4, order 2.68
+    spec = {
+        "transport": "regularised",
+        "divergence": "renormalised",
+        "weno_stencils": "adaptive",
+        "riemann_dissipation": "sensor",
+    }
+    e80, e160 = (_vortex(resolution=n, **spec)["p_l2_rms"] for n in (80, 160))
+    p = math.log(e80 / e160) / math.log(2.0)
+    assert p >= 2.0 and e160 <= 0.004, (e80, e160, p)
