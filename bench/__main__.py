@@ -1,6 +1,6 @@
 """The benchmark suite: every figure of docs/performance.md, measured side by side in one run.
 
-    python -m bench                 # everything (about 7 minutes on 2 cores)
+    python -m bench                 # everything (about 9 minutes on 2 cores)
     python -m bench --quick         # small sizes (a smoke check, about a minute)
     python -m bench --only table1 threads
 
