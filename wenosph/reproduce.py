@@ -734,7 +734,7 @@ def consistency(rn: Runner, item: Item) -> str:
     keys = ["series", "resolution", "p_l2_rms", "order", "gradc_mean", "dvol_maxabs", "seconds"]
     table: list[dict] = []
     lines = []
-    for name in item.files:  # degree 2, then degree 3 (a study holds at most 12 series)
+    for name in item.files:  # degree 2, the other forms, degree 3 (a study: at most 12 series)
         res = rn.run(rn.load(name, item.quick))
         stem = Path(name).stem.replace("_vortex", "")
         _save_fig(convergence(res), rn.out / f"{stem}.png")
@@ -991,7 +991,11 @@ def items() -> list[Item]:
         Item(
             "consistency",
             "Beyond the paper: corrected operators, sensor-scaled dissipation, regularisation",
-            ["consistency_vortex.toml", "consistency_vortex_degree3.toml"],
+            [
+                "consistency_vortex.toml",
+                "consistency_vortex_forms.toml",
+                "consistency_vortex_degree3.toml",
+            ],
             {"values": [16, 24, 32]},
             consistency,
         ),
