@@ -6,7 +6,14 @@ import pytest
 
 import engine
 from engine.numerics.containers import FitParams, Points, Rows, stencil_scale
-from engine.numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
+from engine.numerics.fit import (
+    FIT_CODES,
+    FORM_CODES,
+    WEIGHT_CODES,
+    fit_neighbourhood,
+    solve_gj,
+    solve_gj5_py,
+)
 from engine.numerics.neighbours import build_neighbours
 from engine.numerics.norms import orders
 from tests.conftest import perturbed_lattice
@@ -144,3 +151,49 @@ def test_reconstruction_order_follows_the_degree(degree, layout):
     p = orders(errs, [2.0 / n for n in ns])[1:]
     lo, hi = (1.8, 2.8) if degree == 1 else (3.8, 5.0)
     assert all(lo <= q <= hi for q in p), (degree, layout, p, errs)
+
+
+@numba.njit(cache=True)
+def _generic(A, b):
+    inv = np.empty((5, 5))
+    x = np.empty((5, 3))
+    rc = solve_gj(A.copy(), b.copy(), 5, 3, inv, x)
+    return rc, inv, x
+
+
+def test_specialised_5x5_solver_is_bit_identical_to_the_generic_one(rng):
+    """solve_gj5 against solve_gj: random systems, systems that need row exchanges at every
+    step, lattice-like ones with exact zeros, badly conditioned, singular and zero ones."""
+    cases = [rng.normal(size=(5, 5)) for _ in range(300)]
+    cases += [np.flipud(np.diag(rng.uniform(1, 2, 5))) + 1e-3 * rng.normal(size=(5, 5))]
+    cases += [np.triu(rng.normal(size=(5, 5)))[::-1] for _ in range(20)]  # pivot every step
+    lat = np.diag([2.0, 2.0, 3.0, 3.0, 1.0])
+    lat[2, 3] = lat[3, 2] = 0.5
+    cases += [lat, lat * 1e-30, lat * 1e30]
+    u = np.linalg.qr(rng.normal(size=(5, 5)))[0]
+    cases += [u @ np.diag([1, 1, 1, 1, 10.0**-k]) @ u.T for k in (6, 11, 13, 15, 17)]
+    sing = rng.normal(size=(5, 5))
+    sing[4] = sing[0] + sing[1]
+    cases += [sing, np.zeros((5, 5)), np.eye(5)]
+    seen = {"pivoted": 0, "failed": 0, "rejected": 0}
+    for A in cases:
+        b = rng.normal(size=(5, 3))
+        rc, inv, x = _generic(A, b)
+        acc = np.zeros(40)
+        for k in range(5):
+            acc[8 * k : 8 * k + 5] = A[k]
+            acc[8 * k + 5 : 8 * k + 8] = b[k]
+        inv5 = np.empty(25)
+        x5 = np.empty((5, 3))
+        rc5 = solve_gj5_py(acc, inv5, x5)
+        assert rc5 == rc or (np.isnan(rc) and np.isnan(rc5))
+        if rc > 0.0:
+            assert np.array_equal(inv5.reshape(5, 5), inv)
+            assert np.array_equal(x5, x)
+        else:
+            seen["failed"] += 1
+        seen["rejected"] += int(rc < 1e-12)
+        seen["pivoted"] += int(np.argmax(np.abs(A[:, 0])) != 0)
+    # the zero matrix fails outright; the singular and the worst conditioned ones are rejected
+    # by the WENO's condition bound (1e-12) with the same rcond
+    assert seen["failed"] >= 1 and seen["rejected"] >= 3 and seen["pivoted"] > 100, seen

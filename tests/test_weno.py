@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 
 import engine
 from engine.driver import Simulation
@@ -67,6 +68,64 @@ def test_sectors_match_brute_force_including_lattice_edges(rng):
     within = I * I + K * K <= 64
     counts = np.bincount(s[within], minlength=8)
     assert np.all(counts[0::2] == counts[0]) and np.all(counts[1::2] == counts[0] - 3), counts
+
+
+@njit(cache=True)
+def _sector_by_branches(dx, dz):
+    """The sector decision as first written (a cascade of branches): the oracle of the
+    branch-free :func:`engine.numerics.weno.sector`."""
+    ax = abs(dx)
+    az = abs(dz)
+    tol2 = 1e-9 * 1e-9 * (dx * dx + dz * dz)
+    if az * az <= tol2:
+        return 0 if dx > 0.0 else 4
+    if ax * ax <= tol2:
+        return 2 if dz > 0.0 else 6
+    if (ax - az) * (ax - az) <= 2.0 * tol2:
+        if dz > 0.0:
+            return 1 if dx > 0.0 else 3
+        return 5 if dx < 0.0 else 7
+    if dz > 0.0:
+        if dx > 0.0:
+            return 0 if az < ax else 1
+        return 2 if ax < az else 3
+    if dx < 0.0:
+        return 4 if az < ax else 5
+    return 6 if ax < az else 7
+
+
+@njit(cache=True)
+def _by_branches(dx, dz):
+    out = np.empty(dx.shape[0], np.int64)
+    for k in range(dx.shape[0]):
+        out[k] = _sector_by_branches(dx[k], dz[k])
+    return out
+
+
+def test_branch_free_sector_decides_as_the_branch_cascade(rng):
+    """Random vectors, vectors at angles k pi/8 offset by amounts on both sides of the 1e-9 rad
+    snap tolerance, exact zeros in one component, and lattice vectors of several spacings."""
+    dx = [rng.normal(size=200_000)]
+    dz = [rng.normal(size=200_000)]
+    base = np.arange(16) * np.pi / 8
+    radii = np.geomspace(1e-6, 1e3, 40)
+    for off in (0.0, 1e-13, 5e-10, 9.9e-10, 1.01e-9, 2e-9, 1e-7):
+        for sgn in (1.0, -1.0):
+            a = np.repeat(base + sgn * off, radii.size)
+            r = np.tile(radii, base.size)
+            dx.append(r * np.cos(a))
+            dz.append(r * np.sin(a))
+    g = np.arange(-9, 10)
+    I, K = np.meshgrid(g, g)
+    for h in (1.0, 0.1, 1 / 3, 0.0123):
+        dx.append((0.3 + h * I.ravel()) - 0.3)
+        dz.append((0.7 + h * K.ravel()) - 0.7)
+    dx.append(np.array([1.0, -1.0, 0.0, 0.0, 1e-300, -1e-300]))
+    dz.append(np.array([0.0, 0.0, 1.0, -1.0, 0.0, 0.0]))
+    dx, dz = np.concatenate(dx), np.concatenate(dz)
+    keep = (dx != 0.0) | (dz != 0.0)
+    dx, dz = dx[keep], dz[keep]
+    assert np.array_equal(sectors_py(dx, dz), _by_branches(dx, dz))
 
 
 def _weno(x, z, V, Q, nb, h, L, lam_l=1.0, fit=0):

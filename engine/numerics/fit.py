@@ -191,6 +191,79 @@ def solve_gj(
     return 1.0 / (anorm * inorm)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def solve_gj5(acc: np.ndarray, a0: int, inv: np.ndarray, x: np.ndarray) -> float:
+    """:func:`solve_gj` for a 5 x 5 system with three right-hand sides, specialised.
+
+    ``acc[a0:a0 + 40]`` holds the augmented system row by row, eight numbers a row (A_k0..A_k4,
+    b_k0..b_k2), the layout the WENO fast path sums it in; its A part is overwritten. ``inv``
+    (25,) receives A^-1 row-major, x[:5, :3] the solution. Returns the reciprocal condition
+    number as :func:`solve_gj` does.
+
+    The same floating-point operations as :func:`solve_gj` on every entry that is read again,
+    in the same order (the pivots, the eliminations, the inverse, the norms and x = A^-1 b),
+    so the results are bit-identical (tested); what it leaves out is dead work: a column of A
+    is never read after its own elimination step, so the row updates start right of the pivot
+    column, and the sizes are compile-time constants (the loops unroll). About 1.6 times
+    faster than the generic solver (docs/performance.md).
+    """
+    anorm = 0.0
+    for c in range(5):
+        s = 0.0
+        for r in range(5):
+            s += abs(acc[a0 + 8 * r + c])
+        anorm = max(anorm, s)
+    for r in range(5):
+        for c in range(5):
+            inv[5 * r + c] = 1.0 if r == c else 0.0
+    for c in range(5):
+        p = c
+        big = abs(acc[a0 + 9 * c])
+        for r in range(c + 1, 5):
+            if abs(acc[a0 + 8 * r + c]) > big:
+                big = abs(acc[a0 + 8 * r + c])
+                p = r
+        if big == 0.0 or anorm == 0.0:
+            return 0.0
+        if p != c:
+            for k in range(c, 5):
+                acc[a0 + 8 * c + k], acc[a0 + 8 * p + k] = acc[a0 + 8 * p + k], acc[a0 + 8 * c + k]
+            for k in range(5):
+                inv[5 * c + k], inv[5 * p + k] = inv[5 * p + k], inv[5 * c + k]
+        d = 1.0 / acc[a0 + 9 * c]
+        for k in range(c + 1, 5):
+            acc[a0 + 8 * c + k] *= d
+        for k in range(5):
+            inv[5 * c + k] *= d
+        for r in range(5):
+            if r != c:
+                f = acc[a0 + 8 * r + c]
+                if f != 0.0:
+                    for k in range(c + 1, 5):
+                        acc[a0 + 8 * r + k] -= f * acc[a0 + 8 * c + k]
+                    for k in range(5):
+                        inv[5 * r + k] -= f * inv[5 * c + k]
+    inorm = 0.0
+    for c in range(5):
+        s = 0.0
+        for r in range(5):
+            s += abs(inv[5 * r + c])
+        inorm = max(inorm, s)
+    for r in range(5):
+        for q in range(3):
+            s = 0.0
+            for k in range(5):
+                s += inv[5 * r + k] * acc[a0 + 8 * k + 5 + q]
+            x[r, q] = s
+    return 1.0 / (anorm * inorm)
+
+
+@njit(cache=True, error_model="numpy")
+def solve_gj5_py(acc: np.ndarray, inv: np.ndarray, x: np.ndarray) -> float:
+    """Callable-from-Python :func:`solve_gj5` (for tests)."""
+    return solve_gj5(acc, 0, inv, x)
+
+
 @njit(cache=True, error_model="numpy")
 def solve_svd(M: np.ndarray, rhs: np.ndarray, nrows: int, nrhs: int, x: np.ndarray) -> float:
     """Least-squares solution of M[:nrows, :nc] x = rhs[:nrows, :nrhs] by SVD (nc = M's width).

@@ -13,7 +13,12 @@ The gradient of W_ij with respect to r_i is (dW/dr) (r_i - r_j) / r and the Hess
 kernel is W_ab = W'' e_a e_b + (W'/r) (delta_ab - e_a e_b). W'/r = (aD/h^2)(-3 + 2.25 q) is finite
 at r = 0, so the Hessian at the origin is (aD/h^2)(-3) delta_ab, the limit of both forms.
 
-All functions are scalar, ``@njit`` and inlined into the pair loops that call them.
+All functions are scalar, ``@njit`` and inlined into the pair loops that call them. They are
+written without branches: both pieces are computed and one is selected (a conditional
+expression on computed values compiles to a select instruction). Which piece applies is
+data-dependent at random in a pair loop (a quarter of the support lies within q <= 1), and a
+mispredicted branch costs more than the few flops of the unused piece (docs/performance.md). The
+values are those of the piecewise formulas, operation for operation.
 """
 
 from __future__ import annotations
@@ -36,47 +41,40 @@ def alpha_d(h: float) -> float:
 def w(r: float, h: float) -> float:
     """Kernel value W(r, h)."""
     q = r / h
-    if q <= 1.0:
-        return alpha_d(h) * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-    if q <= 2.0:
-        t = 2.0 - q
-        return 0.25 * alpha_d(h) * t * t * t
-    return 0.0
+    t = 2.0 - q
+    a = alpha_d(h) * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+    b = 0.25 * alpha_d(h) * t * t * t
+    return a if q <= 1.0 else (b if q <= 2.0 else 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def dw_dr(r: float, h: float) -> float:
     """Radial derivative dW/dr (<= 0)."""
     q = r / h
-    if q <= 1.0:
-        return alpha_d(h) / h * (-3.0 * q + 2.25 * q * q)
-    if q <= 2.0:
-        t = 2.0 - q
-        return -0.75 * alpha_d(h) / h * t * t
-    return 0.0
+    t = 2.0 - q
+    a = alpha_d(h) / h * (-3.0 * q + 2.25 * q * q)
+    b = -0.75 * alpha_d(h) / h * t * t
+    return a if q <= 1.0 else (b if q <= 2.0 else 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def dw_dr_over_r(r: float, h: float) -> float:
     """(dW/dr) / r, finite at r = 0; the gradient is this times (r_i - r_j)."""
     q = r / h
-    if q <= 1.0:
-        return alpha_d(h) / (h * h) * (-3.0 + 2.25 * q)
-    if q <= 2.0:
-        t = 2.0 - q
-        return -0.75 * alpha_d(h) / (h * h) * t * t / q
-    return 0.0
+    t = 2.0 - q
+    a = alpha_d(h) / (h * h) * (-3.0 + 2.25 * q)
+    # max(q, 1): the outer piece is used only for q > 1, and no division by 0 for q = 0
+    b = -0.75 * alpha_d(h) / (h * h) * t * t / max(q, 1.0)
+    return a if q <= 1.0 else (b if q <= 2.0 else 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def d2w_dr2(r: float, h: float) -> float:
     """Second radial derivative d2W/dr2."""
     q = r / h
-    if q <= 1.0:
-        return alpha_d(h) / (h * h) * (-3.0 + 4.5 * q)
-    if q <= 2.0:
-        return alpha_d(h) / (h * h) * 1.5 * (2.0 - q)
-    return 0.0
+    a = alpha_d(h) / (h * h) * (-3.0 + 4.5 * q)
+    b = alpha_d(h) / (h * h) * 1.5 * (2.0 - q)
+    return a if q <= 1.0 else (b if q <= 2.0 else 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -130,15 +128,12 @@ def hessian_radial(r: float, ex: float, ez: float, h: float) -> tuple[float, flo
     At r = 0 both terms tend to (aD/h^2)(-3) delta_ab, whatever (ex, ez).
     """
     f1 = dw_dr_over_r(r, h)
-    if r == 0.0:
-        return f1, f1, f1, 0.0
     f2 = d2w_dr2(r, h)
-    return (
-        f1,
-        f2 * ex * ex + f1 * (1.0 - ex * ex),
-        f2 * ez * ez + f1 * (1.0 - ez * ez),
-        (f2 - f1) * ex * ez,
-    )
+    hxx = f2 * ex * ex + f1 * (1.0 - ex * ex)
+    hzz = f2 * ez * ez + f1 * (1.0 - ez * ez)
+    hxz = (f2 - f1) * ex * ez
+    at0 = r == 0.0
+    return f1, f1 if at0 else hxx, f1 if at0 else hzz, 0.0 if at0 else hxz
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -22,11 +22,12 @@ LIMITER_CODES = {"minmod": LIMITER_MINMOD, "vanleer": LIMITER_VANLEER}
 @njit(cache=True, inline="always", error_model="numpy")
 def limit(a: float, b: float, kind: int) -> float:
     """phi(a, b): minmod or van Leer of two slope estimates."""
-    if a * b <= 0.0:
-        return 0.0
+    # selects, not branches (the sign test is data-dependent at random in the pair loop)
     if kind == LIMITER_MINMOD:
-        return a if abs(a) < abs(b) else b
-    return 2.0 * a * b / (a + b)
+        v = a if abs(a) < abs(b) else b
+    else:
+        v = 2.0 * a * b / (a + b)
+    return 0.0 if a * b <= 0.0 else v
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

@@ -22,9 +22,11 @@ LANES = 8
 
 @intrinsic
 def axpy8(typingctx, acc, ia, r, ir_, p):
-    """acc[ia:ia+8] += p * r[ir:ir+8] (1-D float64 arrays, offsets in elements, no bounds check)."""
+    """acc[ia:ia+8] += p * r[ir:ir+8] (C-contiguous float64 arrays of any dimension, indexed
+    flat: offsets in elements from the first; no bounds check). Taking the arrays whole, not a
+    row view, keeps the hot loops free of the view objects' reference counting."""
     ok = all(
-        isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and a.dtype == types.float64
+        isinstance(a, types.Array) and a.layout == "C" and a.dtype == types.float64
         for a in (acc, r)
     )
     if not ok:

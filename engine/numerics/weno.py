@@ -56,6 +56,7 @@ from .fit import (
     min_stencil,
     mls_row,
     solve_gj,
+    solve_gj5,
     solve_svd,
 )
 from .kernel import hessian_radial
@@ -77,26 +78,32 @@ def sector(dx: float, dz: float) -> int:
     floor(theta / (pi/4)), but decided by comparisons (no atan2 or sqrt in the pair loop): a
     vector within 1e-9 rad of an axis or a diagonal has a perpendicular offset below 1e-9 |r|
     from it, compared here in squares.
+
+    Three halvings, each a comparison whose result selects, never branches (the sector of
+    successive members is random, and a mispredicted branch costs more than the arithmetic):
+    the lower half-plane [pi, 2 pi) is rotated by pi onto the upper one, the second quadrant
+    [pi/2, pi) by -pi/2 onto the first, and the first quadrant split at its diagonal; a vector
+    on (within the snap tolerance of) a boundary goes to the part that starts there. Rotations
+    by pi and pi/2 are exact (sign changes and swaps), so each test sees the original numbers.
     """
-    ax = abs(dx)
-    az = abs(dz)
     tol2 = SNAP * SNAP * (dx * dx + dz * dz)
-    # on an axis or a diagonal (within the snap tolerance): the sector that starts there
-    if az * az <= tol2:
-        return 0 if dx > 0.0 else 4
-    if ax * ax <= tol2:
-        return 2 if dz > 0.0 else 6
-    if (ax - az) * (ax - az) <= 2.0 * tol2:
-        if dz > 0.0:
-            return 1 if dx > 0.0 else 3
-        return 5 if dx < 0.0 else 7
-    if dz > 0.0:
-        if dx > 0.0:
-            return 0 if az < ax else 1
-        return 2 if ax < az else 3
-    if dx < 0.0:
-        return 4 if az < ax else 5
-    return 6 if ax < az else 7
+    on_x = dz * dz <= tol2  # on the x axis: sector 0 (dx > 0) or 4 (dx < 0)
+    lower = (dz < 0.0 and not on_x) or (on_x and not dx > 0.0)
+    sg = -1.0 if lower else 1.0
+    x1 = sg * dx
+    z1 = sg * dz
+    # in [0, pi): the second quadrant starts at pi/2 (on the z axis)
+    left = not (x1 > 0.0 and x1 * x1 > tol2)
+    x2 = z1 if left else x1
+    z2 = -x1 if left else z1
+    # in [0, pi/2): the second octant starts at the diagonal
+    d = x2 - z2
+    above = not (d > 0.0 and d * d > 2.0 * tol2)
+    s = 4 * int(lower) + 2 * int(left) + int(above)
+    # the axes take precedence over each other and over the diagonals, as in a cascade of
+    # tests; this only matters where the squares underflow (|r| below about 1e-150)
+    s = (2 if dz > 0.0 else 6) if dx * dx <= tol2 else s
+    return (0 if dx > 0.0 else 4) if on_x else s
 
 
 @njit(cache=True, error_model="numpy")
@@ -146,27 +153,28 @@ def _member_terms(Vj, xi, ze, q, ex, ez, PB, RB, t, c, dq0, dq1, dq2):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _sum_stencil(PB, RB, ACC, t, n, A, b):
-    """[A[t] | b[t]] = sum over the n members of stencil t of PB[t, c] (x) RB[t, 8c:8c+8]."""
-    acc = ACC[t]
+def _sum_stencil(PB, RB, ACC, t, n, b):
+    """ACC[40t:40t+40] = [A | b] of stencil t, the sum over its n members of PB[t, c] (x)
+    RB[t, 8c:8c+8] (rows of eight), and b[t] = its right-hand sides."""
+    a0 = 40 * t
     for m in range(40):
-        acc[m] = 0.0
-    rb = RB[t]
+        ACC[a0 + m] = 0.0
+    r0 = t * RB.shape[1]
     for c in range(n):
-        o = 8 * c
-        axpy8(acc, 0, rb, o, PB[t, c, 0])
-        axpy8(acc, 8, rb, o, PB[t, c, 1])
-        axpy8(acc, 16, rb, o, PB[t, c, 2])
-        axpy8(acc, 24, rb, o, PB[t, c, 3])
-        axpy8(acc, 32, rb, o, PB[t, c, 4])
+        o = r0 + 8 * c
+        axpy8(ACC, a0, RB, o, PB[t, c, 0])
+        axpy8(ACC, a0 + 8, RB, o, PB[t, c, 1])
+        axpy8(ACC, a0 + 16, RB, o, PB[t, c, 2])
+        axpy8(ACC, a0 + 24, RB, o, PB[t, c, 3])
+        axpy8(ACC, a0 + 32, RB, o, PB[t, c, 4])
+    # the solve (:func:`engine.numerics.fit.solve_gj5`) works on acc itself; the stored-inverse
+    # path (Eulerian) needs the right-hand sides
     for k in range(5):
-        for m in range(5):
-            A[t, k, m] = acc[8 * k + m]
         for q in range(3):
-            b[t, k, q] = acc[8 * k + 5 + q]
+            b[t, k, q] = ACC[a0 + 8 * k + 5 + q]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
     """WENO coefficients of particle i, from row k of ``rows``, into C_out[i].
 
@@ -174,7 +182,7 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
     the chunk's tuple of work arrays, ``cache`` the (mode, inverses, rconds) tuple of
     :func:`weno_coefficients`, indexed by row.
     """
-    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC = scratch
+    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = scratch
     reuse, Icache, rcache = cache
     x, z, V = pts.x, pts.z, pts.V
     start, idx = rows.start, rows.idx
@@ -195,7 +203,8 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
     if not fast:
         A[:] = 0.0
         b[:] = 0.0
-    cnt[:] = 0
+    for t in range(NSTENCIL):
+        cnt[t] = 0
     row0 = start[k]
     nrow = start[k + 1] - row0
     sc = par.scale  # stencil radii 2h sc and 4h sc, kernels of h sc and 2h sc
@@ -252,9 +261,11 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
                 rcache[k, t] = 0.0
             continue
         if fast:
-            _sum_stencil(PB, RB, ACC, t, cnt[t], A, b)
+            _sum_stencil(PB, RB, ACC, t, cnt[t], b)
         hs = hc if t == 0 else hl
-        rc = _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow, hs)
+        rc = _solve_stencil(
+            i, k, t, pts, Q, rows, par, A, b, inv, sol, B, M, rhs, sect, ACC, I5, cache, nsys, ncomp, nrow, hs
+        )
         if not rc >= RCOND_MIN:
             continue
         ok[t] = True
@@ -267,10 +278,19 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow, hs):
-    """Stencil t's coefficients into sol (scaled basis of h_s); returns the reciprocal condition."""
-    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC = scratch
-    reuse, Icache, rcache = cache
+def _solve_stencil(
+    i, k, t, pts, Q, rows, par, A, b, inv, sol, B, M, rhs, sect, ACC, I5, cache, nsys, ncomp, nrow, hs
+):
+    """Stencil t's coefficients into sol (scaled basis of h_s); returns the reciprocal condition.
+
+    The chunk's work arrays come one by one, not as the scratch tuple: every array taken out of
+    a tuple inside the particle loop is reference counted with atomic operations (Numba's
+    reference-count pruning does not remove them there), which cost 15 % of the WENO time at
+    nine stencils a particle (docs/performance.md).
+    """
+    reuse = cache[0]
+    Icache = cache[1]
+    rcache = cache[2]
     if par.method == FIT_CSPH and reuse == REUSE_READ:
         # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
         rc = rcache[k, t]
@@ -281,6 +301,16 @@ def _solve_stencil(i, k, t, pts, Q, rows, par, scratch, cache, nsys, ncomp, nrow
                     for m in range(nsys):
                         acc += Icache[k, t, r, m] * b[t, m, q]
                     sol[r, q] = acc
+        return rc
+    if par.method == FIT_CSPH and par.form != FORM_FULL and nsys == 5 and ncomp == 3:
+        # the fast path: the system summed into ACC[t] (:func:`_sum_stencil`)
+        rc = solve_gj5(ACC, 40 * t, I5, sol)
+        if reuse == REUSE_STORE:
+            rcache[k, t] = rc
+            if rc > 0.0:
+                for r in range(5):
+                    for m in range(5):
+                        Icache[k, t, r, m] = I5[5 * r + m]
         return rc
     if par.method == FIT_CSPH:
         rc = solve_gj(A[t], b[t], nsys, ncomp, inv, sol)
@@ -371,8 +401,9 @@ def _scratch(maxrow, nsys, ncomp, nc):
     sect = np.empty(max(maxrow, 1), np.int64)
     PB = np.empty((NSTENCIL, max(maxrow, 1), 5))
     RB = np.empty((NSTENCIL, 8 * max(maxrow, 1)))
-    ACC = np.empty((NSTENCIL, 40))
-    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC)
+    ACC = np.empty(NSTENCIL * 40)
+    I5 = np.empty(25)
+    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -419,7 +450,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     return nfail.sum()
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     """The central stencil of particle i alone (its inner slots): C_out[i] and the sensor.
 
@@ -432,7 +463,7 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     well). ``floor`` (ncomp,) keeps flat, noisy regions from counting as rough: a residual small
     against the component's range over the particles cannot change the reconstruction.
     """
-    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC = scratch
+    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = scratch
     x, z, V = pts.x, pts.z, pts.V
     start, idx, ninner = rows.start, rows.idx, rows.ninner
     Lx, Lz = rows.Lx, rows.Lz
@@ -492,8 +523,10 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
         C_out[i, :, :] = 0.0
         return 1, 0.0
     if fast:
-        _sum_stencil(PB, RB, ACC, 0, n, A, b)
-    rc = _solve_stencil(i, i, 0, pts, Q, rows, par, scratch, cache, nsys, ncomp, nslot, hc)
+        _sum_stencil(PB, RB, ACC, 0, n, b)
+    rc = _solve_stencil(
+        i, i, 0, pts, Q, rows, par, A, b, inv, sol, B, M, rhs, sect, ACC, I5, cache, nsys, ncomp, nslot, hc
+    )
     if not rc >= RCOND_MIN:
         C_out[i, :, :] = 0.0
         return 1, 0.0
@@ -509,7 +542,6 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
         res = 0.0
         var = 0.0
         if fast:
-            rb = RB[0]
             c0_, c1_, c2_, c3_, c4_ = (
                 C_out[i, q, 0],
                 C_out[i, q, 1],
@@ -519,13 +551,13 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
             )
             for c in range(n):
                 o = 8 * c
-                dq = rb[o + 5 + q]
+                dq = RB[0, o + 5 + q]
                 e = dq - (
-                    c0_ * rb[o]
-                    + c1_ * rb[o + 1]
-                    + c2_ * rb[o + 2]
-                    + c3_ * rb[o + 3]
-                    + c4_ * rb[o + 4]
+                    c0_ * RB[0, o]
+                    + c1_ * RB[0, o + 1]
+                    + c2_ * RB[0, o + 2]
+                    + c3_ * RB[0, o + 3]
+                    + c4_ * RB[0, o + 4]
                 )
                 res += e * e
                 var += dq * dq
