@@ -175,18 +175,46 @@ def _sum_stencil(PB, RB, ACC, t, n, b):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
-    """WENO coefficients of particle i, from row k of ``rows``, into C_out[i].
+def _weno_one(
+    i,
+    k,
+    x,
+    z,
+    V,
+    Q,
+    start,
+    idx,
+    Lx,
+    Lz,
+    par,
+    b,
+    sol,
+    cnt,
+    Cs,
+    ok,
+    sig,
+    wts,
+    sect,
+    PB,
+    RB,
+    ACC,
+    I5,
+    gen,
+    reuse,
+    Icache,
+    rcache,
+    C_out,
+):
+    """WENO coefficients of particle i, from row k of the rows (start, idx), into C_out[i].
 
-    Returns 1 if the central stencil failed (constant reconstruction, C = 0). ``scratch`` is
-    the chunk's tuple of work arrays, ``cache`` the (mode, inverses, rconds) tuple of
+    Returns 1 if the central stencil failed (constant reconstruction, C = 0). The arrays come
+    one by one, unpacked from the containers and the chunk's scratch once per chunk: an array
+    taken out of a tuple inside the particle loop is reference counted with atomic operations
+    that Numba's pruning does not remove (15 % of the WENO time, docs/performance.md). ``gen``
+    = (A, inv, psi, B, M, rhs) holds the work arrays of the generic path (MLS, the full form,
+    other degrees), taken out only there. (reuse, Icache, rcache) is the ``cache`` of
     :func:`weno_coefficients`, indexed by row.
     """
-    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = scratch
-    reuse, Icache, rcache = cache
-    x, z, V = pts.x, pts.z, pts.V
-    start, idx = rows.start, rows.idx
-    Lx, Lz = rows.Lx, rows.Lz
     h = par.h
     method = par.method
     full = par.form == FORM_FULL
@@ -201,7 +229,7 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
     # the matrices are needed unless their stored inverses are used
     build = not (method == FIT_CSPH and reuse == REUSE_READ)
     if not fast:
-        A[:] = 0.0
+        gen[0][:] = 0.0
         b[:] = 0.0
     for t in range(NSTENCIL):
         cnt[t] = 0
@@ -251,6 +279,7 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
             if central:
                 sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
             continue
+        A, psi, B = gen[0], gen[2], gen[3]
         if central:
             add_csph_pair(A[0], b[0], V[j], dx / hc, dz / hc, Q, i, j, nc, full, psi, B, build)
         add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, nc, full, psi, B, build)
@@ -264,7 +293,30 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
             _sum_stencil(PB, RB, ACC, t, cnt[t], b)
         hs = hc if t == 0 else hl
         rc = _solve_stencil(
-            i, k, t, pts, Q, rows, par, A, b, inv, sol, B, M, rhs, sect, ACC, I5, cache, nsys, ncomp, nrow, hs
+            i,
+            k,
+            t,
+            x,
+            z,
+            Q,
+            start,
+            idx,
+            Lx,
+            Lz,
+            par,
+            b,
+            sol,
+            sect,
+            ACC,
+            I5,
+            gen,
+            reuse,
+            Icache,
+            rcache,
+            nsys,
+            ncomp,
+            nrow,
+            hs,
         )
         if not rc >= RCOND_MIN:
             continue
@@ -279,18 +331,35 @@ def _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _solve_stencil(
-    i, k, t, pts, Q, rows, par, A, b, inv, sol, B, M, rhs, sect, ACC, I5, cache, nsys, ncomp, nrow, hs
+    i,
+    k,
+    t,
+    x,
+    z,
+    Q,
+    start,
+    idx,
+    Lx,
+    Lz,
+    par,
+    b,
+    sol,
+    sect,
+    ACC,
+    I5,
+    gen,
+    reuse,
+    Icache,
+    rcache,
+    nsys,
+    ncomp,
+    nrow,
+    hs,
 ):
     """Stencil t's coefficients into sol (scaled basis of h_s); returns the reciprocal condition.
 
-    The chunk's work arrays come one by one, not as the scratch tuple: every array taken out of
-    a tuple inside the particle loop is reference counted with atomic operations (Numba's
-    reference-count pruning does not remove them there), which cost 15 % of the WENO time at
-    nine stencils a particle (docs/performance.md).
+    Arrays one by one, as for :func:`_weno_one` (this runs nine times a particle).
     """
-    reuse = cache[0]
-    Icache = cache[1]
-    rcache = cache[2]
     if par.method == FIT_CSPH and reuse == REUSE_READ:
         # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
         rc = rcache[k, t]
@@ -313,21 +382,22 @@ def _solve_stencil(
                         Icache[k, t, r, m] = I5[5 * r + m]
         return rc
     if par.method == FIT_CSPH:
+        A, inv = gen[0], gen[1]
         rc = solve_gj(A[t], b[t], nsys, ncomp, inv, sol)
         if reuse == REUSE_STORE:
             rcache[k, t] = rc
             if rc > 0.0:
                 Icache[k, t, :, :] = inv[:nsys, :nsys]
         return rc
-    x, z = pts.x, pts.z
-    row0 = rows.start[k]
+    M, rhs, B = gen[4], gen[5], gen[3]
+    row0 = start[k]
     nc = M.shape[1]
     nr = 0
     for r in range(nrow):
         sr = sect[r]
         if (t == 0 and sr > NSTENCIL) or (t > 0 and (sr == t or sr == t + NSTENCIL)):
-            j = rows.idx[row0 + r]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.Lx, rows.Lz)
+            j = idx[row0 + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
             mls_row(M, rhs, nr, dx / hs, dz / hs, Q, i, j, nc, par.weight, B)
             nr += 1
     return solve_svd(M, rhs, nr, ncomp, sol)
@@ -430,7 +500,17 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     nchunk : number of work chunks (each allocates its scratch once per call).
     Returns the number of fallbacks.
     """
+    # unpacked once, outside the particle loop (see :func:`_weno_one`)
+    x = pts.x
+    z = pts.z
+    V = pts.V
     start = rows.start
+    idx = rows.idx
+    Lx = rows.Lx
+    Lz = rows.Lz
+    reuse = cache[0]
+    Icache = cache[1]
+    rcache = cache[2]
     nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
     nc = C_out.shape[2]
@@ -441,17 +521,79 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
-        scratch = _scratch(maxrow, nsys, ncomp, nc)
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = _scratch(
+            maxrow, nsys, ncomp, nc
+        )
+        gen = (A, inv, psi, B, M, rhs)
         for k in range(c * per, min(nquery, (c + 1) * per)):
             i = targets[k]
-            f = _weno_one(i, k, pts, Q, rows, par, scratch, cache, C_out)
+            f = _weno_one(
+                i,
+                k,
+                x,
+                z,
+                V,
+                Q,
+                start,
+                idx,
+                Lx,
+                Lz,
+                par,
+                b,
+                sol,
+                cnt,
+                Cs,
+                ok,
+                sig,
+                wts,
+                sect,
+                PB,
+                RB,
+                ACC,
+                I5,
+                gen,
+                reuse,
+                Icache,
+                rcache,
+                C_out,
+            )
             fallback[i] = f
             nfail[c] += f
     return nfail.sum()
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
+def _central_one(
+    i,
+    x,
+    z,
+    V,
+    Q,
+    start,
+    idx,
+    ninner,
+    Lx,
+    Lz,
+    par,
+    b,
+    sol,
+    cnt,
+    Cs,
+    ok,
+    sig,
+    wts,
+    sect,
+    PB,
+    RB,
+    ACC,
+    I5,
+    gen,
+    reuse,
+    Icache,
+    rcache,
+    C_out,
+    floor,
+):
     """The central stencil of particle i alone (its inner slots): C_out[i] and the sensor.
 
     Returns (failed, sensor): failed 1 if the fit failed (C = 0, as the full WENO does when its
@@ -463,10 +605,6 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     well). ``floor`` (ncomp,) keeps flat, noisy regions from counting as rough: a residual small
     against the component's range over the particles cannot change the reconstruction.
     """
-    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = scratch
-    x, z, V = pts.x, pts.z, pts.V
-    start, idx, ninner = rows.start, rows.idx, rows.ninner
-    Lx, Lz = rows.Lx, rows.Lz
     h = par.h
     method = par.method
     full = par.form == FORM_FULL
@@ -476,7 +614,7 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     ncomp = Q.shape[1]
     fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     if not fast:
-        A[0] = 0.0
+        gen[0][0] = 0.0
         b[0] = 0.0
     hc = h * par.scale
     c2 = 4.0 * hc * hc * EDGE2
@@ -515,6 +653,7 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
                 dq2,
             )
         elif method == FIT_CSPH:
+            A, psi, B = gen[0], gen[2], gen[3]
             add_csph_pair(
                 A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, i, j, nc, full, psi, B, True
             )
@@ -525,7 +664,30 @@ def _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor):
     if fast:
         _sum_stencil(PB, RB, ACC, 0, n, b)
     rc = _solve_stencil(
-        i, i, 0, pts, Q, rows, par, A, b, inv, sol, B, M, rhs, sect, ACC, I5, cache, nsys, ncomp, nslot, hc
+        i,
+        i,
+        0,
+        x,
+        z,
+        Q,
+        start,
+        idx,
+        Lx,
+        Lz,
+        par,
+        b,
+        sol,
+        sect,
+        ACC,
+        I5,
+        gen,
+        reuse,
+        Icache,
+        rcache,
+        nsys,
+        ncomp,
+        nslot,
+        hc,
     )
     if not rc >= RCOND_MIN:
         C_out[i, :, :] = 0.0
@@ -585,7 +747,15 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     residual of :func:`_central_one` with the floors ``floor`` (ncomp,). Returns the number of
     failed fits.
     """
+    # unpacked once, outside the particle loop (see :func:`_weno_one`)
+    x = pts.x
+    z = pts.z
+    V = pts.V
     start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
     nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
     nc = C_out.shape[2]
@@ -595,11 +765,45 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
         maxrow = max(maxrow, start[k + 1] - start[k])
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
-    none = (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
+    Icache = np.zeros((1, 1, 1, 1))
+    rcache = np.zeros((1, 1))
     for c in prange(nchunk):
-        scratch = _scratch(maxrow, nsys, ncomp, nc)
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = _scratch(
+            maxrow, nsys, ncomp, nc
+        )
+        gen = (A, inv, psi, B, M, rhs)
         for i in range(c * per, min(nquery, (c + 1) * per)):
-            f, s = _central_one(i, pts, Q, rows, par, scratch, none, C_out, floor)
+            f, s = _central_one(
+                i,
+                x,
+                z,
+                V,
+                Q,
+                start,
+                idx,
+                ninner,
+                Lx,
+                Lz,
+                par,
+                b,
+                sol,
+                cnt,
+                Cs,
+                ok,
+                sig,
+                wts,
+                sect,
+                PB,
+                RB,
+                ACC,
+                I5,
+                gen,
+                REUSE_NONE,
+                Icache,
+                rcache,
+                C_out,
+                floor,
+            )
             fallback[i] = f
             sensor[i] = s
             nfail[c] += f
