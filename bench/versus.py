@@ -2,7 +2,8 @@
 
     python -m bench.versus /path/to/other/checkout [--resolution 80] [--rounds 2]
 
-For each scheme (standard SPH, MUSCL, WENO) each round runs the vortex to t_hat 0.05 in a fresh
+For each scheme (standard SPH, MUSCL, WENO, and adaptive WENO when the other checkout has it)
+each round runs the vortex to t_hat 0.05 in a fresh
 process with each checkout on PYTHONPATH in turn (both engines take the same case keys for these
 schemes); the minimum per-step time of the rounds is printed with the ratio. The other checkout
 must be installed enough to import (its dependencies are this environment's). docs/performance.md
@@ -32,6 +33,8 @@ SCHEMES = {
     "MUSCL": {"reconstruction": "muscl"},
     "WENO": {"reconstruction": "weno"},
 }
+#: schemes the older checkout must also know (the engine before the redesign has no adaptive WENO)
+OPTIONAL = {"WENO adaptive": {"reconstruction": "weno", "weno_stencils": "adaptive"}}
 
 
 def per_step(checkout: Path, spec: dict, resolution: int) -> float:
@@ -57,7 +60,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"other: {args.other} has no engine/ package")
     print("| scheme | other s per step | this s per step | other / this |")
     print("|---|---|---|---|")
-    for label, spec in SCHEMES.items():
+    schemes = dict(SCHEMES)
+    if (args.other / "engine" / "numerics" / "weno.py").is_file():
+        schemes.update(OPTIONAL)  # the other checkout has the plug-in layout and its options
+    for label, spec in schemes.items():
         best = {"other": float("inf"), "this": float("inf")}
         for _ in range(args.rounds):
             for key, path in (("other", args.other), ("this", ROOT)):

@@ -50,3 +50,28 @@ def test_pysph_compare_names_the_missing_interpreter(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         pysph_compare.main(["--pysph", "python", "--nx", "31"])
     assert "--nx" in capsys.readouterr().err
+
+
+def test_hotspots_labels_numbas_reference_count_functions():
+    """bench.hotspots names samples that land in NRT_incref / NRT_decref (objdump's lines of
+    the two functions as the JIT lays them out, the sample on or next to the atomic)."""
+    from bench.hotspots import label
+
+    code = [
+        "    7f0a1c9bb050:\t48 85 ff             \ttest   %rdi,%rdi",
+        "    7f0a1c9bb053:\t74 04                \tje     0x7f0a1c9bb059",
+        "    7f0a1c9bb055:\tf0 48 ff 07          \tlock incq (%rdi)",
+        "    7f0a1c9bb059:\tc3                   \tret",
+        "    7f0a1c9bb05a:\t66 0f 1f 44 00 00    \tnopw   0x0(%rax,%rax,1)",
+        "    7f0a1c9bb060:\t48 85 ff             \ttest   %rdi,%rdi",
+        "    7f0a1c9bb063:\t74 06                \tje     0x7f0a1c9bb06b",
+        "    7f0a1c9bb065:\tf0 48 ff 0f          \tlock decq (%rdi)",
+        "    7f0a1c9bb069:\t74 01                \tje     0x7f0a1c9bb06c",
+        "    7f0a1c9bb06b:\tc3                   \tret",
+        "    7f0a1c9bb0a0:\tc5 d3 59 74 c1 10    \tvmulsd 0x10(%rcx,%rax,8),%xmm5,%xmm6",
+    ]
+    assert label(code, 0x7F0A1C9BB059).startswith("NRT_incref")
+    assert label(code, 0x7F0A1C9BB050).startswith("NRT_incref")
+    assert label(code, 0x7F0A1C9BB069).startswith("NRT_decref")
+    assert label(code, 0x7F0A1C9BB060).startswith("NRT_decref")
+    assert label(code, 0x7F0A1C9BB0A0) == ""
