@@ -128,6 +128,25 @@ STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": S
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _zero3(a):
+    """a[:] = 0 for a 3-D array, as loops: the particle functions are inlined into ``prange``
+    bodies, where Numba's parfor passes would turn every array expression into a nested
+    parallel loop (compiled at a cost of minutes, run serially)."""
+    for p in range(a.shape[0]):
+        for q in range(a.shape[1]):
+            for r in range(a.shape[2]):
+                a[p, q, r] = 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _zero_row(C, i):
+    """C[i, :, :] = 0, as loops (see :func:`_zero3`)."""
+    for q in range(C.shape[1]):
+        for m in range(C.shape[2]):
+            C[i, q, m] = 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _member_terms(Vj, xi, ze, q, ex, ez, PB, RB, t, c, dq0, dq1, dq2):
     """Member c of stencil t: PB[t, c] = V_j psi(xi, ze), RB[t, 8c:8c+8] = [B(xi, ze), dQ].
 
@@ -174,10 +193,12 @@ def _sum_stencil(PB, RB, ACC, t, n, b):
             b[t, k, q] = ACC[a0 + 8 * k + 5 + q]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _weno_one(
-    i,
-    k,
+@njit(cache=True, error_model="numpy")
+def _weno_rows(
+    lo,
+    hi,
+    targets,
+    fallback,
     x,
     z,
     V,
@@ -205,14 +226,17 @@ def _weno_one(
     rcache,
     C_out,
 ):
-    """WENO coefficients of particle i, from row k of the rows (start, idx), into C_out[i].
+    """WENO coefficients of the particles targets[lo:hi] (rows lo..hi-1) into C_out.
 
-    Returns 1 if the central stencil failed (constant reconstruction, C = 0). The arrays come
-    one by one, unpacked from the containers and the chunk's scratch once per chunk: an array
-    taken out of a tuple inside the particle loop is reference counted with atomic operations
-    that Numba's pruning does not remove (15 % of the WENO time, docs/performance.md). ``gen``
-    = (A, inv, psi, B, M, rhs) holds the work arrays of the generic path (MLS, the full form,
-    other degrees), taken out only there. (reuse, Icache, rcache) is the ``cache`` of
+    fallback[i] = 1 where particle i's central stencil failed (constant reconstruction, C = 0);
+    returns their number. One call per chunk of :func:`weno_coefficients`, with the particle loop
+    inside: the arrays come one by one, unpacked from the containers and the chunk's scratch
+    once per chunk, because an array taken out of a tuple, or passed to a function, inside the
+    particle loop is reference counted with atomic operations that Numba's pruning does not
+    remove (15 % of the WENO time, docs/performance.md). Not inlined into the ``prange`` body:
+    that doubles the cold compilation of a WENO run (62 to 131 s measured). ``gen`` = (A, inv,
+    psi, B, M, rhs) holds the work arrays of the generic path (MLS, the full form, other
+    degrees), taken out only there. (reuse, Icache, rcache) is the ``cache`` of
     :func:`weno_coefficients`, indexed by row.
     """
     h = par.h
@@ -228,105 +252,111 @@ def _weno_one(
     fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     # the matrices are needed unless their stored inverses are used
     build = not (method == FIT_CSPH and reuse == REUSE_READ)
-    if not fast:
-        gen[0][:] = 0.0
-        b[:] = 0.0
-    for t in range(NSTENCIL):
-        cnt[t] = 0
-    row0 = start[k]
-    nrow = start[k + 1] - row0
-    sc = par.scale  # stencil radii 2h sc and 4h sc, kernels of h sc and 2h sc
-    hc = h * sc
-    hl = 2.0 * hc
-    c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2 hc (nodes on the radius inside)
-    l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 2 hl
-    inv_h = 1.0 / h
-    for r in range(nrow):
-        j = idx[row0 + r]
-        dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-        d2 = dx * dx + dz * dz
-        if d2 > l2:
-            # beyond the widest stencil (the row holds a Verlet skin)
-            sect[r] = -1
-            continue
-        s = 1 + sector(dx, dz)
-        sect[r] = s
-        central = d2 <= c2
-        if fast:
-            rr = math.sqrt(d2)
-            inv_r = 1.0 / rr
-            ex = dx * inv_r
-            ez = dz * inv_r
-            dq0 = Q[j, 0] - Q[i, 0]
-            dq1 = Q[j, 1] - Q[i, 1]
-            dq2 = Q[j, 2] - Q[i, 2]
-            xi = dx * inv_h
-            ze = dz * inv_h
-            q = rr * inv_h
-            if central:
-                _member_terms(V[j], xi, ze, q, ex, ez, PB, RB, 0, cnt[0], dq0, dq1, dq2)
-            _member_terms(
-                V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, PB, RB, s, cnt[s], dq0, dq1, dq2
-            )
+    nfail = 0
+    for k in range(lo, hi):
+        i = targets[k]
+        if not fast:
+            _zero3(gen[0])
+            _zero3(b)
+        for t in range(NSTENCIL):
+            cnt[t] = 0
+        row0 = start[k]
+        nrow = start[k + 1] - row0
+        sc = par.scale  # stencil radii 2h sc and 4h sc, kernels of h sc and 2h sc
+        hc = h * sc
+        hl = 2.0 * hc
+        c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2 hc (nodes on the radius inside)
+        l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 2 hl
+        inv_h = 1.0 / h
+        for r in range(nrow):
+            j = idx[row0 + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            d2 = dx * dx + dz * dz
+            if d2 > l2:
+                # beyond the widest stencil (the row holds a Verlet skin)
+                sect[r] = -1
+                continue
+            s = 1 + sector(dx, dz)
+            sect[r] = s
+            central = d2 <= c2
+            if fast:
+                rr = math.sqrt(d2)
+                inv_r = 1.0 / rr
+                ex = dx * inv_r
+                ez = dz * inv_r
+                dq0 = Q[j, 0] - Q[i, 0]
+                dq1 = Q[j, 1] - Q[i, 1]
+                dq2 = Q[j, 2] - Q[i, 2]
+                xi = dx * inv_h
+                ze = dz * inv_h
+                q = rr * inv_h
+                if central:
+                    _member_terms(V[j], xi, ze, q, ex, ez, PB, RB, 0, cnt[0], dq0, dq1, dq2)
+                _member_terms(
+                    V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, PB, RB, s, cnt[s], dq0, dq1, dq2
+                )
+                cnt[s] += 1
+                if central:
+                    cnt[0] += 1
+                continue
             cnt[s] += 1
             if central:
                 cnt[0] += 1
-            continue
-        cnt[s] += 1
-        if central:
-            cnt[0] += 1
-        if method != FIT_CSPH:
+            if method != FIT_CSPH:
+                if central:
+                    sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
+                continue
+            A, psi, B = gen[0], gen[2], gen[3]
             if central:
-                sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
+                add_csph_pair(A[0], b[0], V[j], dx / hc, dz / hc, Q, i, j, nc, full, psi, B, build)
+            add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, nc, full, psi, B, build)
+        for t in range(NSTENCIL):
+            ok[t] = False
+            if cnt[t] < min_stencil(nc):
+                if reuse == REUSE_STORE:
+                    rcache[k, t] = 0.0
+                continue
+            if fast:
+                _sum_stencil(PB, RB, ACC, t, cnt[t], b)
+            hs = hc if t == 0 else hl
+            rc = _solve_stencil(
+                i,
+                k,
+                t,
+                x,
+                z,
+                Q,
+                start,
+                idx,
+                Lx,
+                Lz,
+                par,
+                b,
+                sol,
+                sect,
+                ACC,
+                I5,
+                gen,
+                reuse,
+                Icache,
+                rcache,
+                nsys,
+                ncomp,
+                nrow,
+                hs,
+            )
+            if not rc >= RCOND_MIN:
+                continue
+            ok[t] = True
+            _to_common_basis(sol, Cs, t, osol, nc, ncomp, h / hs)
+        if not ok[0]:
+            _zero_row(C_out, i)
+            fallback[i] = 1
+            nfail += 1
             continue
-        A, psi, B = gen[0], gen[2], gen[3]
-        if central:
-            add_csph_pair(A[0], b[0], V[j], dx / hc, dz / hc, Q, i, j, nc, full, psi, B, build)
-        add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, nc, full, psi, B, build)
-    for t in range(NSTENCIL):
-        ok[t] = False
-        if cnt[t] < min_stencil(nc):
-            if reuse == REUSE_STORE:
-                rcache[k, t] = 0.0
-            continue
-        if fast:
-            _sum_stencil(PB, RB, ACC, t, cnt[t], b)
-        hs = hc if t == 0 else hl
-        rc = _solve_stencil(
-            i,
-            k,
-            t,
-            x,
-            z,
-            Q,
-            start,
-            idx,
-            Lx,
-            Lz,
-            par,
-            b,
-            sol,
-            sect,
-            ACC,
-            I5,
-            gen,
-            reuse,
-            Icache,
-            rcache,
-            nsys,
-            ncomp,
-            nrow,
-            hs,
-        )
-        if not rc >= RCOND_MIN:
-            continue
-        ok[t] = True
-        _to_common_basis(sol, Cs, t, osol, nc, ncomp, h / hs)
-    if not ok[0]:
-        C_out[i, :, :] = 0.0
-        return 1
-    _combine(Cs, ok, sig, wts, par, nc, ncomp, C_out, i)
-    return 0
+        _combine(Cs, ok, sig, wts, par, nc, ncomp, C_out, i)
+        fallback[i] = 0
+    return nfail
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -358,7 +388,7 @@ def _solve_stencil(
 ):
     """Stencil t's coefficients into sol (scaled basis of h_s); returns the reciprocal condition.
 
-    Arrays one by one, as for :func:`_weno_one` (this runs nine times a particle).
+    Arrays one by one, as for :func:`_weno_rows` (this runs nine times a particle).
     """
     if par.method == FIT_CSPH and reuse == REUSE_READ:
         # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
@@ -387,7 +417,9 @@ def _solve_stencil(
         if reuse == REUSE_STORE:
             rcache[k, t] = rc
             if rc > 0.0:
-                Icache[k, t, :, :] = inv[:nsys, :nsys]
+                for r in range(nsys):
+                    for m in range(nsys):
+                        Icache[k, t, r, m] = inv[r, m]
         return rc
     M, rhs, B = gen[4], gen[5], gen[3]
     row0 = start[k]
@@ -500,7 +532,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     nchunk : number of work chunks (each allocates its scratch once per call).
     Returns the number of fallbacks.
     """
-    # unpacked once, outside the particle loop (see :func:`_weno_one`)
+    # unpacked once, outside the particle loop (see :func:`_weno_rows`)
     x = pts.x
     z = pts.z
     V = pts.V
@@ -525,40 +557,38 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
             maxrow, nsys, ncomp, nc
         )
         gen = (A, inv, psi, B, M, rhs)
-        for k in range(c * per, min(nquery, (c + 1) * per)):
-            i = targets[k]
-            f = _weno_one(
-                i,
-                k,
-                x,
-                z,
-                V,
-                Q,
-                start,
-                idx,
-                Lx,
-                Lz,
-                par,
-                b,
-                sol,
-                cnt,
-                Cs,
-                ok,
-                sig,
-                wts,
-                sect,
-                PB,
-                RB,
-                ACC,
-                I5,
-                gen,
-                reuse,
-                Icache,
-                rcache,
-                C_out,
-            )
-            fallback[i] = f
-            nfail[c] += f
+        nfail[c] = _weno_rows(
+            c * per,
+            min(nquery, (c + 1) * per),
+            targets,
+            fallback,
+            x,
+            z,
+            V,
+            Q,
+            start,
+            idx,
+            Lx,
+            Lz,
+            par,
+            b,
+            sol,
+            cnt,
+            Cs,
+            ok,
+            sig,
+            wts,
+            sect,
+            PB,
+            RB,
+            ACC,
+            I5,
+            gen,
+            reuse,
+            Icache,
+            rcache,
+            C_out,
+        )
     return nfail.sum()
 
 
@@ -614,8 +644,8 @@ def _central_one(
     ncomp = Q.shape[1]
     fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     if not fast:
-        gen[0][0] = 0.0
-        b[0] = 0.0
+        _zero_row(gen[0], 0)
+        _zero_row(b, 0)
     hc = h * par.scale
     c2 = 4.0 * hc * hc * EDGE2
     inv_h = 1.0 / h
@@ -659,7 +689,7 @@ def _central_one(
             )
         n += 1
     if n < min_stencil(nc):
-        C_out[i, :, :] = 0.0
+        _zero_row(C_out, i)
         return 1, 0.0
     if fast:
         _sum_stencil(PB, RB, ACC, 0, n, b)
@@ -690,7 +720,7 @@ def _central_one(
         hc,
     )
     if not rc >= RCOND_MIN:
-        C_out[i, :, :] = 0.0
+        _zero_row(C_out, i)
         return 1, 0.0
     # to the basis x / h (a degree-k coefficient times (h / hc)^k; 1 for degree 2)
     _to_common_basis(sol, Cs, 0, osol, nc, ncomp, h / hc)
@@ -747,7 +777,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     residual of :func:`_central_one` with the floors ``floor`` (ncomp,). Returns the number of
     failed fits.
     """
-    # unpacked once, outside the particle loop (see :func:`_weno_one`)
+    # unpacked once, outside the particle loop (see :func:`_weno_rows`)
     x = pts.x
     z = pts.z
     V = pts.V
