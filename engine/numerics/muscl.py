@@ -36,8 +36,10 @@ def limit(a: float, b: float, kind: int) -> float:
 def sph_gradients(pts, Q, rows, h, grad):
     """grad[i, q, :] = sum_j V_j (Q_j,q - Q_i,q) grad_i W_ij over the kernel support.
 
+    Q (n, 3): the conserved variables (rho, rho u, rho w), the only data the schemes limit.
+
     ``pts`` (:class:`~engine.numerics.containers.Points`), ``rows``
-    (:class:`~engine.numerics.containers.Rows`); grad (nrow, ncomp, 2) written.
+    (:class:`~engine.numerics.containers.Rows`); grad (nrow, 3, 2) written.
     """
     x = pts.x
     z = pts.z
@@ -47,54 +49,39 @@ def sph_gradients(pts, Q, rows, h, grad):
     ninner = rows.ninner
     Lx = rows.Lx
     Lz = rows.Lz
-    ncomp = Q.shape[1]
+    if Q.shape[1] != 3:
+        raise ValueError("sph_gradients: Q must have the three conserved components")
     for i in prange(start.shape[0] - 1):
-        if ncomp == 3:
-            # the conserved variables of the schemes: the six sums in registers, not in grad
-            # (the same operations in the same order, so the same bits as the general loop)
-            g00 = 0.0
-            g01 = 0.0
-            g10 = 0.0
-            g11 = 0.0
-            g20 = 0.0
-            g21 = 0.0
-            xi = x[i]
-            zi = z[i]
-            q0 = Q[i, 0]
-            q1 = Q[i, 1]
-            q2 = Q[i, 2]
-            for s in range(start[i], start[i] + ninner[i]):
-                j = idx[s]
-                dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
-                r = math.sqrt(dx * dx + dz * dz)
-                # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
-                f = -dw_dr_over_r(r, h) * V[j]
-                d = Q[j, 0] - q0
-                g00 += f * d * dx
-                g01 += f * d * dz
-                d = Q[j, 1] - q1
-                g10 += f * d * dx
-                g11 += f * d * dz
-                d = Q[j, 2] - q2
-                g20 += f * d * dx
-                g21 += f * d * dz
-            grad[i, 0, 0] = g00
-            grad[i, 0, 1] = g01
-            grad[i, 1, 0] = g10
-            grad[i, 1, 1] = g11
-            grad[i, 2, 0] = g20
-            grad[i, 2, 1] = g21
-            continue
-        for q in range(ncomp):
-            grad[i, q, 0] = 0.0
-            grad[i, q, 1] = 0.0
+        # the six sums in registers, not in grad (1.2 times faster, docs/performance.md)
+        g00 = 0.0
+        g01 = 0.0
+        g10 = 0.0
+        g11 = 0.0
+        g20 = 0.0
+        g21 = 0.0
+        xi = x[i]
+        zi = z[i]
+        q0 = Q[i, 0]
+        q1 = Q[i, 1]
+        q2 = Q[i, 2]
         for s in range(start[i], start[i] + ninner[i]):
             j = idx[s]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
             r = math.sqrt(dx * dx + dz * dz)
             # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
             f = -dw_dr_over_r(r, h) * V[j]
-            for q in range(ncomp):
-                dq = Q[j, q] - Q[i, q]
-                grad[i, q, 0] += f * dq * dx
-                grad[i, q, 1] += f * dq * dz
+            d = Q[j, 0] - q0
+            g00 += f * d * dx
+            g01 += f * d * dz
+            d = Q[j, 1] - q1
+            g10 += f * d * dx
+            g11 += f * d * dz
+            d = Q[j, 2] - q2
+            g20 += f * d * dx
+            g21 += f * d * dz
+        grad[i, 0, 0] = g00
+        grad[i, 0, 1] = g01
+        grad[i, 1, 0] = g10
+        grad[i, 1, 1] = g11
+        grad[i, 2, 0] = g20
+        grad[i, 2, 1] = g21

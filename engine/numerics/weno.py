@@ -128,25 +128,6 @@ STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": S
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _zero3(a):
-    """a[:] = 0 for a 3-D array, as loops: the particle functions are inlined into ``prange``
-    bodies, where Numba's parfor passes would turn every array expression into a nested
-    parallel loop (compiled at a cost of minutes, run serially)."""
-    for p in range(a.shape[0]):
-        for q in range(a.shape[1]):
-            for r in range(a.shape[2]):
-                a[p, q, r] = 0.0
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _zero_row(C, i):
-    """C[i, :, :] = 0, as loops (see :func:`_zero3`)."""
-    for q in range(C.shape[1]):
-        for m in range(C.shape[2]):
-            C[i, q, m] = 0.0
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _member_terms(Vj, xi, ze, q, ex, ez, PB, RB, t, c, dq0, dq1, dq2):
     """Member c of stencil t: PB[t, c] = V_j psi(xi, ze), RB[t, 8c:8c+8] = [B(xi, ze), dQ].
 
@@ -252,22 +233,22 @@ def _weno_rows(
     fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     # the matrices are needed unless their stored inverses are used
     build = not (method == FIT_CSPH and reuse == REUSE_READ)
+    sc = par.scale  # stencil radii 2h sc and 4h sc, kernels of h sc and 2h sc
+    hc = h * sc
+    hl = 2.0 * hc
+    c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2 hc (nodes on the radius inside)
+    l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 2 hl
+    inv_h = 1.0 / h
     nfail = 0
     for k in range(lo, hi):
         i = targets[k]
         if not fast:
-            _zero3(gen[0])
-            _zero3(b)
+            gen[0][:] = 0.0
+            b[:] = 0.0
         for t in range(NSTENCIL):
             cnt[t] = 0
         row0 = start[k]
         nrow = start[k + 1] - row0
-        sc = par.scale  # stencil radii 2h sc and 4h sc, kernels of h sc and 2h sc
-        hc = h * sc
-        hl = 2.0 * hc
-        c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2 hc (nodes on the radius inside)
-        l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 2 hl
-        inv_h = 1.0 / h
         for r in range(nrow):
             j = idx[row0 + r]
             dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
@@ -350,7 +331,7 @@ def _weno_rows(
             ok[t] = True
             _to_common_basis(sol, Cs, t, osol, nc, ncomp, h / hs)
         if not ok[0]:
-            _zero_row(C_out, i)
+            C_out[i, :, :] = 0.0
             fallback[i] = 1
             nfail += 1
             continue
@@ -417,9 +398,7 @@ def _solve_stencil(
         if reuse == REUSE_STORE:
             rcache[k, t] = rc
             if rc > 0.0:
-                for r in range(nsys):
-                    for m in range(nsys):
-                        Icache[k, t, r, m] = inv[r, m]
+                Icache[k, t, :, :] = inv[:nsys, :nsys]
         return rc
     M, rhs, B = gen[4], gen[5], gen[3]
     row0 = start[k]
@@ -644,8 +623,8 @@ def _central_one(
     ncomp = Q.shape[1]
     fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     if not fast:
-        _zero_row(gen[0], 0)
-        _zero_row(b, 0)
+        gen[0][0] = 0.0
+        b[0] = 0.0
     hc = h * par.scale
     c2 = 4.0 * hc * hc * EDGE2
     inv_h = 1.0 / h
@@ -689,7 +668,7 @@ def _central_one(
             )
         n += 1
     if n < min_stencil(nc):
-        _zero_row(C_out, i)
+        C_out[i, :, :] = 0.0
         return 1, 0.0
     if fast:
         _sum_stencil(PB, RB, ACC, 0, n, b)
@@ -720,7 +699,7 @@ def _central_one(
         hc,
     )
     if not rc >= RCOND_MIN:
-        _zero_row(C_out, i)
+        C_out[i, :, :] = 0.0
         return 1, 0.0
     # to the basis x / h (a degree-k coefficient times (h / hc)^k; 1 for degree 2)
     _to_common_basis(sol, Cs, 0, osol, nc, ncomp, h / hc)
