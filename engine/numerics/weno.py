@@ -61,7 +61,7 @@ from .fit import (
 )
 from .kernel import hessian_radial
 from .neighbours import EDGE2, build_neighbours, pair_vector
-from .simd import axpy8
+from .simd import sum_outer
 
 NSTENCIL = 9
 REUSE_NONE = 0
@@ -128,50 +128,231 @@ STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": S
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _member_terms(Vj, xi, ze, q, ex, ez, PB, RB, t, c, dq0, dq1, dq2):
-    """Member c of stencil t: PB[t, c] = V_j psi(xi, ze), RB[t, 8c:8c+8] = [B(xi, ze), dQ].
+def _gather_members(i, row0, nrow, x, z, V, Q, idx, Lx, Lz, r2, D):
+    """Particle i's row members within the squared radius r2, in row order, into D.
 
-    (xi, ze) is the scaled pair vector, q = |(xi, ze)|, (ex, ez) its direction; the test
-    functions are the kernel's gradient and Hessian at the scaled distance (h_s = 1), written
-    exactly as the generic :func:`engine.numerics.fit.add_csph_pair` computes them.
+    Structure of arrays, member m in column m: D[0..6, m] = dx, dz, d2 = |r_ij|^2, V_j,
+    dQ_0..dQ_2. Returns their number. Every slot is written and the count advanced by the
+    comparison, without a branch (a 4h row holds about as many particles beyond the radius, in
+    the Verlet skin, as within it, in random order, and a mispredicted branch costs more than
+    the stores of a slot that is overwritten next).
     """
-    f1, hxx, hzz, hxz = hessian_radial(q, ex, ez, 1.0)
-    PB[t, c, 0] = Vj * f1 * xi
-    PB[t, c, 1] = Vj * f1 * ze
-    PB[t, c, 2] = Vj * hxx
-    PB[t, c, 3] = Vj * hzz
-    PB[t, c, 4] = Vj * hxz
-    o = 8 * c
-    RB[t, o] = xi
-    RB[t, o + 1] = ze
-    RB[t, o + 2] = xi * xi
-    RB[t, o + 3] = ze * ze
-    RB[t, o + 4] = xi * ze
-    RB[t, o + 5] = dq0
-    RB[t, o + 6] = dq1
-    RB[t, o + 7] = dq2
+    xi = x[i]
+    zi = z[i]
+    q0 = Q[i, 0]
+    q1 = Q[i, 1]
+    q2 = Q[i, 2]
+    n = 0
+    for r in range(nrow):
+        j = idx[row0 + r]
+        dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
+        d2 = dx * dx + dz * dz
+        D[0, n] = dx
+        D[1, n] = dz
+        D[2, n] = d2
+        D[3, n] = V[j]
+        D[4, n] = Q[j, 0] - q0
+        D[5, n] = Q[j, 1] - q1
+        D[6, n] = Q[j, 2] - q2
+        n += d2 <= r2
+    return n
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _sum_stencil(PB, RB, ACC, t, n, b):
-    """ACC[40t:40t+40] = [A | b] of stencil t, the sum over its n members of PB[t, c] (x)
-    RB[t, 8c:8c+8] (rows of eight), and b[t] = its right-hand sides."""
-    a0 = 40 * t
-    for m in range(40):
-        ACC[a0 + m] = 0.0
-    r0 = t * RB.shape[1]
-    for c in range(n):
-        o = r0 + 8 * c
-        axpy8(ACC, a0, RB, o, PB[t, c, 0])
-        axpy8(ACC, a0 + 8, RB, o, PB[t, c, 1])
-        axpy8(ACC, a0 + 16, RB, o, PB[t, c, 2])
-        axpy8(ACC, a0 + 24, RB, o, PB[t, c, 3])
-        axpy8(ACC, a0 + 32, RB, o, PB[t, c, 4])
+def _terms(Vj, xi, ze, q, ex, ez):
+    """One stencil's terms of a member: V_j psi(xi, ze) (five), then the basis B(xi, ze) (five).
+
+    (xi, ze) is the scaled pair vector, q = |(xi, ze)|, (ex, ez) its direction; the test
+    functions are the kernel's gradient and Hessian at the scaled distance (h_s = 1), written
+    exactly as the generic :func:`engine.numerics.fit.add_csph_pair` computes them. Scalars in,
+    a tuple out: an inlined function that took an array would have it reference counted at
+    every member, and those calls keep LLVM from vectorising the loop.
+    """
+    f1, hxx, hzz, hxz = hessian_radial(q, ex, ez, 1.0)
+    return (
+        Vj * f1 * xi,
+        Vj * f1 * ze,
+        Vj * hxx,
+        Vj * hzz,
+        Vj * hxz,
+        xi,
+        ze,
+        xi * xi,
+        ze * ze,
+        xi * ze,
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _member_table(n, D, TC, TL, SEC, inv_h, lateral):
+    """The fast path's member table, from the gathered members D (:func:`_gather_members`):
+    TC[0..9, m] the central stencil's terms of member m (:func:`_terms`, kernel of h); with
+    ``lateral`` also TL[0..9, m] its lateral stencil's (kernel of 2h) and SEC[m] its sector 1..8.
+
+    Loops over contiguous members with no branch, no call and no gather, reading one array and
+    writing others: LLVM vectorises them (four members a vector instruction here), which it
+    cannot do in the row loop that gathers through the neighbour index. The central and the
+    lateral terms are two loops because one would need more run-time alias checks than LLVM
+    allows. Every lane does the scalar operations, so the values are bit-identical to a scalar
+    loop's.
+    """
+    for m in range(n):
+        dx = D[0, m]
+        dz = D[1, m]
+        # d2 recomputed (the same operations as the gather's): sqrt of a number LLVM can see
+        # is not negative needs no errno, so it vectorises; one loaded from memory would not
+        rr = math.sqrt(dx * dx + dz * dz)
+        inv_r = 1.0 / rr
+        t = _terms(D[3, m], dx * inv_h, dz * inv_h, rr * inv_h, dx * inv_r, dz * inv_r)
+        for k in range(10):
+            TC[k, m] = t[k]
+    if not lateral:
+        return
+    for m in range(n):
+        dx = D[0, m]
+        dz = D[1, m]
+        rr = math.sqrt(dx * dx + dz * dz)
+        inv_r = 1.0 / rr
+        SEC[m] = 1 + sector(dx, dz)
+        t = _terms(
+            D[3, m], 0.5 * (dx * inv_h), 0.5 * (dz * inv_h), 0.5 * (rr * inv_h), dx * inv_r, dz * inv_r
+        )
+        for k in range(10):
+            TL[k, m] = t[k]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bucket(n, D, SEC, c2, L, stride, cnt):
+    """Members sorted into their stencils, in member (row) order: stencil t's are
+    L[t stride : t stride + cnt[t]]; the central one's are those within c2 (squared). Without
+    branches, like the gather."""
+    for t in range(NSTENCIL):
+        cnt[t] = 0
+    for m in range(n):
+        s = SEC[m]
+        L[s * stride + cnt[s]] = m
+        cnt[s] += 1
+        L[cnt[0]] = m
+        cnt[0] += D[2, m] <= c2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _sum_stencil(T, D, L, ACC, t, n, stride, b):
+    """ACC[40t:40t+40] = [A | b] of stencil t, the sum over its n members L[t stride:] of
+    psi (x) [B, dQ] (:func:`engine.numerics.simd.sum_outer`; T the stencil's member table, TC or
+    TL), and b[t] = its right-hand sides."""
+    sum_outer(ACC, 40 * t, T, D, L, t * stride, n)
     # the solve (:func:`engine.numerics.fit.solve_gj5`) works on acc itself; the stored-inverse
     # path (Eulerian) needs the right-hand sides
+    a0 = 40 * t
     for k in range(5):
         for q in range(3):
             b[t, k, q] = ACC[a0 + 8 * k + 5 + q]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _weno_rows_fast(
+    lo,
+    hi,
+    targets,
+    fallback,
+    x,
+    z,
+    V,
+    Q,
+    start,
+    idx,
+    Lx,
+    Lz,
+    par,
+    b,
+    sol,
+    cnt,
+    Cs,
+    ok,
+    sig,
+    wts,
+    sect,
+    D,
+    TC,
+    TL,
+    L,
+    ACC,
+    I5,
+    reuse,
+    Icache,
+    rcache,
+    C_out,
+):
+    """:func:`_weno_rows` for the default case, reduced corrected SPH of degree 2 for three
+    components (the fast path of the module docstring); the same coefficients, bit for bit.
+
+    Per particle: its row members within 4h gathered into D (:func:`_gather_members`), their
+    terms in the central and lateral member tables TC, TL (:func:`_member_table`, vectorised),
+    sorted into stencil lists L (:func:`_bucket`), each stencil's 5 x 8 system summed in vector
+    registers (:func:`_sum_stencil`) and solved in place (:func:`engine.numerics.fit.solve_gj5`),
+    or, for fixed particles, multiplied by its stored inverse.
+
+    Compiled without Numba's reference counting (``_nrt=False``): every array passed to an
+    inlined helper inside the particle loop gets an atomic increment and decrement that Numba's
+    pruning pass does not remove (18 % of a WENO rates evaluation's samples with the helpers
+    above; docs/performance.md), and calls in a loop keep LLVM from vectorising it. This
+    function allocates nothing and returns no array: its arrays belong to the caller, which
+    keeps them alive for the call, so there is nothing to count. Not inlined into the
+    ``prange`` body of :func:`weno_coefficients`: that doubles the cold compilation of a WENO
+    run (62 to 131 s measured).
+    """
+    h = par.h
+    hl = 2.0 * h  # kernel of the lateral stencils (par.scale is 1 for degree 2)
+    c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
+    l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 4h
+    inv_h = 1.0 / h
+    stride = L.shape[0] // NSTENCIL
+    nmin = min_stencil(5)
+    nfail = 0
+    for k in range(lo, hi):
+        i = targets[k]
+        row0 = start[k]
+        n = _gather_members(i, row0, start[k + 1] - row0, x, z, V, Q, idx, Lx, Lz, l2, D)
+        _member_table(n, D, TC, TL, sect, inv_h, True)
+        _bucket(n, D, sect, c2, L, stride, cnt)
+        for t in range(NSTENCIL):
+            ok[t] = False
+            if cnt[t] < nmin:
+                if reuse == REUSE_STORE:
+                    rcache[k, t] = 0.0
+                continue
+            _sum_stencil(TC if t == 0 else TL, D, L, ACC, t, cnt[t], stride, b)
+            if reuse == REUSE_READ:
+                # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
+                rc = rcache[k, t]
+                if rc >= RCOND_MIN:
+                    for r in range(5):
+                        for q in range(3):
+                            acc = 0.0
+                            for m in range(5):
+                                acc += Icache[k, t, r, m] * b[t, m, q]
+                            sol[r, q] = acc
+            else:
+                rc = solve_gj5(ACC, 40 * t, I5, sol)
+                if reuse == REUSE_STORE:
+                    rcache[k, t] = rc
+                    if rc > 0.0:
+                        for r in range(5):
+                            for m in range(5):
+                                Icache[k, t, r, m] = I5[5 * r + m]
+            if not rc >= RCOND_MIN:
+                continue
+            ok[t] = True
+            _to_common_basis(sol, Cs, t, 0, 5, 3, 1.0 if t == 0 else 0.5)
+        if not ok[0]:
+            C_out[i, :, :] = 0.0
+            fallback[i] = 1
+            nfail += 1
+            continue
+        _combine(Cs, ok, sig, wts, par, 5, 3, C_out, i)
+        fallback[i] = 0
+    return nfail
 
 
 @njit(cache=True, error_model="numpy")
@@ -197,8 +378,6 @@ def _weno_rows(
     sig,
     wts,
     sect,
-    PB,
-    RB,
     ACC,
     I5,
     gen,
@@ -207,18 +386,15 @@ def _weno_rows(
     rcache,
     C_out,
 ):
-    """WENO coefficients of the particles targets[lo:hi] (rows lo..hi-1) into C_out.
+    """WENO coefficients of the particles targets[lo:hi] (rows lo..hi-1) into C_out: the generic
+    path (MLS, the full form, other degrees or component counts; :func:`_weno_rows_fast` does the
+    default case).
 
     fallback[i] = 1 where particle i's central stencil failed (constant reconstruction, C = 0);
     returns their number. One call per chunk of :func:`weno_coefficients`, with the particle loop
-    inside: the arrays come one by one, unpacked from the containers and the chunk's scratch
-    once per chunk, because an array taken out of a tuple, or passed to a function, inside the
-    particle loop is reference counted with atomic operations that Numba's pruning does not
-    remove (15 % of the WENO time, docs/performance.md). Not inlined into the ``prange`` body:
-    that doubles the cold compilation of a WENO run (62 to 131 s measured). ``gen`` = (A, inv,
-    psi, B, M, rhs) holds the work arrays of the generic path (MLS, the full form, other
-    degrees), taken out only there. (reuse, Icache, rcache) is the ``cache`` of
-    :func:`weno_coefficients`, indexed by row.
+    inside, the arrays one by one (see :func:`_weno_rows_fast`). ``gen`` = (A, inv, psi, B, M,
+    rhs, ...) holds the work arrays of this path, taken out where they are used. (reuse, Icache,
+    rcache) is the ``cache`` of :func:`weno_coefficients`, indexed by row.
     """
     h = par.h
     method = par.method
@@ -229,8 +405,6 @@ def _weno_rows(
     # offset of C_1 in the solution vector: the full corrected-SPH system solves for C_0 too
     osol = o if method == FIT_CSPH else 0
     ncomp = Q.shape[1]
-    # the fast path: reduced corrected SPH, degree 2, three components (module docstring)
-    fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
     # the matrices are needed unless their stored inverses are used
     build = not (method == FIT_CSPH and reuse == REUSE_READ)
     sc = par.scale  # stencil radii 2h sc and 4h sc, kernels of h sc and 2h sc
@@ -238,17 +412,15 @@ def _weno_rows(
     hl = 2.0 * hc
     c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2 hc (nodes on the radius inside)
     l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 2 hl
-    inv_h = 1.0 / h
     nfail = 0
     for k in range(lo, hi):
         i = targets[k]
-        if not fast:
-            gen[0][:] = 0.0
-            b[:] = 0.0
-        for t in range(NSTENCIL):
-            cnt[t] = 0
+        gen[0][:] = 0.0
+        b[:] = 0.0
         row0 = start[k]
         nrow = start[k + 1] - row0
+        for t in range(NSTENCIL):
+            cnt[t] = 0
         for r in range(nrow):
             j = idx[row0 + r]
             dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
@@ -260,26 +432,6 @@ def _weno_rows(
             s = 1 + sector(dx, dz)
             sect[r] = s
             central = d2 <= c2
-            if fast:
-                rr = math.sqrt(d2)
-                inv_r = 1.0 / rr
-                ex = dx * inv_r
-                ez = dz * inv_r
-                dq0 = Q[j, 0] - Q[i, 0]
-                dq1 = Q[j, 1] - Q[i, 1]
-                dq2 = Q[j, 2] - Q[i, 2]
-                xi = dx * inv_h
-                ze = dz * inv_h
-                q = rr * inv_h
-                if central:
-                    _member_terms(V[j], xi, ze, q, ex, ez, PB, RB, 0, cnt[0], dq0, dq1, dq2)
-                _member_terms(
-                    V[j], 0.5 * xi, 0.5 * ze, 0.5 * q, ex, ez, PB, RB, s, cnt[s], dq0, dq1, dq2
-                )
-                cnt[s] += 1
-                if central:
-                    cnt[0] += 1
-                continue
             cnt[s] += 1
             if central:
                 cnt[0] += 1
@@ -297,8 +449,6 @@ def _weno_rows(
                 if reuse == REUSE_STORE:
                     rcache[k, t] = 0.0
                 continue
-            if fast:
-                _sum_stencil(PB, RB, ACC, t, cnt[t], b)
             hs = hc if t == 0 else hl
             rc = _solve_stencil(
                 i,
@@ -480,11 +630,14 @@ def _scratch(maxrow, nsys, ncomp, nc):
     M = np.empty((max(maxrow, 1), nc))
     rhs = np.empty((max(maxrow, 1), ncomp))
     sect = np.empty(max(maxrow, 1), np.int64)
-    PB = np.empty((NSTENCIL, max(maxrow, 1), 5))
-    RB = np.empty((NSTENCIL, 8 * max(maxrow, 1)))
+    # the fast path's gathered members, member tables and stencil lists (:func:`_weno_rows`)
+    D = np.empty((7, max(maxrow, 1)))
+    TC = np.empty((10, max(maxrow, 1)))
+    TL = np.empty((10, max(maxrow, 1)))
+    L = np.empty(NSTENCIL * max(maxrow, 1), np.int64)
     ACC = np.empty(NSTENCIL * 40)
     I5 = np.empty(25)
-    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5)
+    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -526,48 +679,83 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     ncomp = Q.shape[1]
     nc = C_out.shape[2]
     nsys = nc + 1 if par.form == FORM_FULL else nc
+    # the fast path: reduced corrected SPH, degree 2, three components (module docstring)
+    fast = par.method == FIT_CSPH and par.form != FORM_FULL and ncomp == 3 and nc == 5
     maxrow = 0
     for k in range(nquery):
         maxrow = max(maxrow, start[k + 1] - start[k])
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = _scratch(
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = _scratch(
             maxrow, nsys, ncomp, nc
         )
-        gen = (A, inv, psi, B, M, rhs)
-        nfail[c] = _weno_rows(
-            c * per,
-            min(nquery, (c + 1) * per),
-            targets,
-            fallback,
-            x,
-            z,
-            V,
-            Q,
-            start,
-            idx,
-            Lx,
-            Lz,
-            par,
-            b,
-            sol,
-            cnt,
-            Cs,
-            ok,
-            sig,
-            wts,
-            sect,
-            PB,
-            RB,
-            ACC,
-            I5,
-            gen,
-            reuse,
-            Icache,
-            rcache,
-            C_out,
-        )
+        if fast:
+            nfail[c] = _weno_rows_fast(
+                c * per,
+                min(nquery, (c + 1) * per),
+                targets,
+                fallback,
+                x,
+                z,
+                V,
+                Q,
+                start,
+                idx,
+                Lx,
+                Lz,
+                par,
+                b,
+                sol,
+                cnt,
+                Cs,
+                ok,
+                sig,
+                wts,
+                sect,
+                D,
+                TC,
+                TL,
+                L,
+                ACC,
+                I5,
+                reuse,
+                Icache,
+                rcache,
+                C_out,
+            )
+        else:
+            gen = (A, inv, psi, B, M, rhs)
+            nfail[c] = _weno_rows(
+                c * per,
+                min(nquery, (c + 1) * per),
+                targets,
+                fallback,
+                x,
+                z,
+                V,
+                Q,
+                start,
+                idx,
+                Lx,
+                Lz,
+                par,
+                b,
+                sol,
+                cnt,
+                Cs,
+                ok,
+                sig,
+                wts,
+                sect,
+                ACC,
+                I5,
+                gen,
+                reuse,
+                Icache,
+                rcache,
+                C_out,
+            )
     return nfail.sum()
 
 
@@ -592,8 +780,8 @@ def _central_one(
     sig,
     wts,
     sect,
-    PB,
-    RB,
+    D,
+    TC,
     ACC,
     I5,
     gen,
@@ -602,6 +790,7 @@ def _central_one(
     rcache,
     C_out,
     floor,
+    L,
 ):
     """The central stencil of particle i alone (its inner slots): C_out[i] and the sensor.
 
@@ -631,47 +820,33 @@ def _central_one(
     inv_hc = 1.0 / hc
     row0 = start[i]
     nslot = start[i + 1] - row0 if par.scale > 1.0 else ninner[i]
-    n = 0
-    for r in range(nslot):
-        j = idx[row0 + r]
-        dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-        d2 = dx * dx + dz * dz
-        if d2 > c2:
-            sect[r] = -1
-            continue
-        sect[r] = NSTENCIL + 1  # a central member (the MLS pass and the sensor use it)
-        if fast:
-            rr = math.sqrt(d2)
-            inv_r = 1.0 / rr
-            dq0 = Q[j, 0] - Q[i, 0]
-            dq1 = Q[j, 1] - Q[i, 1]
-            dq2 = Q[j, 2] - Q[i, 2]
-            _member_terms(
-                V[j],
-                dx * inv_h,
-                dz * inv_h,
-                rr * inv_h,
-                dx * inv_r,
-                dz * inv_r,
-                PB,
-                RB,
-                0,
-                n,
-                dq0,
-                dq1,
-                dq2,
-            )
-        elif method == FIT_CSPH:
-            A, psi, B = gen[0], gen[2], gen[3]
-            add_csph_pair(
-                A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, i, j, nc, full, psi, B, True
-            )
-        n += 1
+    if fast:
+        # as in :func:`_weno_rows`: gathered, then the vectorised table (central terms only)
+        n = _gather_members(i, row0, nslot, x, z, V, Q, idx, Lx, Lz, c2, D)
+        _member_table(n, D, TC, TC, sect, inv_h, False)
+        for c in range(n):
+            L[c] = c
+    else:
+        n = 0
+        for r in range(nslot):
+            j = idx[row0 + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            d2 = dx * dx + dz * dz
+            if d2 > c2:
+                sect[r] = -1
+                continue
+            sect[r] = NSTENCIL + 1  # a central member (the MLS pass and the sensor use it)
+            if method == FIT_CSPH:
+                A, psi, B = gen[0], gen[2], gen[3]
+                add_csph_pair(
+                    A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, i, j, nc, full, psi, B, True
+                )
+            n += 1
     if n < min_stencil(nc):
         C_out[i, :, :] = 0.0
         return 1, 0.0
     if fast:
-        _sum_stencil(PB, RB, ACC, 0, n, b)
+        _sum_stencil(TC, D, L, ACC, 0, n, 0, b)
     rc = _solve_stencil(
         i,
         i,
@@ -707,7 +882,7 @@ def _central_one(
         for m in range(nc):
             C_out[i, q, m] = Cs[0, q, m]
     # the sensor: the fit's relative residual on its own members (the fast path kept each
-    # member's basis values and data differences in RB)
+    # member's basis values and data differences in its member tables TC and D)
     worst = 0.0
     for q in range(ncomp):
         res = 0.0
@@ -721,14 +896,13 @@ def _central_one(
                 C_out[i, q, 4],
             )
             for c in range(n):
-                o = 8 * c
-                dq = RB[0, o + 5 + q]
+                dq = D[4 + q, c]
                 e = dq - (
-                    c0_ * RB[0, o]
-                    + c1_ * RB[0, o + 1]
-                    + c2_ * RB[0, o + 2]
-                    + c3_ * RB[0, o + 3]
-                    + c4_ * RB[0, o + 4]
+                    c0_ * TC[5, c]
+                    + c1_ * TC[6, c]
+                    + c2_ * TC[7, c]
+                    + c3_ * TC[8, c]
+                    + c4_ * TC[9, c]
                 )
                 res += e * e
                 var += dq * dq
@@ -777,7 +951,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     Icache = np.zeros((1, 1, 1, 1))
     rcache = np.zeros((1, 1))
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, PB, RB, ACC, I5 = _scratch(
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = _scratch(
             maxrow, nsys, ncomp, nc
         )
         gen = (A, inv, psi, B, M, rhs)
@@ -802,8 +976,8 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
                 sig,
                 wts,
                 sect,
-                PB,
-                RB,
+                D,
+                TC,
                 ACC,
                 I5,
                 gen,
@@ -812,6 +986,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
                 rcache,
                 C_out,
                 floor,
+                L,
             )
             fallback[i] = f
             sensor[i] = s
