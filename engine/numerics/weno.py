@@ -378,8 +378,6 @@ def _weno_rows(
     sig,
     wts,
     sect,
-    ACC,
-    I5,
     gen,
     reuse,
     Icache,
@@ -465,8 +463,6 @@ def _weno_rows(
                 b,
                 sol,
                 sect,
-                ACC,
-                I5,
                 gen,
                 reuse,
                 Icache,
@@ -506,8 +502,6 @@ def _solve_stencil(
     b,
     sol,
     sect,
-    ACC,
-    I5,
     gen,
     reuse,
     Icache,
@@ -531,16 +525,6 @@ def _solve_stencil(
                     for m in range(nsys):
                         acc += Icache[k, t, r, m] * b[t, m, q]
                     sol[r, q] = acc
-        return rc
-    if par.method == FIT_CSPH and par.form != FORM_FULL and nsys == 5 and ncomp == 3:
-        # the fast path: the system summed into ACC[t] (:func:`_sum_stencil`)
-        rc = solve_gj5(ACC, 40 * t, I5, sol)
-        if reuse == REUSE_STORE:
-            rcache[k, t] = rc
-            if rc > 0.0:
-                for r in range(5):
-                    for m in range(5):
-                        Icache[k, t, r, m] = I5[5 * r + m]
         return rc
     if par.method == FIT_CSPH:
         A, inv = gen[0], gen[1]
@@ -748,8 +732,6 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
                 sig,
                 wts,
                 sect,
-                ACC,
-                I5,
                 gen,
                 reuse,
                 Icache,
@@ -780,17 +762,12 @@ def _central_one(
     sig,
     wts,
     sect,
-    D,
-    TC,
-    ACC,
-    I5,
     gen,
     reuse,
     Icache,
     rcache,
     C_out,
     floor,
-    L,
 ):
     """The central stencil of particle i alone (its inner slots): C_out[i] and the sensor.
 
@@ -810,43 +787,32 @@ def _central_one(
     nsys = nc + 1 if full else nc
     osol = 1 if (full and method == FIT_CSPH) else 0
     ncomp = Q.shape[1]
-    fast = method == FIT_CSPH and not full and ncomp == 3 and nc == 5
-    if not fast:
-        gen[0][0] = 0.0
-        b[0] = 0.0
+    gen[0][0] = 0.0
+    b[0] = 0.0
     hc = h * par.scale
     c2 = 4.0 * hc * hc * EDGE2
     inv_h = 1.0 / h
     inv_hc = 1.0 / hc
     row0 = start[i]
     nslot = start[i + 1] - row0 if par.scale > 1.0 else ninner[i]
-    if fast:
-        # as in :func:`_weno_rows`: gathered, then the vectorised table (central terms only)
-        n = _gather_members(i, row0, nslot, x, z, V, Q, idx, Lx, Lz, c2, D)
-        _member_table(n, D, TC, TC, sect, inv_h, False)
-        for c in range(n):
-            L[c] = c
-    else:
-        n = 0
-        for r in range(nslot):
-            j = idx[row0 + r]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-            d2 = dx * dx + dz * dz
-            if d2 > c2:
-                sect[r] = -1
-                continue
-            sect[r] = NSTENCIL + 1  # a central member (the MLS pass and the sensor use it)
-            if method == FIT_CSPH:
-                A, psi, B = gen[0], gen[2], gen[3]
-                add_csph_pair(
-                    A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, i, j, nc, full, psi, B, True
-                )
-            n += 1
+    n = 0
+    for r in range(nslot):
+        j = idx[row0 + r]
+        dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+        d2 = dx * dx + dz * dz
+        if d2 > c2:
+            sect[r] = -1
+            continue
+        sect[r] = NSTENCIL + 1  # a central member (the MLS pass and the sensor use it)
+        if method == FIT_CSPH:
+            A, psi, B = gen[0], gen[2], gen[3]
+            add_csph_pair(
+                A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, i, j, nc, full, psi, B, True
+            )
+        n += 1
     if n < min_stencil(nc):
         C_out[i, :, :] = 0.0
         return 1, 0.0
-    if fast:
-        _sum_stencil(TC, D, L, ACC, 0, n, 0, b)
     rc = _solve_stencil(
         i,
         i,
@@ -862,8 +828,6 @@ def _central_one(
         b,
         sol,
         sect,
-        ACC,
-        I5,
         gen,
         reuse,
         Icache,
@@ -881,44 +845,85 @@ def _central_one(
     for q in range(ncomp):
         for m in range(nc):
             C_out[i, q, m] = Cs[0, q, m]
-    # the sensor: the fit's relative residual on its own members (the fast path kept each
-    # member's basis values and data differences in its member tables TC and D)
+    # the sensor: the fit's relative residual on its own members
     worst = 0.0
     for q in range(ncomp):
         res = 0.0
         var = 0.0
-        if fast:
-            c0_, c1_, c2_, c3_, c4_ = (
-                C_out[i, q, 0],
-                C_out[i, q, 1],
-                C_out[i, q, 2],
-                C_out[i, q, 3],
-                C_out[i, q, 4],
-            )
-            for c in range(n):
-                dq = D[4 + q, c]
-                e = dq - (
-                    c0_ * TC[5, c]
-                    + c1_ * TC[6, c]
-                    + c2_ * TC[7, c]
-                    + c3_ * TC[8, c]
-                    + c4_ * TC[9, c]
-                )
-                res += e * e
-                var += dq * dq
-        else:
-            for r in range(nslot):
-                if sect[r] < 0:
-                    continue
-                j = idx[row0 + r]
-                dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
-                dq = Q[j, q] - Q[i, q]
-                e = dq - evaluate(C_out[i, q], dx * inv_h, dz * inv_h)
-                res += e * e
-                var += dq * dq
+        for r in range(nslot):
+            if sect[r] < 0:
+                continue
+            j = idx[row0 + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            dq = Q[j, q] - Q[i, q]
+            e = dq - evaluate(C_out[i, q], dx * inv_h, dz * inv_h)
+            res += e * e
+            var += dq * dq
         den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(Q[i, q]) + 1e-300
         worst = max(worst, math.sqrt(res) / den)
     return 0, worst
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _central_rows_fast(
+    lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, par, b, sol, sect, D, TC, L, ACC, I5, C_out,
+    fallback, sensor, floor
+):
+    """:func:`_central_one` for the particles lo..hi-1 in the default case (reduced corrected SPH,
+    degree 2, three components), the way :func:`_weno_rows_fast` does the nine stencils: the
+    same coefficients and sensor, bit for bit, without reference counting. Returns the number
+    of failed fits."""
+    h = par.h
+    c2 = 4.0 * h * h * EDGE2
+    inv_h = 1.0 / h
+    nmin = min_stencil(5)
+    nfail = 0
+    for i in range(lo, hi):
+        row0 = start[i]
+        n = _gather_members(i, row0, ninner[i], x, z, V, Q, idx, Lx, Lz, c2, D)
+        rc = 0.0
+        if n >= nmin:
+            _member_table(n, D, TC, TC, sect, inv_h, False)
+            for c in range(n):
+                L[c] = c
+            _sum_stencil(TC, D, L, ACC, 0, n, 0, b)
+            rc = solve_gj5(ACC, 0, I5, sol)
+        if not rc >= RCOND_MIN:
+            C_out[i, :, :] = 0.0
+            fallback[i] = 1
+            sensor[i] = 0.0
+            nfail += 1
+            continue
+        # the central stencil's basis is x / h already (the factor of
+        # :func:`_to_common_basis` is 1): the coefficients as solved
+        worst = 0.0
+        for q in range(3):
+            c0_ = sol[0, q]
+            c1_ = sol[1, q]
+            c2_ = sol[2, q]
+            c3_ = sol[3, q]
+            c4_ = sol[4, q]
+            C_out[i, q, 0] = c0_
+            C_out[i, q, 1] = c1_
+            C_out[i, q, 2] = c2_
+            C_out[i, q, 3] = c3_
+            C_out[i, q, 4] = c4_
+            # the sensor: the fit's relative residual on its own members (their basis values
+            # and data differences are in the member tables)
+            res = 0.0
+            var = 0.0
+            for c in range(n):
+                dq = D[4 + q, c]
+                e = dq - (
+                    c0_ * TC[5, c] + c1_ * TC[6, c] + c2_ * TC[7, c] + c3_ * TC[8, c] + c4_ * TC[9, c]
+                )
+                res += e * e
+                var += dq * dq
+            den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(Q[i, q]) + 1e-300
+            worst = max(worst, math.sqrt(res) / den)
+        fallback[i] = 0
+        sensor[i] = worst
+    return nfail
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -943,6 +948,13 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     ncomp = Q.shape[1]
     nc = C_out.shape[2]
     nsys = nc + 1 if par.form == FORM_FULL else nc
+    fast = (
+        par.method == FIT_CSPH
+        and par.form != FORM_FULL
+        and ncomp == 3
+        and nc == 5
+        and par.scale == 1.0
+    )
     maxrow = 0
     for k in range(nquery):
         maxrow = max(maxrow, start[k + 1] - start[k])
@@ -954,8 +966,16 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = _scratch(
             maxrow, nsys, ncomp, nc
         )
+        lo = c * per
+        hi = min(nquery, (c + 1) * per)
+        if fast:
+            nfail[c] = _central_rows_fast(
+                lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, par, b, sol, sect, D, TC, L, ACC,
+                I5, C_out, fallback, sensor, floor
+            )
+            continue
         gen = (A, inv, psi, B, M, rhs)
-        for i in range(c * per, min(nquery, (c + 1) * per)):
+        for i in range(lo, hi):
             f, s = _central_one(
                 i,
                 x,
@@ -976,17 +996,12 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
                 sig,
                 wts,
                 sect,
-                D,
-                TC,
-                ACC,
-                I5,
                 gen,
                 REUSE_NONE,
                 Icache,
                 rcache,
                 C_out,
                 floor,
-                L,
             )
             fallback[i] = f
             sensor[i] = s
