@@ -87,6 +87,22 @@ RSPHRates = namedtuple("RSPHRates", "dV dm dPx dPz")
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _muscl_half(g0, g1, dx, dz, dq, limiter):
+    """Half the limited MUSCL increment of one component over the pair: 1/2 phi(g . r_ij, dQ)."""
+    return 0.5 * limit(g0 * dx + g1 * dz, dq, limiter)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _weno_value(c0, c1, c2, c3, c4, xi, ze):
+    """:func:`engine.numerics.basis.evaluate` of a degree-2 row, from scalars (the same sum)."""
+    v = c0 * xi + c1 * ze
+    v = v + c2 * xi * xi
+    v = v + c3 * ze * ze
+    v = v + c4 * xi * ze
+    return v
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair_states(i, j, face, dx, dz, Q, C, grad, Qf, h, recon_code, limiter):
     """Q_L (particle i's reconstruction) and Q_R (particle j's, or the face's) at the midpoint."""
     if recon_code == RECON_CONSTANT:
@@ -95,14 +111,14 @@ def _pair_states(i, j, face, dx, dz, Q, C, grad, Qf, h, recon_code, limiter):
         q0 = Q[j, 0] - Q[i, 0]
         q1 = Q[j, 1] - Q[i, 1]
         q2 = Q[j, 2] - Q[i, 2]
-        rl = Q[i, 0] + 0.5 * limit(grad[i, 0, 0] * dx + grad[i, 0, 1] * dz, q0, limiter)
-        mxl = Q[i, 1] + 0.5 * limit(grad[i, 1, 0] * dx + grad[i, 1, 1] * dz, q1, limiter)
-        mzl = Q[i, 2] + 0.5 * limit(grad[i, 2, 0] * dx + grad[i, 2, 1] * dz, q2, limiter)
+        rl = Q[i, 0] + _muscl_half(grad[i, 0, 0], grad[i, 0, 1], dx, dz, q0, limiter)
+        mxl = Q[i, 1] + _muscl_half(grad[i, 1, 0], grad[i, 1, 1], dx, dz, q1, limiter)
+        mzl = Q[i, 2] + _muscl_half(grad[i, 2, 0], grad[i, 2, 1], dx, dz, q2, limiter)
         if face >= 0:
             return rl, mxl, mzl, Qf[face, 0], Qf[face, 1], Qf[face, 2]
-        rr = Q[j, 0] - 0.5 * limit(grad[j, 0, 0] * dx + grad[j, 0, 1] * dz, q0, limiter)
-        mxr = Q[j, 1] - 0.5 * limit(grad[j, 1, 0] * dx + grad[j, 1, 1] * dz, q1, limiter)
-        mzr = Q[j, 2] - 0.5 * limit(grad[j, 2, 0] * dx + grad[j, 2, 1] * dz, q2, limiter)
+        rr = Q[j, 0] - _muscl_half(grad[j, 0, 0], grad[j, 0, 1], dx, dz, q0, limiter)
+        mxr = Q[j, 1] - _muscl_half(grad[j, 1, 0], grad[j, 1, 1], dx, dz, q1, limiter)
+        mzr = Q[j, 2] - _muscl_half(grad[j, 2, 0], grad[j, 2, 1], dx, dz, q2, limiter)
         return rl, mxl, mzl, rr, mxr, mzr
     hx = 0.5 * dx / h
     hz = 0.5 * dz / h
@@ -334,6 +350,299 @@ def renormalisation(pts, rows, h, L):
             L[i, 1, 1] = m00 / det
 
 
+#: the vectorised half-pair pass (:func:`_pair_rows`) works on blocks of a row's owned pairs,
+#: PBLOCK at a time, in one work array of rows of PBLOCK numbers: the pair vector, the partner's
+#: state, transport velocity and dissipation factor, whether it is a face and the face's state,
+#: its reconstruction (MUSCL gradients or WENO coefficients), its renormalisation matrix, then
+#: the four results. Rows of a compile-time length keep LLVM's dependence analysis exact (no
+#: run-time alias checks between them).
+PBLOCK = 64
+_W_DX = 0
+_W_DZ = 1
+_W_Q = 2  # 3 rows
+_W_V0 = 5  # 2 rows
+_W_PH = 7
+_W_FACE = 8
+_W_QF = 9  # 3 rows
+_W_REC = 12  # 15 rows (WENO coefficients, component-major) or 6 (MUSCL gradients)
+_W_L = 27  # 4 rows
+_W_OUT = 31  # 4 rows
+_W_ROWS = 35
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
+    """The owned pairs of row i gathered in W (columns 0..n-1, pair ids in P): their terms
+    (F_ij . G_ij, (v0_j - v0_i) . G_ij) computed column by column, then stored at F[P[c]].
+
+    The column loop reads W alone and writes W's result rows, with no call, gather or branch
+    that depends on the data (a face or a pair outside the support is a select): LLVM
+    vectorises it. Particle i's own data are read once, before it. Every lane does the
+    operations of :func:`_pair_flux`, so the terms are bit-identical to the scalar pass.
+    """
+    h = par.h
+    c0 = par.c0
+    rho0 = par.rho0
+    speed = par.speed
+    limiter = par.limiter
+    renorm = par.divergence == DIV_RENORMALISED
+    qi0 = Q[i, 0]
+    qi1 = Q[i, 1]
+    qi2 = Q[i, 2]
+    vxi = v0x[i]
+    vzi = v0z[i]
+    la = L[i, 0, 0]
+    lb = L[i, 0, 1]
+    lc = L[i, 1, 0]
+    ld = L[i, 1, 1]
+    B = PBLOCK
+    if par.recon == RECON_MUSCL:
+        g00 = grad[i, 0, 0]
+        g01 = grad[i, 0, 1]
+        g10 = grad[i, 1, 0]
+        g11 = grad[i, 1, 1]
+        g20 = grad[i, 2, 0]
+        g21 = grad[i, 2, 1]
+        for c in range(n):
+            dx = W[_W_DX * B + c]
+            dz = W[_W_DZ * B + c]
+            d2 = dx * dx + dz * dz
+            r = math.sqrt(d2)
+            f1 = dw_dr_over_r(r, h)
+            gx = -f1 * dx
+            gz = -f1 * dz
+            if renorm:
+                a = 0.5 * (la + W[_W_L * B + c])
+                b = 0.5 * (lb + W[(_W_L + 1) * B + c])
+                cc = 0.5 * (lc + W[(_W_L + 2) * B + c])
+                d = 0.5 * (ld + W[(_W_L + 3) * B + c])
+                gx, gz = a * gx + b * gz, cc * gx + d * gz
+            nx = dx / r
+            nz = dz / r
+            qj0 = W[_W_Q * B + c]
+            qj1 = W[(_W_Q + 1) * B + c]
+            qj2 = W[(_W_Q + 2) * B + c]
+            q0 = qj0 - qi0
+            q1 = qj1 - qi1
+            q2 = qj2 - qi2
+            rl = qi0 + _muscl_half(g00, g01, dx, dz, q0, limiter)
+            mxl = qi1 + _muscl_half(g10, g11, dx, dz, q1, limiter)
+            mzl = qi2 + _muscl_half(g20, g21, dx, dz, q2, limiter)
+            rr = qj0 - _muscl_half(W[_W_REC * B + c], W[(_W_REC + 1) * B + c], dx, dz, q0, limiter)
+            mxr = qj1 - _muscl_half(
+                W[(_W_REC + 2) * B + c], W[(_W_REC + 3) * B + c], dx, dz, q1, limiter
+            )
+            mzr = qj2 - _muscl_half(
+                W[(_W_REC + 4) * B + c], W[(_W_REC + 5) * B + c], dx, dz, q2, limiter
+            )
+            isf = W[_W_FACE * B + c] != 0.0
+            rr = W[_W_QF * B + c] if isf else rr
+            mxr = W[(_W_QF + 1) * B + c] if isf else mxr
+            mzr = W[(_W_QF + 2) * B + c] if isf else mzr
+            vxj = W[_W_V0 * B + c]
+            vzj = W[(_W_V0 + 1) * B + c]
+            fr, fx, fz = rusanov_dot(
+                rl,
+                mxl,
+                mzl,
+                rr,
+                mxr,
+                mzr,
+                0.5 * (vxi + vxj),
+                0.5 * (vzi + vzj),
+                gx,
+                gz,
+                nx,
+                nz,
+                c0,
+                rho0,
+                speed,
+                W[_W_PH * B + c],
+            )
+            fv = (vxj - vxi) * gx + (vzj - vzi) * gz
+            out = (d2 > supp2) | (d2 == 0.0)  # outside the support (Verlet skin) or coincident
+            W[_W_OUT * B + c] = 0.0 if out else fr
+            W[(_W_OUT + 1) * B + c] = 0.0 if out else fx
+            W[(_W_OUT + 2) * B + c] = 0.0 if out else fz
+            W[(_W_OUT + 3) * B + c] = 0.0 if out else fv
+    else:
+        ci00 = C[i, 0, 0]
+        ci01 = C[i, 0, 1]
+        ci02 = C[i, 0, 2]
+        ci03 = C[i, 0, 3]
+        ci04 = C[i, 0, 4]
+        ci10 = C[i, 1, 0]
+        ci11 = C[i, 1, 1]
+        ci12 = C[i, 1, 2]
+        ci13 = C[i, 1, 3]
+        ci14 = C[i, 1, 4]
+        ci20 = C[i, 2, 0]
+        ci21 = C[i, 2, 1]
+        ci22 = C[i, 2, 2]
+        ci23 = C[i, 2, 3]
+        ci24 = C[i, 2, 4]
+        R = _W_REC * B
+        for c in range(n):
+            dx = W[_W_DX * B + c]
+            dz = W[_W_DZ * B + c]
+            d2 = dx * dx + dz * dz
+            r = math.sqrt(d2)
+            f1 = dw_dr_over_r(r, h)
+            gx = -f1 * dx
+            gz = -f1 * dz
+            if renorm:
+                a = 0.5 * (la + W[_W_L * B + c])
+                b = 0.5 * (lb + W[(_W_L + 1) * B + c])
+                cc = 0.5 * (lc + W[(_W_L + 2) * B + c])
+                d = 0.5 * (ld + W[(_W_L + 3) * B + c])
+                gx, gz = a * gx + b * gz, cc * gx + d * gz
+            nx = dx / r
+            nz = dz / r
+            hx = 0.5 * dx / h
+            hz = 0.5 * dz / h
+            rl = qi0 + _weno_value(ci00, ci01, ci02, ci03, ci04, hx, hz)
+            mxl = qi1 + _weno_value(ci10, ci11, ci12, ci13, ci14, hx, hz)
+            mzl = qi2 + _weno_value(ci20, ci21, ci22, ci23, ci24, hx, hz)
+            rr = W[_W_Q * B + c] + _weno_value(
+                W[R + c], W[R + B + c], W[R + 2 * B + c], W[R + 3 * B + c], W[R + 4 * B + c], -hx, -hz
+            )
+            mxr = W[(_W_Q + 1) * B + c] + _weno_value(
+                W[R + 5 * B + c],
+                W[R + 6 * B + c],
+                W[R + 7 * B + c],
+                W[R + 8 * B + c],
+                W[R + 9 * B + c],
+                -hx,
+                -hz,
+            )
+            mzr = W[(_W_Q + 2) * B + c] + _weno_value(
+                W[R + 10 * B + c],
+                W[R + 11 * B + c],
+                W[R + 12 * B + c],
+                W[R + 13 * B + c],
+                W[R + 14 * B + c],
+                -hx,
+                -hz,
+            )
+            isf = W[_W_FACE * B + c] != 0.0
+            rr = W[_W_QF * B + c] if isf else rr
+            mxr = W[(_W_QF + 1) * B + c] if isf else mxr
+            mzr = W[(_W_QF + 2) * B + c] if isf else mzr
+            vxj = W[_W_V0 * B + c]
+            vzj = W[(_W_V0 + 1) * B + c]
+            fr, fx, fz = rusanov_dot(
+                rl,
+                mxl,
+                mzl,
+                rr,
+                mxr,
+                mzr,
+                0.5 * (vxi + vxj),
+                0.5 * (vzi + vzj),
+                gx,
+                gz,
+                nx,
+                nz,
+                c0,
+                rho0,
+                speed,
+                W[_W_PH * B + c],
+            )
+            fv = (vxj - vxi) * gx + (vzj - vzi) * gz
+            out = (d2 > supp2) | (d2 == 0.0)
+            W[_W_OUT * B + c] = 0.0 if out else fr
+            W[(_W_OUT + 1) * B + c] = 0.0 if out else fx
+            W[(_W_OUT + 2) * B + c] = 0.0 if out else fz
+            W[(_W_OUT + 3) * B + c] = 0.0 if out else fv
+    for c in range(n):
+        p = P[c]
+        F[p, 0] = W[_W_OUT * B + c]
+        F[p, 1] = W[(_W_OUT + 1) * B + c]
+        F[p, 2] = W[(_W_OUT + 2) * B + c]
+        F[p, 3] = W[(_W_OUT + 3) * B + c]
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _pair_rows(
+    lo, hi, x, z, Q, v0x, v0z, phi, L, C, grad, start, idx, ninner, Lx, Lz, fstart, Qf, ioff, pid,
+    owner, par, W, P, F
+):
+    """:func:`rsph_pair_terms` for rows lo..hi-1, conservative forms, MUSCL or degree-2 WENO.
+
+    Each row's owned pairs are gathered, PBLOCK at a time, into the work array W (the scalar
+    part: the loads through the neighbour index), then :func:`_pair_block` computes their terms
+    vectorised. The terms are those of the scalar pass, bit for bit. Compiled without reference
+    counting, like :func:`engine.numerics.weno._weno_rows_fast` (it allocates nothing and
+    returns no array), so that the inlined helpers taking arrays add no calls to the loops.
+    """
+    nrow = start.shape[0] - 1
+    use_faces = fstart.shape[0] == nrow + 1
+    muscl = par.recon == RECON_MUSCL
+    renorm = par.divergence == DIV_RENORMALISED
+    h = par.h
+    supp2 = 4.0 * h * h * EDGE2
+    B = PBLOCK
+    for i in range(lo, hi):
+        kf = fstart[i] if use_faces else 0
+        xi = x[i]
+        zi = z[i]
+        phi_i = phi[i]
+        s0 = start[i]
+        o0 = ioff[i]
+        n = 0
+        for r in range(ninner[i]):
+            j = idx[s0 + r]
+            face = -1
+            if use_faces and j >= nrow:
+                # faces are numbered in slot order over the inner part: count every one
+                face = kf
+                kf += 1
+            if not owner[o0 + r]:
+                continue
+            P[n] = pid[o0 + r]
+            dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
+            W[_W_DX * B + n] = dx
+            W[_W_DZ * B + n] = dz
+            W[_W_Q * B + n] = Q[j, 0]
+            W[(_W_Q + 1) * B + n] = Q[j, 1]
+            W[(_W_Q + 2) * B + n] = Q[j, 2]
+            W[_W_V0 * B + n] = v0x[j]
+            W[(_W_V0 + 1) * B + n] = v0z[j]
+            W[_W_PH * B + n] = max(phi_i, phi[j]) if j < nrow else phi_i
+            if face >= 0:
+                # the face's state is Q_R; the partner's reconstruction is not used
+                W[_W_FACE * B + n] = 1.0
+                for k in range(3):
+                    W[(_W_QF + k) * B + n] = Qf[face, k]
+                for k in range(15 if not muscl else 6):
+                    W[(_W_REC + k) * B + n] = 0.0
+            else:
+                W[_W_FACE * B + n] = 0.0
+                for k in range(3):
+                    W[(_W_QF + k) * B + n] = 0.0
+                if muscl:
+                    for k in range(3):
+                        W[(_W_REC + 2 * k) * B + n] = grad[j, k, 0]
+                        W[(_W_REC + 2 * k + 1) * B + n] = grad[j, k, 1]
+                else:
+                    for k in range(3):
+                        for m in range(5):
+                            W[(_W_REC + 5 * k + m) * B + n] = C[j, k, m]
+            if renorm:
+                # a boundary particle has no matrix: its fluid partner's
+                jj = j if j < nrow else i
+                W[_W_L * B + n] = L[jj, 0, 0]
+                W[(_W_L + 1) * B + n] = L[jj, 0, 1]
+                W[(_W_L + 2) * B + n] = L[jj, 1, 0]
+                W[(_W_L + 3) * B + n] = L[jj, 1, 1]
+            n += 1
+            if n == B:
+                _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2)
+                n = 0
+        if n > 0:
+            _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     """First pass of the half-pair rates: each pair's terms once, by the row that owns it.
@@ -376,6 +685,43 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     tensor = divergence == DIV_CORRECTED1 or divergence == DIV_CORRECTED3
     width = F.shape[1]
     supp2 = 4.0 * h * h * EDGE2
+    if not tensor and (
+        recon_code == RECON_MUSCL or (recon_code == RECON_WENO and C.shape[2] == 5)
+    ):
+        # the vectorised pass (:func:`_pair_rows`), in chunks of rows with their work arrays
+        nchunk = max(1, min(nrow, 256))
+        per = (nrow + nchunk - 1) // nchunk
+        for c in prange(nchunk):
+            W = np.empty(_W_ROWS * PBLOCK)
+            P = np.empty(PBLOCK, np.int64)
+            _pair_rows(
+                c * per,
+                min(nrow, (c + 1) * per),
+                x,
+                z,
+                Q,
+                v0x,
+                v0z,
+                phi,
+                L,
+                C,
+                grad,
+                start,
+                idx,
+                ninner,
+                Lx,
+                Lz,
+                fstart,
+                Qf,
+                ioff,
+                pid,
+                owner,
+                par,
+                W,
+                P,
+                F,
+            )
+        return
     for i in prange(nrow):
         kf = fstart[i] if use_faces else 0
         for r in range(ninner[i]):
