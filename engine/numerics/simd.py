@@ -41,7 +41,10 @@ def sum_outer(typingctx, acc, ia, T, D, lst, l0, n):
         and acc.layout == "C"
         and acc.dtype == types.float64
         and all(
-            isinstance(a, types.Array) and a.layout == "C" and a.ndim == 2 and a.dtype == types.float64
+            isinstance(a, types.Array)
+            and a.layout == "C"
+            and a.ndim == 2
+            and a.dtype == types.float64
             for a in (T, D)
         )
         and isinstance(lst, types.Array)
@@ -64,7 +67,9 @@ def sum_outer(typingctx, acc, ia, T, D, lst, l0, n):
         i32 = ir.IntType(32)
         undef = ir.Constant(vty, ir.Undefined)
         mask = ir.Constant(ir.VectorType(i32, LANES), [0] * LANES)
-        rows = [cgutils.alloca_once_value(builder, ir.Constant(vty, [0.0] * LANES)) for _ in range(5)]
+        rows = [
+            cgutils.alloca_once_value(builder, ir.Constant(vty, [0.0] * LANES)) for _ in range(5)
+        ]
 
         def at(arr, row_len, k, m):
             off = builder.add(builder.mul(ir.Constant(ity, k), row_len), m)

@@ -215,7 +215,12 @@ def _member_table(n, D, TC, TL, SEC, inv_h, lateral):
         inv_r = 1.0 / rr
         SEC[m] = 1 + sector(dx, dz)
         t = _terms(
-            D[3, m], 0.5 * (dx * inv_h), 0.5 * (dz * inv_h), 0.5 * (rr * inv_h), dx * inv_r, dz * inv_r
+            D[3, m],
+            0.5 * (dx * inv_h),
+            0.5 * (dz * inv_h),
+            0.5 * (rr * inv_h),
+            dx * inv_r,
+            dz * inv_r,
         )
         for k in range(10):
             TL[k, m] = t[k]
@@ -671,8 +676,8 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = _scratch(
-            maxrow, nsys, ncomp, nc
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = (
+            _scratch(maxrow, nsys, ncomp, nc)
         )
         if fast:
             nfail[c] = _weno_rows_fast(
@@ -866,8 +871,30 @@ def _central_one(
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _central_rows_fast(
-    lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, par, b, sol, sect, D, TC, L, ACC, I5, C_out,
-    fallback, sensor, floor
+    lo,
+    hi,
+    x,
+    z,
+    V,
+    Q,
+    start,
+    idx,
+    ninner,
+    Lx,
+    Lz,
+    par,
+    b,
+    sol,
+    sect,
+    D,
+    TC,
+    L,
+    ACC,
+    I5,
+    C_out,
+    fallback,
+    sensor,
+    floor,
 ):
     """:func:`_central_one` for the particles lo..hi-1 in the default case (reduced corrected SPH,
     degree 2, three components), the way :func:`_weno_rows_fast` does the nine stencils: the
@@ -915,7 +942,11 @@ def _central_rows_fast(
             for c in range(n):
                 dq = D[4 + q, c]
                 e = dq - (
-                    c0_ * TC[5, c] + c1_ * TC[6, c] + c2_ * TC[7, c] + c3_ * TC[8, c] + c4_ * TC[9, c]
+                    c0_ * TC[5, c]
+                    + c1_ * TC[6, c]
+                    + c2_ * TC[7, c]
+                    + c3_ * TC[8, c]
+                    + c4_ * TC[9, c]
                 )
                 res += e * e
                 var += dq * dq
@@ -963,15 +994,37 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     Icache = np.zeros((1, 1, 1, 1))
     rcache = np.zeros((1, 1))
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = _scratch(
-            maxrow, nsys, ncomp, nc
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = (
+            _scratch(maxrow, nsys, ncomp, nc)
         )
         lo = c * per
         hi = min(nquery, (c + 1) * per)
         if fast:
             nfail[c] = _central_rows_fast(
-                lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, par, b, sol, sect, D, TC, L, ACC,
-                I5, C_out, fallback, sensor, floor
+                lo,
+                hi,
+                x,
+                z,
+                V,
+                Q,
+                start,
+                idx,
+                ninner,
+                Lx,
+                Lz,
+                par,
+                b,
+                sol,
+                sect,
+                D,
+                TC,
+                L,
+                ACC,
+                I5,
+                C_out,
+                fallback,
+                sensor,
+                floor,
             )
             continue
         gen = (A, inv, psi, B, M, rhs)

@@ -504,7 +504,13 @@ def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
             mxl = qi1 + _weno_value(ci10, ci11, ci12, ci13, ci14, hx, hz)
             mzl = qi2 + _weno_value(ci20, ci21, ci22, ci23, ci24, hx, hz)
             rr = W[_W_Q * B + c] + _weno_value(
-                W[R + c], W[R + B + c], W[R + 2 * B + c], W[R + 3 * B + c], W[R + 4 * B + c], -hx, -hz
+                W[R + c],
+                W[R + B + c],
+                W[R + 2 * B + c],
+                W[R + 3 * B + c],
+                W[R + 4 * B + c],
+                -hx,
+                -hz,
             )
             mxr = W[(_W_Q + 1) * B + c] + _weno_value(
                 W[R + 5 * B + c],
@@ -564,8 +570,31 @@ def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _pair_rows(
-    lo, hi, x, z, Q, v0x, v0z, phi, L, C, grad, start, idx, ninner, Lx, Lz, fstart, Qf, ioff, pid,
-    owner, par, W, P, F
+    lo,
+    hi,
+    x,
+    z,
+    Q,
+    v0x,
+    v0z,
+    phi,
+    L,
+    C,
+    grad,
+    start,
+    idx,
+    ninner,
+    Lx,
+    Lz,
+    fstart,
+    Qf,
+    ioff,
+    pid,
+    owner,
+    par,
+    W,
+    P,
+    F,
 ):
     """:func:`rsph_pair_terms` for rows lo..hi-1, conservative forms, MUSCL or degree-2 WENO.
 
@@ -685,9 +714,7 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     tensor = divergence == DIV_CORRECTED1 or divergence == DIV_CORRECTED3
     width = F.shape[1]
     supp2 = 4.0 * h * h * EDGE2
-    if not tensor and (
-        recon_code == RECON_MUSCL or (recon_code == RECON_WENO and C.shape[2] == 5)
-    ):
+    if not tensor and (recon_code == RECON_MUSCL or (recon_code == RECON_WENO and C.shape[2] == 5)):
         # the vectorised pass (:func:`_pair_rows`), in chunks of rows with their work arrays
         nchunk = max(1, min(nrow, 256))
         per = (nrow + nchunk - 1) // nchunk
