@@ -21,12 +21,15 @@ The three components share each stencil's matrix (one factorisation, three right
 Weights are computed as ratios to the central weight, lambda_s/lambda_0 ((eps + sigma_0)/(eps +
 sigma_s))^4, which cannot overflow or underflow to 0/0 the way the raw omega~ can for large sigma.
 
-Fast path (the default: reduced corrected SPH, degree 2, three components). One pass over the
-neighbour row sorts the members into their stencils (structure of arrays: each member's five
-test-function values V_j psi_k and its eight-vector [B_1..B_5, dQ_1..dQ_3]); then each stencil's
-5 x 8 system [A | b] is summed member by member in stencil order, one 8-wide vector operation
-per row (:func:`engine.numerics.simd.axpy8`). The sums are those of the scalar loop, term for
-term and in the same order, so the coefficients are bit-identical to the generic path (tested).
+Fast path (the default: reduced corrected SPH, degree 2, three components; :func:`_weno_rows_fast`).
+Each particle's row members within 4h are gathered into a structure-of-arrays table, their
+test-function values V_j psi_k and basis values B_k for the central and the lateral kernel are
+computed in loops LLVM vectorises, the members are sorted into their nine stencil lists, and each
+stencil's 5 x 8 system [A | b] is summed over its list with the rows in vector registers
+(:func:`engine.numerics.simd.sum_outer`). The sums are those of the scalar loop, term for term
+and in the same order, so the coefficients are bit-identical to the scalar fast path it replaced
+(the vortex states of eight schemes compared bit for bit) and equal to the generic path's to
+round-off (tested: the generic path computes the pair terms as dx / h, not dx * (1 / h)).
 
 Stencil choices (``par.stencils``): ``all`` (the paper: nine stencils), ``central`` (the central
 stencil alone: a plain third-order polynomial reconstruction, no WENO) and ``adaptive``
