@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 import pytest
 
 import engine
 from engine.driver import Simulation
-from engine.numerics.neighbours import build_neighbours
+from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector
 from engine.numerics.pairs import build_pairs
-from engine.schemes.rsph import Recon, RSPHRates, RSPHState, rsph_rates
+from engine.schemes.rsph import Recon, RSPHRates, RSPHState, _pair_flux, rsph_rates
 from engine.schemes.sph import SPHRates, SPHState, sph_rates
 from tests.conftest import perturbed_lattice
 
@@ -111,3 +114,75 @@ def test_sph_half_pairs_equal_the_full_list():
     )
     for a, b in zip(half, full, strict=True):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+
+
+@numba.njit(cache=True)
+def _scalar_pair_terms(pts, state, rows, recon, par, pairs, F):
+    # the scalar half-pair pass the vectorised one replaced (engine.schemes.rsph._pair_flux on
+    # every owned slot, no faces): its reference, term for term
+    nrow = rows.start.shape[0] - 1
+    supp2 = 4.0 * par.h * par.h * EDGE2
+    for i in range(nrow):
+        for r in range(rows.ninner[i]):
+            if not pairs.owner[pairs.ioff[i] + r]:
+                continue
+            j = rows.idx[rows.start[i] + r]
+            p = pairs.pid[pairs.ioff[i] + r]
+            dx, dz = pair_vector(pts.x[i], pts.z[i], pts.x[j], pts.z[j], rows.Lx, rows.Lz)
+            d2 = dx * dx + dz * dz
+            if d2 > supp2 or d2 == 0.0:
+                F[p, :] = 0.0
+                continue
+            F[p, 0], F[p, 1], F[p, 2], F[p, 3] = _pair_flux(
+                i, j, -1, nrow, dx, dz, math.sqrt(d2), state.Q, state.v0x, state.v0z,
+                state.phi, state.L, recon.C, recon.grad, state.Q, par.h, par.recon, par.limiter,
+                par.c0, par.rho0, par.speed, par.divergence,
+            )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "recon, limiter, speed, divergence",
+    [
+        ("muscl", "minmod", "c0", "standard"),
+        ("muscl", "vanleer", "max", "renormalised"),
+        ("weno", "minmod", "c0", "standard"),
+        ("weno", "minmod", "max", "renormalised"),
+    ],
+)
+def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(rng, recon, limiter, speed, divergence):
+    # rows with more owned pairs than two blocks of the vectorised pass (PBLOCK = 64; h = 3.3 dx:
+    # up to about 165 a row), a periodic box, a perturbed lattice, random states
+    from engine.numerics.containers import Points, Rows, RSPHParams, no_faces
+    from engine.numerics.muscl import LIMITER_CODES
+    from engine.numerics.riemann import SPEED_CODES
+    from engine.schemes.rsph import DIVERGENCE_CODES, PBLOCK, RECON_CODES, rsph_pair_terms
+
+    n, L = 24, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.25, rng)
+    h = 3.3 * dx
+    nb = build_neighbours(x, z, 2.3 * h, inner=2.2 * h, box=(L, L))
+    pairs = build_pairs(nb.start, nb.idx, nb.ninner)
+    owned = np.add.reduceat(pairs.owner.astype(np.int64), pairs.ioff[:-1])
+    # rows of two full blocks and more, rows of a part block, rows that own no pair
+    assert owned.max() > 2 * PBLOCK and (owned == 0).any(), owned.max()
+    m = x.size
+    Q = np.stack(
+        [1 + 0.01 * rng.normal(size=m), 0.1 * rng.normal(size=m), 0.1 * rng.normal(size=m)], 1
+    )
+    Lm = np.eye(2)[None] + 0.05 * rng.normal(size=(m, 2, 2))
+    state = RSPHState(
+        Q, 0.05 * rng.normal(size=m), 0.05 * rng.normal(size=m), rng.uniform(0.5, 1, m), Lm
+    )
+    recon_ = Recon(0.01 * rng.normal(size=(m, 3, 5)), rng.normal(size=(m, 3, 2)))
+    par = RSPHParams(
+        h, 10.0, 1.0, RECON_CODES[recon], LIMITER_CODES[limiter], SPEED_CODES[speed],
+        DIVERGENCE_CODES[divergence],
+    )  # fmt: skip
+    pts = Points(x, z, np.full(m, dx * dx))
+    rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
+    got = np.full((pairs.npairs, 4), np.nan)
+    ref = np.full((pairs.npairs, 4), np.nan)
+    rsph_pair_terms(pts, state, rows, recon_, no_faces(), par, pairs, got)
+    _scalar_pair_terms(pts, state, rows, recon_, par, pairs, ref)
+    assert np.isfinite(ref).all() and np.abs(ref).max() > 0
+    assert np.array_equal(got.view(np.int64), ref.view(np.int64))
