@@ -16,6 +16,7 @@ from engine.numerics.fit import (
 )
 from engine.numerics.neighbours import build_neighbours
 from engine.numerics.norms import orders
+from engine.numerics.simd import GJ8_INV, GJ8_RC, GJ8_ROWS, GJ8_X, LANES, solve_gj5x8
 from tests.conftest import perturbed_lattice
 
 VARIANTS = [
@@ -197,3 +198,54 @@ def test_specialised_5x5_solver_is_bit_identical_to_the_generic_one(rng):
     # the zero matrix fails outright; the singular and the worst conditioned ones are rejected
     # by the WENO's condition bound (1e-12) with the same rcond
     assert seen["failed"] >= 1 and seen["rejected"] >= 3 and seen["pivoted"] > 100, seen
+
+
+@numba.njit(cache=True)
+def _gj8(acc, base, out):
+    solve_gj5x8(acc, base, out)
+
+
+def test_eight_lane_solver_is_bit_identical_to_the_5x5_one(rng):
+    """simd.solve_gj5x8 (eight systems, one a vector lane) against solve_gj5 lane by lane, on
+    systems like those above mixed at random into groups of eight: each lane pivots, fails or
+    is rejected on its own and gets solve_gj5's inverse, solution and rcond bit for bit."""
+    cases = [rng.normal(size=(5, 5)) for _ in range(150)]
+    cases += [np.triu(rng.normal(size=(5, 5)))[::-1] for _ in range(20)]  # pivot every step
+    lat = np.diag([2.0, 2.0, 3.0, 3.0, 1.0])
+    lat[2, 3] = lat[3, 2] = 0.5
+    cases += [lat, lat * 1e-30, lat * 1e30, -lat]
+    u = np.linalg.qr(rng.normal(size=(5, 5)))[0]
+    cases += [u @ np.diag([1, 1, 1, 1, 10.0**-k]) @ u.T for k in (6, 11, 13, 15, 17)]
+    sing = rng.normal(size=(5, 5))
+    sing[4] = sing[0] + sing[1]
+    cases += [sing, np.zeros((5, 5)), np.eye(5), np.zeros((5, 5)), np.zeros((5, 5))]
+    order = rng.permutation(len(cases))
+    compared = failed = 0
+    for g in range(0, len(order) - LANES + 1, LANES):
+        acc = np.zeros(40 + 40 * LANES)  # an offset, as the fast path's lateral stencils have
+        ref = []
+        for t, c in enumerate(order[g : g + LANES]):
+            sys_ = np.zeros(40)
+            for k in range(5):
+                sys_[8 * k : 8 * k + 5] = cases[c][k]
+                sys_[8 * k + 5 : 8 * k + 8] = rng.normal(size=3)
+            acc[40 + 40 * t : 80 + 40 * t] = sys_
+            inv5 = np.empty(25)
+            x5 = np.empty((5, 3))
+            ref.append((solve_gj5_py(sys_, inv5, x5), inv5, x5))
+        before = acc.copy()
+        out = np.full(GJ8_ROWS * LANES, np.nan)
+        _gj8(acc, 40, out)
+        assert np.array_equal(acc, before)
+        for t, (rc, inv5, x5) in enumerate(ref):
+            rc8 = out[GJ8_RC * LANES + t]
+            assert rc8 == rc or (np.isnan(rc) and np.isnan(rc8)), (rc8, rc)
+            if rc > 0.0:
+                inv8 = out[GJ8_INV * LANES + t : (GJ8_INV + 25) * LANES : LANES]
+                x8 = out[GJ8_X * LANES + t : (GJ8_X + 15) * LANES : LANES].reshape(5, 3)
+                assert np.array_equal(inv8.view(np.int64), inv5.view(np.int64))
+                assert np.array_equal(x8.view(np.int64), x5.view(np.int64))
+                compared += 1
+            else:
+                failed += 1
+    assert compared > 150 and failed >= 3, (compared, failed)

@@ -95,3 +95,137 @@ def sum_outer(typingctx, acc, ia, T, D, lst, l0, n):
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+#: outputs of :func:`solve_gj5x8`, rows of LANES numbers (lane t of row k at out[k LANES + t]):
+#: the inverses (25, row-major), the solutions (15, x[r, q] at 3 r + q), the reciprocal
+#: condition numbers (1)
+GJ8_INV = 0
+GJ8_X = 25
+GJ8_RC = 40
+GJ8_ROWS = 41
+
+
+@intrinsic
+def solve_gj5x8(typingctx, acc, base, out):
+    """:func:`engine.numerics.fit.solve_gj5` for eight systems at once, one a vector lane.
+
+    System t's augmented matrix [A | b] (5 x 8, row-major) is ``acc[base + 40 t : base + 40 t +
+    40]`` (the layout the WENO fast path sums the eight lateral stencils in); its inverse,
+    solution and reciprocal condition number go to ``out`` (GJ8_ROWS * LANES, lane-major, the
+    rows GJ8_*). ``acc`` is not modified. The elimination is written out at compile time on
+    8-wide vectors: the pivot search and the row exchange by selects, an elimination step
+    skipped for a zero factor by a select that keeps the entry, ``max`` as Numba's (the first
+    if it is >= the second). Each lane therefore gets exactly solve_gj5's operations on every
+    entry solve_gj5 reads again, in its order, and the same results bit for bit (tested); a
+    lane whose pivot is 0 (solve_gj5 stops there and returns 0) goes on with meaningless
+    numbers, never traps, and reports 0. LLVM does not vectorise the scalar form of this (one
+    loop over the lanes per statement; docs/performance.md).
+    """
+    ok = all(
+        isinstance(a, types.Array) and a.layout == "C" and a.dtype == types.float64
+        for a in (acc, out)
+    )
+    if not ok:
+        return None
+    sig = types.void(acc, types.intp, out)
+
+    def codegen(context, builder, signature, args):
+        acc_v, base_v, out_v = args
+        acc_arr = context.make_array(signature.args[0])(context, builder, acc_v)
+        out_arr = context.make_array(signature.args[2])(context, builder, out_v)
+        dty = ir.DoubleType()
+        vty = ir.VectorType(dty, LANES)
+        ity = ir.IntType(64)
+        i32 = ir.IntType(32)
+        pty = ir.VectorType(i32, LANES)
+        fabs = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(vty, [vty]), "llvm.fabs.v8f64"
+        )
+
+        def splat(x):
+            return ir.Constant(vty, [x] * LANES)
+
+        def load(e):
+            v = ir.Constant(vty, ir.Undefined)
+            for t in range(LANES):
+                off = builder.add(base_v, ir.Constant(ity, 40 * t + e))
+                x = builder.load(builder.gep(acc_arr.data, [off]))
+                v = builder.insert_element(v, x, ir.Constant(i32, t))
+            return v
+
+        def store(k, v):
+            p = builder.gep(out_arr.data, [ir.Constant(ity, k * LANES)])
+            builder.store(v, builder.bitcast(p, vty.as_pointer()), align=8)
+
+        def absv(v):
+            return builder.call(fabs, [v])
+
+        def vmax(a, b):  # Numba's max(a, b): a if a >= b else b
+            return builder.select(builder.fcmp_ordered(">=", a, b), a, b)
+
+        A = [[load(8 * r + c) for c in range(5)] for r in range(5)]
+        bq = [[load(8 * r + 5 + q) for q in range(3)] for r in range(5)]
+        inv = [[splat(1.0 if r == c else 0.0) for c in range(5)] for r in range(5)]
+        zero = splat(0.0)
+        anorm = zero
+        for c in range(5):
+            s = zero
+            for r in range(5):
+                s = builder.fadd(s, absv(A[r][c]))
+            anorm = vmax(anorm, s)
+        fail = builder.fcmp_ordered("==", anorm, zero)
+        for c in range(5):
+            piv = ir.Constant(pty, [c] * LANES)
+            big = absv(A[c][c])
+            for r in range(c + 1, 5):
+                a = absv(A[r][c])
+                gt = builder.fcmp_ordered(">", a, big)
+                big = builder.select(gt, a, big)
+                piv = builder.select(gt, ir.Constant(pty, [r] * LANES), piv)
+            fail = builder.or_(fail, builder.fcmp_ordered("==", big, zero))
+            for r in range(c + 1, 5):
+                sw = builder.icmp_signed("==", piv, ir.Constant(pty, [r] * LANES))
+                for k in range(c, 5):
+                    a, b = A[c][k], A[r][k]
+                    A[c][k] = builder.select(sw, b, a)
+                    A[r][k] = builder.select(sw, a, b)
+                for k in range(5):
+                    a, b = inv[c][k], inv[r][k]
+                    inv[c][k] = builder.select(sw, b, a)
+                    inv[r][k] = builder.select(sw, a, b)
+            d = builder.fdiv(splat(1.0), A[c][c])
+            for k in range(c + 1, 5):
+                A[c][k] = builder.fmul(A[c][k], d)
+            for k in range(5):
+                inv[c][k] = builder.fmul(inv[c][k], d)
+            for r in range(5):
+                if r == c:
+                    continue
+                f = A[r][c]
+                live = builder.fcmp_unordered("!=", f, zero)
+                for k in range(c + 1, 5):
+                    e = A[r][k]
+                    A[r][k] = builder.select(live, builder.fsub(e, builder.fmul(f, A[c][k])), e)
+                for k in range(5):
+                    e = inv[r][k]
+                    inv[r][k] = builder.select(live, builder.fsub(e, builder.fmul(f, inv[c][k])), e)
+        inorm = zero
+        for c in range(5):
+            s = zero
+            for r in range(5):
+                s = builder.fadd(s, absv(inv[r][c]))
+            inorm = vmax(inorm, s)
+        for r in range(5):
+            for c in range(5):
+                store(GJ8_INV + 5 * r + c, inv[r][c])
+            for q in range(3):
+                s = zero
+                for k in range(5):
+                    s = builder.fadd(s, builder.fmul(inv[r][k], bq[k][q]))
+                store(GJ8_X + 3 * r + q, s)
+        rc = builder.fdiv(splat(1.0), builder.fmul(anorm, inorm))
+        store(GJ8_RC, builder.select(fail, zero, rc))
+        return context.get_dummy_value()
+
+    return sig, codegen

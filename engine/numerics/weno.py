@@ -64,7 +64,7 @@ from .fit import (
 )
 from .kernel import hessian_radial
 from .neighbours import EDGE2, build_neighbours, pair_vector
-from .simd import sum_outer
+from .simd import GJ8_INV, GJ8_RC, GJ8_ROWS, GJ8_X, LANES, solve_gj5x8, sum_outer
 
 NSTENCIL = 9
 REUSE_NONE = 0
@@ -245,17 +245,11 @@ def _bucket(n, D, SEC, c2, L, stride, cnt):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _sum_stencil(T, D, L, ACC, t, n, stride, b):
-    """ACC[40t:40t+40] = [A | b] of stencil t, the sum over its n members L[t stride:] of
-    psi (x) [B, dQ] (:func:`engine.numerics.simd.sum_outer`; T the stencil's member table, TC or
-    TL), and b[t] = its right-hand sides."""
+def _sum_stencil(T, D, L, ACC, t, n, stride):
+    """ACC[40t:40t+40] = [A | b] of stencil t (rows of eight: A_k0..A_k4, b_k0..b_k2), the sum
+    over its n members L[t stride:] of psi (x) [B, dQ] (:func:`engine.numerics.simd.sum_outer`;
+    T the stencil's member table, TC or TL)."""
     sum_outer(ACC, 40 * t, T, D, L, t * stride, n)
-    # the solve (:func:`engine.numerics.fit.solve_gj5`) works on acc itself; the stored-inverse
-    # path (Eulerian) needs the right-hand sides
-    a0 = 40 * t
-    for k in range(5):
-        for q in range(3):
-            b[t, k, q] = ACC[a0 + 8 * k + 5 + q]
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -273,7 +267,7 @@ def _weno_rows_fast(
     Lx,
     Lz,
     par,
-    b,
+    G8,
     sol,
     cnt,
     Cs,
@@ -298,8 +292,10 @@ def _weno_rows_fast(
     Per particle: its row members within 4h gathered into D (:func:`_gather_members`), their
     terms in the central and lateral member tables TC, TL (:func:`_member_table`, vectorised),
     sorted into stencil lists L (:func:`_bucket`), each stencil's 5 x 8 system summed in vector
-    registers (:func:`_sum_stencil`) and solved in place (:func:`engine.numerics.fit.solve_gj5`),
-    or, for fixed particles, multiplied by its stored inverse.
+    registers (:func:`_sum_stencil`) and solved: the central one in place
+    (:func:`engine.numerics.fit.solve_gj5`), the eight lateral ones together, one a vector lane
+    (:func:`engine.numerics.simd.solve_gj5x8`, bit-identical to solve_gj5); or, for fixed
+    particles, multiplied by its stored inverse.
 
     Compiled without Numba's reference counting (``_nrt=False``): every array passed to an
     inlined helper inside the particle loop gets an atomic increment and decrement that Numba's
@@ -326,11 +322,17 @@ def _weno_rows_fast(
         _bucket(n, D, sect, c2, L, stride, cnt)
         for t in range(NSTENCIL):
             ok[t] = False
+            if cnt[t] >= nmin:
+                _sum_stencil(TC if t == 0 else TL, D, L, ACC, t, cnt[t], stride)
+            elif reuse == REUSE_STORE:
+                rcache[k, t] = 0.0
+        if reuse != REUSE_READ:
+            # the eight lateral systems at once, one a vector lane (a lane whose stencil has too
+            # few members solves what its sums hold from before and is not read)
+            solve_gj5x8(ACC, 40, G8)
+        for t in range(NSTENCIL):
             if cnt[t] < nmin:
-                if reuse == REUSE_STORE:
-                    rcache[k, t] = 0.0
                 continue
-            _sum_stencil(TC if t == 0 else TL, D, L, ACC, t, cnt[t], stride, b)
             if reuse == REUSE_READ:
                 # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
                 rc = rcache[k, t]
@@ -339,16 +341,28 @@ def _weno_rows_fast(
                         for q in range(3):
                             acc = 0.0
                             for m in range(5):
-                                acc += Icache[k, t, r, m] * b[t, m, q]
+                                acc += Icache[k, t, r, m] * ACC[40 * t + 8 * m + 5 + q]
                             sol[r, q] = acc
+            elif t == 0:
+                rc = solve_gj5(ACC, 0, I5, sol)
+                if reuse == REUSE_STORE:
+                    rcache[k, 0] = rc
+                    if rc > 0.0:
+                        for r in range(5):
+                            for m in range(5):
+                                Icache[k, 0, r, m] = I5[5 * r + m]
             else:
-                rc = solve_gj5(ACC, 40 * t, I5, sol)
+                lane = t - 1
+                rc = G8[GJ8_RC * LANES + lane]
+                for r in range(5):
+                    for q in range(3):
+                        sol[r, q] = G8[(GJ8_X + 3 * r + q) * LANES + lane]
                 if reuse == REUSE_STORE:
                     rcache[k, t] = rc
                     if rc > 0.0:
                         for r in range(5):
                             for m in range(5):
-                                Icache[k, t, r, m] = I5[5 * r + m]
+                                Icache[k, t, r, m] = G8[(GJ8_INV + 5 * r + m) * LANES + lane]
             if not rc >= RCOND_MIN:
                 continue
             ok[t] = True
@@ -627,9 +641,11 @@ def _scratch(maxrow, nsys, ncomp, nc):
     TC = np.empty((10, max(maxrow, 1)))
     TL = np.empty((10, max(maxrow, 1)))
     L = np.empty(NSTENCIL * max(maxrow, 1), np.int64)
-    ACC = np.empty(NSTENCIL * 40)
+    # zeros: a lateral stencil with too few members is solved from what ACC holds
+    ACC = np.zeros(NSTENCIL * 40)
     I5 = np.empty(25)
-    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L)
+    G8 = np.empty(GJ8_ROWS * LANES)
+    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -679,7 +695,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = (
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nsys, ncomp, nc)
         )
         if fast:
@@ -697,7 +713,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
                 Lx,
                 Lz,
                 par,
-                b,
+                G8,
                 sol,
                 cnt,
                 Cs,
@@ -916,7 +932,7 @@ def _central_rows_fast(
             _member_table(n, D, TC, TC, sect, inv_h, False)
             for c in range(n):
                 L[c] = c
-            _sum_stencil(TC, D, L, ACC, 0, n, 0, b)
+            _sum_stencil(TC, D, L, ACC, 0, n, 0)
             rc = solve_gj5(ACC, 0, I5, sol)
         if not rc >= RCOND_MIN:
             C_out[i, :, :] = 0.0
@@ -997,7 +1013,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     Icache = np.zeros((1, 1, 1, 1))
     rcache = np.zeros((1, 1))
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L = (
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nsys, ncomp, nc)
         )
         lo = c * per
