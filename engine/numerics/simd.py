@@ -168,12 +168,17 @@ def solve_gj5x8(typingctx, acc, base, out):
         bq = [[load(8 * r + 5 + q) for q in range(3)] for r in range(5)]
         inv = [[splat(1.0 if r == c else 0.0) for c in range(5)] for r in range(5)]
         zero = splat(0.0)
-        anorm = zero
-        for c in range(5):
-            s = zero
-            for r in range(5):
-                s = builder.fadd(s, absv(A[r][c]))
-            anorm = vmax(anorm, s)
+
+        def norm1(M):  # the largest column sum of |M|, summed and compared as solve_gj5 does
+            m = zero
+            for c in range(5):
+                s = zero
+                for r in range(5):
+                    s = builder.fadd(s, absv(M[r][c]))
+                m = vmax(m, s)
+            return m
+
+        anorm = norm1(A)
         fail = builder.fcmp_ordered("==", anorm, zero)
         for c in range(5):
             piv = ir.Constant(pty, [c] * LANES)
@@ -210,12 +215,7 @@ def solve_gj5x8(typingctx, acc, base, out):
                 for k in range(5):
                     e = inv[r][k]
                     inv[r][k] = builder.select(live, builder.fsub(e, builder.fmul(f, inv[c][k])), e)
-        inorm = zero
-        for c in range(5):
-            s = zero
-            for r in range(5):
-                s = builder.fadd(s, absv(inv[r][c]))
-            inorm = vmax(inorm, s)
+        inorm = norm1(inv)
         for r in range(5):
             for c in range(5):
                 store(GJ8_INV + 5 * r + c, inv[r][c])
