@@ -371,19 +371,94 @@ _W_ROWS = 35
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _block_geometry(W, c, h, renorm, la, lb, lc, ld):
+    """Column c's pair vector, then (d2, G_ij, n_ij) as :func:`_pair_gradient` and
+    :func:`_pair_flux` compute them (the renormalised G with particle i's matrix (la..ld) and
+    the partner's, W's rows _W_L..)."""
+    B = PBLOCK
+    dx = W[_W_DX * B + c]
+    dz = W[_W_DZ * B + c]
+    d2 = dx * dx + dz * dz
+    r = math.sqrt(d2)
+    f1 = dw_dr_over_r(r, h)
+    gx = -f1 * dx
+    gz = -f1 * dz
+    if renorm:
+        a = 0.5 * (la + W[_W_L * B + c])
+        b = 0.5 * (lb + W[(_W_L + 1) * B + c])
+        cc = 0.5 * (lc + W[(_W_L + 2) * B + c])
+        d = 0.5 * (ld + W[(_W_L + 3) * B + c])
+        gx, gz = a * gx + b * gz, cc * gx + d * gz
+    return dx, dz, (d2, gx, gz, dx / r, dz / r)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_terms(W, c, states, vxi, vzi, g, par, supp2):
+    """Column c's four terms into W's result rows: the Rusanov flux of the midpoint states
+    (Q_L, then Q_R unless the partner is a face), zeros outside the support."""
+    d2, gx, gz, nx, nz = g
+    rl, mxl, mzl, rr, mxr, mzr = states
+    B = PBLOCK
+    isf = W[_W_FACE * B + c] != 0.0
+    rr = W[_W_QF * B + c] if isf else rr
+    mxr = W[(_W_QF + 1) * B + c] if isf else mxr
+    mzr = W[(_W_QF + 2) * B + c] if isf else mzr
+    vxj = W[_W_V0 * B + c]
+    vzj = W[(_W_V0 + 1) * B + c]
+    fr, fx, fz = rusanov_dot(
+        rl,
+        mxl,
+        mzl,
+        rr,
+        mxr,
+        mzr,
+        0.5 * (vxi + vxj),
+        0.5 * (vzi + vzj),
+        gx,
+        gz,
+        nx,
+        nz,
+        par.c0,
+        par.rho0,
+        par.speed,
+        W[_W_PH * B + c],
+    )
+    fv = (vxj - vxi) * gx + (vzj - vzi) * gz
+    out = (d2 > supp2) | (d2 == 0.0)  # outside the support (Verlet skin) or coincident
+    W[_W_OUT * B + c] = 0.0 if out else fr
+    W[(_W_OUT + 1) * B + c] = 0.0 if out else fx
+    W[(_W_OUT + 2) * B + c] = 0.0 if out else fz
+    W[(_W_OUT + 3) * B + c] = 0.0 if out else fv
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _weno_partner(W, row, c, hx, hz):
+    """The partner's WENO increment of one component at the midpoint (-hx, -hz) from its five
+    coefficients, W's rows row .. row + 4 in column c."""
+    B = PBLOCK
+    return _weno_value(
+        W[row + c],
+        W[row + B + c],
+        W[row + 2 * B + c],
+        W[row + 3 * B + c],
+        W[row + 4 * B + c],
+        -hx,
+        -hz,
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
     """The owned pairs of row i gathered in W (columns 0..n-1, pair ids in P): their terms
     (F_ij . G_ij, (v0_j - v0_i) . G_ij) computed column by column, then stored at F[P[c]].
 
     The column loop reads W alone and writes W's result rows, with no call, gather or branch
-    that depends on the data (a face or a pair outside the support is a select): LLVM
-    vectorises it. Particle i's own data are read once, before it. Every lane does the
-    operations of :func:`_pair_flux`, so the terms are bit-identical to the scalar pass.
+    that depends on the data (a face or a pair outside the support is a select; the helpers
+    are inlined, and this runs without reference counting): LLVM vectorises it. Particle i's
+    own data are read once, before it. Every lane does the operations of :func:`_pair_flux`,
+    so the terms are bit-identical to the scalar pass.
     """
     h = par.h
-    c0 = par.c0
-    rho0 = par.rho0
-    speed = par.speed
     limiter = par.limiter
     renorm = par.divergence == DIV_RENORMALISED
     qi0 = Q[i, 0]
@@ -404,67 +479,28 @@ def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
         g20 = grad[i, 2, 0]
         g21 = grad[i, 2, 1]
         for c in range(n):
-            dx = W[_W_DX * B + c]
-            dz = W[_W_DZ * B + c]
-            d2 = dx * dx + dz * dz
-            r = math.sqrt(d2)
-            f1 = dw_dr_over_r(r, h)
-            gx = -f1 * dx
-            gz = -f1 * dz
-            if renorm:
-                a = 0.5 * (la + W[_W_L * B + c])
-                b = 0.5 * (lb + W[(_W_L + 1) * B + c])
-                cc = 0.5 * (lc + W[(_W_L + 2) * B + c])
-                d = 0.5 * (ld + W[(_W_L + 3) * B + c])
-                gx, gz = a * gx + b * gz, cc * gx + d * gz
-            nx = dx / r
-            nz = dz / r
+            dx, dz, g = _block_geometry(W, c, h, renorm, la, lb, lc, ld)
             qj0 = W[_W_Q * B + c]
             qj1 = W[(_W_Q + 1) * B + c]
             qj2 = W[(_W_Q + 2) * B + c]
             q0 = qj0 - qi0
             q1 = qj1 - qi1
             q2 = qj2 - qi2
-            rl = qi0 + _muscl_half(g00, g01, dx, dz, q0, limiter)
-            mxl = qi1 + _muscl_half(g10, g11, dx, dz, q1, limiter)
-            mzl = qi2 + _muscl_half(g20, g21, dx, dz, q2, limiter)
-            rr = qj0 - _muscl_half(W[_W_REC * B + c], W[(_W_REC + 1) * B + c], dx, dz, q0, limiter)
-            mxr = qj1 - _muscl_half(
-                W[(_W_REC + 2) * B + c], W[(_W_REC + 3) * B + c], dx, dz, q1, limiter
+            states = (
+                qi0 + _muscl_half(g00, g01, dx, dz, q0, limiter),
+                qi1 + _muscl_half(g10, g11, dx, dz, q1, limiter),
+                qi2 + _muscl_half(g20, g21, dx, dz, q2, limiter),
+                qj0 - _muscl_half(W[_W_REC * B + c], W[(_W_REC + 1) * B + c], dx, dz, q0, limiter),
+                qj1
+                - _muscl_half(
+                    W[(_W_REC + 2) * B + c], W[(_W_REC + 3) * B + c], dx, dz, q1, limiter
+                ),
+                qj2
+                - _muscl_half(
+                    W[(_W_REC + 4) * B + c], W[(_W_REC + 5) * B + c], dx, dz, q2, limiter
+                ),
             )
-            mzr = qj2 - _muscl_half(
-                W[(_W_REC + 4) * B + c], W[(_W_REC + 5) * B + c], dx, dz, q2, limiter
-            )
-            isf = W[_W_FACE * B + c] != 0.0
-            rr = W[_W_QF * B + c] if isf else rr
-            mxr = W[(_W_QF + 1) * B + c] if isf else mxr
-            mzr = W[(_W_QF + 2) * B + c] if isf else mzr
-            vxj = W[_W_V0 * B + c]
-            vzj = W[(_W_V0 + 1) * B + c]
-            fr, fx, fz = rusanov_dot(
-                rl,
-                mxl,
-                mzl,
-                rr,
-                mxr,
-                mzr,
-                0.5 * (vxi + vxj),
-                0.5 * (vzi + vzj),
-                gx,
-                gz,
-                nx,
-                nz,
-                c0,
-                rho0,
-                speed,
-                W[_W_PH * B + c],
-            )
-            fv = (vxj - vxi) * gx + (vzj - vzi) * gz
-            out = (d2 > supp2) | (d2 == 0.0)  # outside the support (Verlet skin) or coincident
-            W[_W_OUT * B + c] = 0.0 if out else fr
-            W[(_W_OUT + 1) * B + c] = 0.0 if out else fx
-            W[(_W_OUT + 2) * B + c] = 0.0 if out else fz
-            W[(_W_OUT + 3) * B + c] = 0.0 if out else fv
+            _block_terms(W, c, states, vxi, vzi, g, par, supp2)
     else:
         ci00 = C[i, 0, 0]
         ci01 = C[i, 0, 1]
@@ -483,83 +519,18 @@ def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
         ci24 = C[i, 2, 4]
         R = _W_REC * B
         for c in range(n):
-            dx = W[_W_DX * B + c]
-            dz = W[_W_DZ * B + c]
-            d2 = dx * dx + dz * dz
-            r = math.sqrt(d2)
-            f1 = dw_dr_over_r(r, h)
-            gx = -f1 * dx
-            gz = -f1 * dz
-            if renorm:
-                a = 0.5 * (la + W[_W_L * B + c])
-                b = 0.5 * (lb + W[(_W_L + 1) * B + c])
-                cc = 0.5 * (lc + W[(_W_L + 2) * B + c])
-                d = 0.5 * (ld + W[(_W_L + 3) * B + c])
-                gx, gz = a * gx + b * gz, cc * gx + d * gz
-            nx = dx / r
-            nz = dz / r
+            dx, dz, g = _block_geometry(W, c, h, renorm, la, lb, lc, ld)
             hx = 0.5 * dx / h
             hz = 0.5 * dz / h
-            rl = qi0 + _weno_value(ci00, ci01, ci02, ci03, ci04, hx, hz)
-            mxl = qi1 + _weno_value(ci10, ci11, ci12, ci13, ci14, hx, hz)
-            mzl = qi2 + _weno_value(ci20, ci21, ci22, ci23, ci24, hx, hz)
-            rr = W[_W_Q * B + c] + _weno_value(
-                W[R + c],
-                W[R + B + c],
-                W[R + 2 * B + c],
-                W[R + 3 * B + c],
-                W[R + 4 * B + c],
-                -hx,
-                -hz,
+            states = (
+                qi0 + _weno_value(ci00, ci01, ci02, ci03, ci04, hx, hz),
+                qi1 + _weno_value(ci10, ci11, ci12, ci13, ci14, hx, hz),
+                qi2 + _weno_value(ci20, ci21, ci22, ci23, ci24, hx, hz),
+                W[_W_Q * B + c] + _weno_partner(W, R, c, hx, hz),
+                W[(_W_Q + 1) * B + c] + _weno_partner(W, R + 5 * B, c, hx, hz),
+                W[(_W_Q + 2) * B + c] + _weno_partner(W, R + 10 * B, c, hx, hz),
             )
-            mxr = W[(_W_Q + 1) * B + c] + _weno_value(
-                W[R + 5 * B + c],
-                W[R + 6 * B + c],
-                W[R + 7 * B + c],
-                W[R + 8 * B + c],
-                W[R + 9 * B + c],
-                -hx,
-                -hz,
-            )
-            mzr = W[(_W_Q + 2) * B + c] + _weno_value(
-                W[R + 10 * B + c],
-                W[R + 11 * B + c],
-                W[R + 12 * B + c],
-                W[R + 13 * B + c],
-                W[R + 14 * B + c],
-                -hx,
-                -hz,
-            )
-            isf = W[_W_FACE * B + c] != 0.0
-            rr = W[_W_QF * B + c] if isf else rr
-            mxr = W[(_W_QF + 1) * B + c] if isf else mxr
-            mzr = W[(_W_QF + 2) * B + c] if isf else mzr
-            vxj = W[_W_V0 * B + c]
-            vzj = W[(_W_V0 + 1) * B + c]
-            fr, fx, fz = rusanov_dot(
-                rl,
-                mxl,
-                mzl,
-                rr,
-                mxr,
-                mzr,
-                0.5 * (vxi + vxj),
-                0.5 * (vzi + vzj),
-                gx,
-                gz,
-                nx,
-                nz,
-                c0,
-                rho0,
-                speed,
-                W[_W_PH * B + c],
-            )
-            fv = (vxj - vxi) * gx + (vzj - vzi) * gz
-            out = (d2 > supp2) | (d2 == 0.0)
-            W[_W_OUT * B + c] = 0.0 if out else fr
-            W[(_W_OUT + 1) * B + c] = 0.0 if out else fx
-            W[(_W_OUT + 2) * B + c] = 0.0 if out else fz
-            W[(_W_OUT + 3) * B + c] = 0.0 if out else fv
+            _block_terms(W, c, states, vxi, vzi, g, par, supp2)
     for c in range(n):
         p = P[c]
         F[p, 0] = W[_W_OUT * B + c]
