@@ -131,14 +131,17 @@ STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": S
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _gather_members(i, row0, nrow, x, z, V, Q, idx, Lx, Lz, r2, D):
+def _gather_members(i, row0, nrow, x, z, V, Q, idx, Lx, Lz, r2, c2, D):
     """Particle i's row members within the squared radius r2, in row order, into D.
 
     Structure of arrays, member m in column m: D[0..6, m] = dx, dz, d2 = |r_ij|^2, V_j,
-    dQ_0..dQ_2. Returns their number. Every slot is written and the count advanced by the
-    comparison, without a branch (a 4h row holds about as many particles beyond the radius, in
-    the Verlet skin, as within it, in random order, and a mispredicted branch costs more than
-    the stores of a slot that is overwritten next).
+    dQ_0..dQ_2. Returns their number n and nc, one past the last member within the squared
+    radius c2 <= r2 (the central stencil's): every central member has m < nc. A row's inner part
+    (within 2h and the skin) comes first, so nc is at most the inner part's size, about a quarter
+    of n: the central terms are only computed for m < nc (:func:`_member_table`). Every slot is
+    written and the counts advanced by comparisons and selects, without a branch (the slots beyond
+    r2, in the Verlet skin, lie in random order among the others, and a mispredicted branch costs
+    more than the stores of a slot that is overwritten next).
     """
     xi = x[i]
     zi = z[i]
@@ -146,6 +149,7 @@ def _gather_members(i, row0, nrow, x, z, V, Q, idx, Lx, Lz, r2, D):
     q1 = Q[i, 1]
     q2 = Q[i, 2]
     n = 0
+    nc = 0
     for r in range(nrow):
         j = idx[row0 + r]
         dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
@@ -157,8 +161,9 @@ def _gather_members(i, row0, nrow, x, z, V, Q, idx, Lx, Lz, r2, D):
         D[4, n] = Q[j, 0] - q0
         D[5, n] = Q[j, 1] - q1
         D[6, n] = Q[j, 2] - q2
+        nc = n + 1 if d2 <= c2 else nc
         n += d2 <= r2
-    return n
+    return n, nc
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -187,10 +192,11 @@ def _terms(Vj, xi, ze, q, ex, ez):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _member_table(n, D, TC, TL, SEC, inv_h, lateral):
+def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral):
     """The fast path's member table, from the gathered members D (:func:`_gather_members`):
-    TC[0..9, m] the central stencil's terms of member m (:func:`_terms`, kernel of h); with
-    ``lateral`` also TL[0..9, m] its lateral stencil's (kernel of 2h) and SEC[m] its sector 1..8.
+    TC[0..9, m] the central stencil's terms of member m < nc (:func:`_terms`, kernel of h; the
+    central members are among them); with ``lateral`` also TL[0..9, m] the lateral stencil's
+    terms of every member m < n (kernel of 2h) and SEC[m] its sector 1..8.
 
     Loops over contiguous members with no branch, no call and no gather, reading one array and
     writing others: LLVM vectorises them (four members a vector instruction here), which it
@@ -199,7 +205,7 @@ def _member_table(n, D, TC, TL, SEC, inv_h, lateral):
     allows. Every lane does the scalar operations, so the values are bit-identical to a scalar
     loop's.
     """
-    for m in range(n):
+    for m in range(nc):
         dx = D[0, m]
         dz = D[1, m]
         # d2 recomputed (the same operations as the gather's): sqrt of a number LLVM can see
@@ -317,8 +323,10 @@ def _weno_rows_fast(
     for k in range(lo, hi):
         i = targets[k]
         row0 = start[k]
-        n = _gather_members(i, row0, start[k + 1] - row0, x, z, V, Q, idx, Lx, Lz, l2, D)
-        _member_table(n, D, TC, TL, sect, inv_h, True)
+        n, nc = _gather_members(
+            i, row0, start[k + 1] - row0, x, z, V, Q, idx, Lx, Lz, l2, c2, D
+        )
+        _member_table(n, nc, D, TC, TL, sect, inv_h, True)
         _bucket(n, D, sect, c2, L, stride, cnt)
         for t in range(NSTENCIL):
             ok[t] = False
@@ -925,10 +933,10 @@ def _central_rows_fast(
     nfail = 0
     for i in range(lo, hi):
         row0 = start[i]
-        n = _gather_members(i, row0, ninner[i], x, z, V, Q, idx, Lx, Lz, c2, D)
+        n, _ = _gather_members(i, row0, ninner[i], x, z, V, Q, idx, Lx, Lz, c2, c2, D)
         rc = 0.0
         if n >= nmin:
-            _member_table(n, D, TC, TC, sect, inv_h, False)
+            _member_table(n, n, D, TC, TC, sect, inv_h, False)
             for c in range(n):
                 L[c] = c
             _sum_stencil(TC, D, L, ACC, 0, n, 0)
