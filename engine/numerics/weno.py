@@ -130,37 +130,63 @@ STENCILS_ADAPTIVE = 2
 STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": STENCILS_ADAPTIVE}
 
 
+@njit(cache=True, error_model="numpy")
+def _pack_points(x, z, V, Q, P, lo, hi):
+    """P[j] = (x_j, z_j, V_j, Q_j0, Q_j1, Q_j2, -, -) for j in lo..hi-1: what the fast paths'
+    gathers read of a neighbour, in one 64-byte row instead of four arrays (3-5 % of the exact
+    reconstruction's time, docs/performance.md)."""
+    for j in range(lo, hi):
+        P[j, 0] = x[j]
+        P[j, 1] = z[j]
+        P[j, 2] = V[j]
+        P[j, 3] = Q[j, 0]
+        P[j, 4] = Q[j, 1]
+        P[j, 5] = Q[j, 2]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _packed(x, z, V, Q, nchunk, fast):
+    """The packed point table (:func:`_pack_points`) of all particles, or a dummy."""
+    n = x.shape[0] if fast else 0
+    P = np.empty((max(n, 1), 8))
+    per = (n + nchunk - 1) // nchunk
+    for c in prange(nchunk):
+        _pack_points(x, z, V, Q, P, c * per, min(n, (c + 1) * per))
+    return P
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def _gather_members(i, row0, nrow, x, z, V, Q, idx, Lx, Lz, r2, c2, D):
+def _gather_members(i, row0, nrow, P, idx, Lx, Lz, r2, c2, D):
     """Particle i's row members within the squared radius r2, in row order, into D.
 
-    Structure of arrays, member m in column m: D[0..6, m] = dx, dz, d2 = |r_ij|^2, V_j,
-    dQ_0..dQ_2. Returns their number n and nc, one past the last member within the squared
-    radius c2 <= r2 (the central stencil's): every central member has m < nc. A row's inner part
-    (within 2h and the skin) comes first, so nc is at most the inner part's size, about a quarter
-    of n: the central terms are only computed for m < nc (:func:`_member_table`). Every slot is
-    written and the counts advanced by comparisons and selects, without a branch (the slots beyond
-    r2, in the Verlet skin, lie in random order among the others, and a mispredicted branch costs
-    more than the stores of a slot that is overwritten next).
+    P is the packed point table of :func:`_pack_points`. Structure of arrays, member m in column
+    m: D[0..6, m] = dx, dz, d2 = |r_ij|^2, V_j, dQ_0..dQ_2. Returns their number n and nc, one
+    past the last member within the squared radius c2 <= r2 (the central stencil's): every
+    central member has m < nc. A row's inner part (within 2h and the skin) comes first, so nc is
+    at most the inner part's size, about a quarter of n: the central terms are only computed for
+    m < nc (:func:`_member_table`). Every slot is written and the counts advanced by comparisons
+    and selects, without a branch (the one slot in ten beyond r2, in the Verlet skin, lies at a
+    random place in the row's outer part, and a mispredicted branch costs more than the stores
+    of a slot that is overwritten next).
     """
-    xi = x[i]
-    zi = z[i]
-    q0 = Q[i, 0]
-    q1 = Q[i, 1]
-    q2 = Q[i, 2]
+    xi = P[i, 0]
+    zi = P[i, 1]
+    q0 = P[i, 3]
+    q1 = P[i, 4]
+    q2 = P[i, 5]
     n = 0
     nc = 0
     for r in range(nrow):
         j = idx[row0 + r]
-        dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
+        dx, dz = pair_vector(xi, zi, P[j, 0], P[j, 1], Lx, Lz)
         d2 = dx * dx + dz * dz
         D[0, n] = dx
         D[1, n] = dz
         D[2, n] = d2
-        D[3, n] = V[j]
-        D[4, n] = Q[j, 0] - q0
-        D[5, n] = Q[j, 1] - q1
-        D[6, n] = Q[j, 2] - q2
+        D[3, n] = P[j, 2]
+        D[4, n] = P[j, 3] - q0
+        D[5, n] = P[j, 4] - q1
+        D[6, n] = P[j, 5] - q2
         nc = n + 1 if d2 <= c2 else nc
         n += d2 <= r2
     return n, nc
@@ -236,18 +262,22 @@ def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _bucket(n, D, SEC, c2, L, stride, cnt):
+def _bucket(n, nc, D, SEC, c2, L, stride, cnt):
     """Members sorted into their stencils, in member (row) order: stencil t's are
-    L[t stride : t stride + cnt[t]]; the central one's are those within c2 (squared). Without
-    branches, like the gather."""
+    L[t stride : t stride + cnt[t]]; the central one's are those within c2 (squared), all
+    before nc (:func:`_gather_members`). Without branches, like the gather; the central count in
+    a register (kept in cnt[0] it would wait on each member's store to cnt[s])."""
     for t in range(NSTENCIL):
         cnt[t] = 0
     for m in range(n):
         s = SEC[m]
         L[s * stride + cnt[s]] = m
         cnt[s] += 1
-        L[cnt[0]] = m
-        cnt[0] += D[2, m] <= c2
+    c0 = 0
+    for m in range(nc):
+        L[c0] = m
+        c0 += D[2, m] <= c2
+    cnt[0] = c0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -264,10 +294,7 @@ def _weno_rows_fast(
     hi,
     targets,
     fallback,
-    x,
-    z,
-    V,
-    Q,
+    P,
     start,
     idx,
     Lx,
@@ -323,11 +350,9 @@ def _weno_rows_fast(
     for k in range(lo, hi):
         i = targets[k]
         row0 = start[k]
-        n, nc = _gather_members(
-            i, row0, start[k + 1] - row0, x, z, V, Q, idx, Lx, Lz, l2, c2, D
-        )
+        n, nc = _gather_members(i, row0, start[k + 1] - row0, P, idx, Lx, Lz, l2, c2, D)
         _member_table(n, nc, D, TC, TL, sect, inv_h, True)
-        _bucket(n, D, sect, c2, L, stride, cnt)
+        _bucket(n, nc, D, sect, c2, L, stride, cnt)
         for t in range(NSTENCIL):
             ok[t] = False
             if cnt[t] >= nmin:
@@ -702,6 +727,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
         maxrow = max(maxrow, start[k + 1] - start[k])
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
+    P = _packed(x, z, V, Q, nchunk, fast)
     for c in prange(nchunk):
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nsys, ncomp, nc)
@@ -712,10 +738,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
                 min(nquery, (c + 1) * per),
                 targets,
                 fallback,
-                x,
-                z,
-                V,
-                Q,
+                P,
                 start,
                 idx,
                 Lx,
@@ -900,10 +923,7 @@ def _central_one(
 def _central_rows_fast(
     lo,
     hi,
-    x,
-    z,
-    V,
-    Q,
+    P,
     start,
     idx,
     ninner,
@@ -933,7 +953,7 @@ def _central_rows_fast(
     nfail = 0
     for i in range(lo, hi):
         row0 = start[i]
-        n, _ = _gather_members(i, row0, ninner[i], x, z, V, Q, idx, Lx, Lz, c2, c2, D)
+        n, _ = _gather_members(i, row0, ninner[i], P, idx, Lx, Lz, c2, c2, D)
         rc = 0.0
         if n >= nmin:
             _member_table(n, n, D, TC, TC, sect, inv_h, False)
@@ -976,7 +996,7 @@ def _central_rows_fast(
                 )
                 res += e * e
                 var += dq * dq
-            den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(Q[i, q]) + 1e-300
+            den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(P[i, 3 + q]) + 1e-300
             worst = max(worst, math.sqrt(res) / den)
         fallback[i] = 0
         sensor[i] = worst
@@ -1019,6 +1039,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     nfail = np.zeros(nchunk, np.int64)
     Icache = np.zeros((1, 1, 1, 1))
     rcache = np.zeros((1, 1))
+    P = _packed(x, z, V, Q, nchunk, fast)
     for c in prange(nchunk):
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nsys, ncomp, nc)
@@ -1029,10 +1050,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
             nfail[c] = _central_rows_fast(
                 lo,
                 hi,
-                x,
-                z,
-                V,
-                Q,
+                P,
                 start,
                 idx,
                 ninner,
