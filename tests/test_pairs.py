@@ -11,7 +11,7 @@ import pytest
 import engine
 from engine.driver import Simulation
 from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector
-from engine.numerics.pairs import build_pairs
+from engine.numerics.pairs import INSERTION_MAX, build_pairs, sort_inner
 from engine.schemes.rsph import Recon, RSPHRates, RSPHState, _pair_flux, rsph_rates
 from engine.schemes.sph import SPHRates, SPHState, sph_rates
 from tests.conftest import perturbed_lattice
@@ -37,6 +37,28 @@ def test_every_pair_has_one_id_and_both_sides_find_it(rng):
         else:
             assert len(rest) == 1 and {i, j} == {rest[0][0], rest[0][1]}
             assert own != rest[0][2] and (own == (i < j))
+
+
+def test_row_sort_orders_each_inner_part_and_leaves_the_rest(rng):
+    # rows either side of the insertion sort's limit, empty and one-slot rows, reversed and
+    # random orders; the outer parts (after ninner) must stay as they were
+    lens = [0, 1, 2, 7, 56, INSERTION_MAX, INSERTION_MAX + 1, 300]
+    ninner = np.array([n for n in lens for _ in range(3)], np.int64)
+    nouter = rng.integers(0, 20, ninner.size)
+    start = np.zeros(ninner.size + 1, np.int64)
+    np.cumsum(ninner + nouter, out=start[1:])
+    idx = np.empty(start[-1], np.int32)
+    for i in range(ninner.size):
+        row = rng.choice(100_000, ninner[i] + nouter[i], replace=False).astype(np.int32)
+        if i % 3 == 1:
+            row[: ninner[i]] = np.sort(row[: ninner[i]])[::-1]  # the insertion sort's worst case
+        idx[start[i] : start[i + 1]] = row
+    before = idx.copy()
+    sort_inner(start, idx, ninner)
+    for i in range(ninner.size):
+        s0, n = start[i], ninner[i]
+        assert np.array_equal(idx[s0 : s0 + n], np.sort(before[s0 : s0 + n]))
+        assert np.array_equal(idx[s0 + n : start[i + 1]], before[s0 + n : start[i + 1]])
 
 
 def test_pair_ids_are_the_serial_numbering_whatever_the_threads(rng):
