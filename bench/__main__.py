@@ -334,6 +334,54 @@ def throughput(args) -> str:
     )
 
 
+@numba.njit(parallel=True, cache=True, fastmath=True)
+def _madd_loop(a, reps, out):
+    """Multiply-adds on a cache-resident array, one chunk a thread, as a reduction LLVM may
+    reorder (fastmath): vectorised, several accumulators, the vector units busy - what the cores
+    deliver to throughput-bound code."""
+    for c in numba.prange(out.shape[0]):
+        s = 0.0
+        for _ in range(reps):
+            for k in range(a.shape[0]):
+                s += a[k] * a[k]
+        out[c] = s
+
+
+def _machine_scaling(quick: bool) -> list[dict]:
+    """The machine's own 1- against 2-thread speed-up, interleaved: a compute-bound loop and a
+    memory-bound triad. Virtual cores need not scale like physical ones: these rows bound what
+    the schemes can reach."""
+    a = np.random.default_rng(1).random(2048)
+    out = np.zeros(2)
+    n = 2_000_000 if quick else 16_000_000
+    ta, tb, tc = np.zeros(n), np.ones(n), np.full(n, 2.0)
+    work = {
+        "reference: compute-bound loop": lambda: _madd_loop(a, 2000 if quick else 40000, out),
+        "reference: memory-bound triad": lambda: _triad(ta, tb, tc, 3.0),
+    }
+    rows = []
+    old = numba.get_num_threads()
+    for label, f in work.items():
+        t = {1: float("inf"), 2: float("inf")}
+        try:
+            for _ in range(3 if quick else 7):
+                for k in (1, 2):
+                    numba.set_num_threads(k)
+                    t[k] = min(t[k], _timed(f))
+        finally:
+            numba.set_num_threads(old)
+        rows.append(
+            {
+                "scheme": label,
+                "1 thread s": t[1],
+                "2 threads s": t[2],
+                "speed-up": t[1] / t[2],
+                "efficiency": t[1] / (2 * t[2]),
+            }
+        )
+    return rows
+
+
 def threads(args) -> str:
     n = 40 if args.quick else 80
     if numba.config.NUMBA_NUM_THREADS < 2:
@@ -341,6 +389,7 @@ def threads(args) -> str:
     old = numba.get_num_threads()
     rows = []
     try:
+        rows += _machine_scaling(args.quick)
         for label in ("standard SPH", "MUSCL", "WENO", "WENO adaptive"):
             case = vortex(n, 0.05, **SCHEMES[label])
             t = {1: float("inf"), 2: float("inf")}

@@ -75,3 +75,25 @@ def test_hotspots_labels_numbas_reference_count_functions():
     assert label(code, 0x7F0A1C9BB069).startswith("NRT_decref")
     assert label(code, 0x7F0A1C9BB060).startswith("NRT_decref")
     assert label(code, 0x7F0A1C9BB0A0) == ""
+
+
+def test_machine_scaling_rows_are_the_references_speed_ups():
+    # the threads section's reference rows: each is its own 1- and 2-thread time, efficiency
+    # t1 / (2 t2), for a compute-bound and a memory-bound kernel (never a time asserted)
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one Numba thread")
+    numba.set_num_threads(1)
+    try:
+        rows = bench._machine_scaling(True)
+        assert numba.get_num_threads() == 1  # restored
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert [r["scheme"] for r in rows] == [
+        "reference: compute-bound loop",
+        "reference: memory-bound triad",
+    ]
+    for r in rows:
+        assert r["1 thread s"] > 0 and r["2 threads s"] > 0
+        assert r["efficiency"] == pytest.approx(r["1 thread s"] / (2 * r["2 threads s"]))
