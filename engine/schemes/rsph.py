@@ -936,17 +936,21 @@ def rsph_fit_divergence(pts, state, rows, pairs, F, Y, par, nc, out):
             dPz[i] = -2.0 * V[i] * std[2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, parallel=True, error_model="numpy")
 def face_offsets(rows):
     """Start of each row's faces: one per inner slot whose neighbour is a boundary particle."""
     nrow = rows.start.shape[0] - 1
+    rstart = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
     start = np.zeros(nrow + 1, np.int64)
-    for i in range(nrow):
+    for i in prange(nrow):
         c = 0
-        for s in range(rows.start[i], rows.start[i] + rows.ninner[i]):
-            if rows.idx[s] >= nrow:
-                c += 1
-        start[i + 1] = start[i] + c
+        for s in range(rstart[i], rstart[i] + ninner[i]):
+            c += idx[s] >= nrow
+        start[i + 1] = c
+    for i in range(nrow):
+        start[i + 1] += start[i]
     return start
 
 
@@ -963,6 +967,8 @@ def face_midpoints(pts, rows, fstart, xm, zm):
     nrow = start.shape[0] - 1
     for i in prange(nrow):
         k = fstart[i]
+        if fstart[i + 1] == k:
+            continue  # no face in this row (all but the rows at the fluid's edge)
         for s in range(start[i], start[i] + ninner[i]):
             j = idx[s]
             if j >= nrow:
