@@ -122,6 +122,8 @@ def _cell_range(c, nc, periodic):
 def _search(
     x,
     z,
+    xs,
+    zs,
     queries,
     cell,
     cstart,
@@ -145,6 +147,8 @@ def _search(
     counts = np.zeros(nquery, np.int64)
     for i in prange(nquery):
         p = queries[i]  # row i belongs to particle p
+        xp = x[p]
+        zp = z[p]
         ci = cell[p] // ncz
         ki = cell[p] % ncz
         xlo, xhi = _cell_range(ci, ncx, periodic_x)
@@ -161,16 +165,21 @@ def _search(
             for czz in range(zlo, zhi + 1):
                 cz = czz % ncz
                 c = cx * ncz + cz
+                if count_only:
+                    # the cell's coordinates are contiguous (xs, zs in cell order): a loop
+                    # without a branch or a gather, which LLVM vectorises
+                    for s in range(cstart[c], cstart[c + 1]):
+                        dx, dz = pair_vector(xp, zp, xs[s], zs[s], Lx, Lz)
+                        nall += dx * dx + dz * dz <= r2
+                    continue
                 for s in range(cstart[c], cstart[c + 1]):
                     j = order[s]
                     if j == p:
                         continue
-                    dx, dz = pair_vector(x[p], z[p], x[j], z[j], Lx, Lz)
+                    dx, dz = pair_vector(xp, zp, xs[s], zs[s], Lx, Lz)
                     d2 = dx * dx + dz * dz
                     if d2 <= r2:
                         nall += 1
-                        if count_only:
-                            continue
                         if d2 <= in2:
                             idx[front] = j
                             front += 1
@@ -178,6 +187,8 @@ def _search(
                         else:
                             back -= 1
                             idx[back] = j
+        if count_only:
+            nall -= 1  # the query itself (distance 0, in its own cell, visited once)
         counts[i] = nall
         if not count_only:
             ninner[i] = nin
@@ -253,11 +264,15 @@ def build_neighbours(
             geom.append((lo, cs_dir, nc, False))
     (x0, csx, ncx, px), (z0, csz, ncz, pz) = geom
     cell, cstart, order = _bin(x, z, x0, z0, csx, csz, ncx, ncz, px, pz)
+    xs = x[order]  # the positions in cell order: each cell's are contiguous
+    zs = z[order]
     dummy_i64 = np.zeros(1, np.int64)
     dummy_i32 = np.zeros(1, np.int32)
     counts = _search(
         x,
         z,
+        xs,
+        zs,
         queries,
         cell,
         cstart,
@@ -282,6 +297,8 @@ def build_neighbours(
     _search(
         x,
         z,
+        xs,
+        zs,
         queries,
         cell,
         cstart,
