@@ -156,26 +156,45 @@ def _packed(x, z, V, Q, nchunk, fast):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _gather_members(i, row0, nrow, P, idx, Lx, Lz, r2, c2, D):
-    """Particle i's row members within the squared radius r2, in row order, into D.
+def _gather_row(i, row0, nrow, P, idx, Lx, Lz, D):
+    """Particle i's whole row into D, slot r in column r: D[0..6, r] = dx, dz, d2 = |r_ij|^2,
+    V_j, dQ_0..dQ_2 (P is the packed point table of :func:`_pack_points`).
 
-    P is the packed point table of :func:`_pack_points`. Structure of arrays, member m in column
-    m: D[0..6, m] = dx, dz, d2 = |r_ij|^2, V_j, dQ_0..dQ_2. Returns their number n and nc, one
-    past the last member within the squared radius c2 <= r2 (the central stencil's): every
-    central member has m < nc. A row's inner part (within 2h and the skin) comes first, so nc is
-    at most the inner part's size, about a quarter of n: the central terms are only computed for
-    m < nc (:func:`_member_table`). Every slot is written and the counts advanced by comparisons
-    and selects, without a branch (the one slot in ten beyond r2, in the Verlet skin, lies at a
-    random place in the row's outer part, and a mispredicted branch costs more than the stores
-    of a slot that is overwritten next).
+    Every slot, the few beyond the stencils' radius too (about one in ten of a 4h row, in the
+    Verlet skin): they get a table column like the others and no stencil
+    (:func:`_member_table`). A compacting gather (:func:`_gather_members`) costs a dependent
+    store address a slot; this loop has none. The slots keep the row's order, so every
+    stencil's members are summed in the order they always were.
     """
     xi = P[i, 0]
     zi = P[i, 1]
     q0 = P[i, 3]
     q1 = P[i, 4]
     q2 = P[i, 5]
+    for r in range(nrow):
+        j = idx[row0 + r]
+        dx, dz = pair_vector(xi, zi, P[j, 0], P[j, 1], Lx, Lz)
+        D[0, r] = dx
+        D[1, r] = dz
+        D[2, r] = dx * dx + dz * dz
+        D[3, r] = P[j, 2]
+        D[4, r] = P[j, 3] - q0
+        D[5, r] = P[j, 4] - q1
+        D[6, r] = P[j, 5] - q2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gather_members(i, row0, nrow, P, idx, Lx, Lz, r2, D):
+    """Particle i's row members within the squared radius r2, in row order, into D (the
+    layout of :func:`_gather_row`); returns their number. Every slot is written and the count
+    advanced by the comparison, without a branch (a mispredicted branch costs more than the
+    stores of a slot that is overwritten next)."""
+    xi = P[i, 0]
+    zi = P[i, 1]
+    q0 = P[i, 3]
+    q1 = P[i, 4]
+    q2 = P[i, 5]
     n = 0
-    nc = 0
     for r in range(nrow):
         j = idx[row0 + r]
         dx, dz = pair_vector(xi, zi, P[j, 0], P[j, 1], Lx, Lz)
@@ -187,9 +206,8 @@ def _gather_members(i, row0, nrow, P, idx, Lx, Lz, r2, c2, D):
         D[4, n] = P[j, 3] - q0
         D[5, n] = P[j, 4] - q1
         D[6, n] = P[j, 5] - q2
-        nc = n + 1 if d2 <= c2 else nc
         n += d2 <= r2
-    return n, nc
+    return n
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -218,11 +236,12 @@ def _terms(Vj, xi, ze, q, ex, ez):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral):
-    """The fast path's member table, from the gathered members D (:func:`_gather_members`):
+def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral, l2):
+    """The fast path's member table, from the gathered members D (:func:`_gather_row`):
     TC[0..9, m] the central stencil's terms of member m < nc (:func:`_terms`, kernel of h; the
-    central members are among them); with ``lateral`` also TL[0..9, m] the lateral stencil's
-    terms of every member m < n (kernel of 2h) and SEC[m] its sector 1..8.
+    central members are among them: a row's inner part, within 2h and the skin, comes first);
+    with ``lateral`` also TL[0..9, m] the lateral stencil's terms of every member m < n (kernel
+    of 2h) and SEC[m] its sector 1..8, or NSTENCIL (no stencil) beyond the squared radius l2.
 
     Loops over contiguous members with no branch, no call and no gather, reading one array and
     writing others: LLVM vectorises them (four members a vector instruction here), which it
@@ -248,7 +267,7 @@ def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral):
         dz = D[1, m]
         rr = math.sqrt(dx * dx + dz * dz)
         inv_r = 1.0 / rr
-        SEC[m] = 1 + sector(dx, dz)
+        SEC[m] = 1 + sector(dx, dz) if dx * dx + dz * dz <= l2 else NSTENCIL
         t = _terms(
             D[3, m],
             0.5 * (dx * inv_h),
@@ -265,9 +284,9 @@ def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral):
 def _bucket(n, nc, D, SEC, c2, L, stride, cnt):
     """Members sorted into their stencils, in member (row) order: stencil t's are
     L[t stride : t stride + cnt[t]]; the central one's are those within c2 (squared), all
-    before nc (:func:`_gather_members`). Without branches, like the gather; the central count in
-    a register (kept in cnt[0] it would wait on each member's store to cnt[s])."""
-    for t in range(NSTENCIL):
+    before nc; list NSTENCIL collects the members of no stencil. Without branches; the central
+    count in a register (kept in cnt[0] it would wait on each member's store to cnt[s])."""
+    for t in range(NSTENCIL + 1):
         cnt[t] = 0
     for m in range(n):
         s = SEC[m]
@@ -297,6 +316,7 @@ def _weno_rows_fast(
     P,
     start,
     idx,
+    ninner,
     Lx,
     Lz,
     par,
@@ -344,14 +364,16 @@ def _weno_rows_fast(
     c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
     l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 4h
     inv_h = 1.0 / h
-    stride = L.shape[0] // NSTENCIL
+    stride = L.shape[0] // (NSTENCIL + 1)
     nmin = min_stencil(5)
     nfail = 0
     for k in range(lo, hi):
         i = targets[k]
         row0 = start[k]
-        n, nc = _gather_members(i, row0, start[k + 1] - row0, P, idx, Lx, Lz, l2, c2, D)
-        _member_table(n, nc, D, TC, TL, sect, inv_h, True)
+        n = start[k + 1] - row0
+        _gather_row(i, row0, n, P, idx, Lx, Lz, D)
+        nc = ninner[k]
+        _member_table(n, nc, D, TC, TL, sect, inv_h, True, l2)
         _bucket(n, nc, D, sect, c2, L, stride, cnt)
         for t in range(NSTENCIL):
             ok[t] = False
@@ -661,7 +683,7 @@ def _scratch(maxrow, nsys, ncomp, nc):
     sol = np.empty((nsys, ncomp))
     psi = np.empty(nsys)
     B = np.empty(nsys)
-    cnt = np.empty(NSTENCIL, np.int64)
+    cnt = np.empty(NSTENCIL + 1, np.int64)
     Cs = np.zeros((NSTENCIL, ncomp, nc))
     ok = np.zeros(NSTENCIL, np.bool_)
     sig = np.empty(NSTENCIL)
@@ -673,7 +695,7 @@ def _scratch(maxrow, nsys, ncomp, nc):
     D = np.empty((7, max(maxrow, 1)))
     TC = np.empty((10, max(maxrow, 1)))
     TL = np.empty((10, max(maxrow, 1)))
-    L = np.empty(NSTENCIL * max(maxrow, 1), np.int64)
+    L = np.empty((NSTENCIL + 1) * max(maxrow, 1), np.int64)
     # zeros: a lateral stencil with too few members is solved from what ACC holds
     ACC = np.zeros(NSTENCIL * 40)
     I5 = np.empty(25)
@@ -690,7 +712,8 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     pts : :class:`~engine.numerics.containers.Points` of all particles; Q : (n, ncomp)
         conserved variables.
     rows : :class:`~engine.numerics.containers.Rows` at radius 4h: row k belongs to particle
-        ``targets[k]``; its first ``ninner`` slots lie within 2h.
+        ``targets[k]``; its first ``ninner`` slots hold every pair within 2h (the fast path
+        takes the central stencil's members from them).
     targets : (nrow,) int64 particle of each row (``arange(nf)`` for every fluid particle).
     par : :class:`~engine.numerics.containers.WenoParams`.
     cache : (mode, Icache, rcache), indexed by row. mode REUSE_NONE; or, for particles that
@@ -711,6 +734,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     V = pts.V
     start = rows.start
     idx = rows.idx
+    ninner = rows.ninner
     Lx = rows.Lx
     Lz = rows.Lz
     reuse = cache[0]
@@ -741,6 +765,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
                 P,
                 start,
                 idx,
+                ninner,
                 Lx,
                 Lz,
                 par,
@@ -953,10 +978,10 @@ def _central_rows_fast(
     nfail = 0
     for i in range(lo, hi):
         row0 = start[i]
-        n, _ = _gather_members(i, row0, ninner[i], P, idx, Lx, Lz, c2, c2, D)
+        n = _gather_members(i, row0, ninner[i], P, idx, Lx, Lz, c2, D)
         rc = 0.0
         if n >= nmin:
-            _member_table(n, n, D, TC, TC, sect, inv_h, False)
+            _member_table(n, n, D, TC, TC, sect, inv_h, False, c2)
             for c in range(n):
                 L[c] = c
             _sum_stencil(TC, D, L, ACC, 0, n, 0)
