@@ -93,3 +93,31 @@ def test_bad_arguments():
         build_neighbours(x, x, 1.0, nquery=4)
     with pytest.raises(ValueError, match="same shape"):
         build_neighbours(x, np.zeros(2), 1.0)
+
+
+def test_minimum_image_by_selects_is_the_floor_formula(rng):
+    # pair_vector's minimum image (engine.numerics.neighbours._image) against the general
+    # formula d - L floor(d / L + 1/2): the same number everywhere except within rounding of
+    # |d| = L / 2, where both are images of length L / 2 (beyond any search radius); the floor
+    # formula itself beyond 1.25 L
+    from engine.numerics.neighbours import pair_vector
+
+    for L in (1.0, 0.3, 7.25):
+        d = np.concatenate(
+            [
+                rng.uniform(-1.25 * L, 1.25 * L, 20_000),
+                rng.uniform(-5 * L, 5 * L, 2_000),
+                np.array([0.0, -0.0, 0.5 * L, -0.5 * L, L, -L, 1.25 * L, -1.25 * L]),
+                0.5 * L + np.array([-1, 1]) * np.spacing(0.5 * L),
+                -0.5 * L + np.array([-1, 1]) * np.spacing(0.5 * L),
+            ]
+        )
+        want = d - L * np.floor(d / L + 0.5)
+        got = np.array([pair_vector(0.0, 0.0, v, 0.0, L, 0.0)[0] for v in d])
+        near_half = np.abs(np.abs(d) - 0.5 * L) <= 4 * np.spacing(L)
+        assert np.array_equal(got[~near_half], want[~near_half])
+        assert np.allclose(np.abs(got[near_half]), 0.5 * L, rtol=0, atol=8 * np.spacing(L))
+        assert np.all(np.abs(got) <= 0.5 * L * (1 + 1e-15))
+        # the other direction, and an open direction untouched
+        assert pair_vector(0.0, 0.0, 0.0, 0.8 * L, 0.0, L) == (0.0, 0.8 * L - L)
+        assert pair_vector(0.0, 0.0, 3.0 * L, 0.0, 0.0, 0.0) == (3.0 * L, 0.0)

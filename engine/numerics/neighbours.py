@@ -55,14 +55,31 @@ class Neighbours:
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _image(d: float, L: float) -> float:
+    """d less the multiple of L nearest to it (L > 0), d - L floor(d / L + 1/2).
+
+    Within |d| < 1.25 L (particles kept in the box are within L of each other, plus what they
+    moved since) one period is added or taken away by selects: no division, no floor, no
+    branch (a periodic pair loop spent a third of its time on them). These give the floor
+    formula's numbers exactly except where |d| is within rounding of L / 2, where the two pick
+    opposite images of the same length: pairs at least half a period apart, beyond every search
+    radius (``build_neighbours`` requires the radius below half the period).
+    """
+    if abs(d) < 1.25 * L:
+        d = d - L if d > 0.5 * L else d
+        return d + L if d < -0.5 * L else d
+    return d - L * math.floor(d / L + 0.5)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def pair_vector(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: float):
     """r_j - r_i with the minimum image in each direction whose period L is > 0."""
     dx = xj - xi
     dz = zj - zi
     if Lx > 0.0:
-        dx -= Lx * math.floor(dx / Lx + 0.5)
+        dx = _image(dx, Lx)
     if Lz > 0.0:
-        dz -= Lz * math.floor(dz / Lz + 0.5)
+        dz = _image(dz, Lz)
     return dx, dz
 
 
