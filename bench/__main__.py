@@ -411,7 +411,7 @@ def threads(args) -> str:
             )
     finally:
         numba.set_num_threads(old)
-    return f"R/dx = {n}, per step:\n\n" + table(
+    return f"R/dx = {n}, per step (the two reference rows: per call of their kernel):\n\n" + table(
         rows, ["scheme", "1 thread s", "2 threads s", "speed-up", "efficiency"]
     )
 

@@ -84,12 +84,13 @@ def test_machine_scaling_rows_are_the_references_speed_ups():
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("one Numba thread")
+    before = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
         rows = bench._machine_scaling(True)
         assert numba.get_num_threads() == 1  # restored
     finally:
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        numba.set_num_threads(before)
     assert [r["scheme"] for r in rows] == [
         "reference: compute-bound loop",
         "reference: memory-bound triad",

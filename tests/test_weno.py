@@ -260,6 +260,21 @@ def test_fast_path_equals_the_generic_path(rng, kind):
         np.testing.assert_allclose(fast[:, q], one[:, 0], rtol=0, atol=1e-12 * scale)
 
 
+def test_fast_path_refuses_rows_whose_inner_part_misses_central_pairs(rng):
+    # the fast path takes the central stencil's members from each row's inner part: rows whose
+    # inner radius is below 2h would silently lose central members, so they are refused
+    n, L = 30, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.2, rng)
+    h = 2 * dx
+    V = np.full(x.size, dx * dx)
+    Q = _fields(x, z, L, "smooth")
+    good, _ = _weno(x, z, V, Q, build_neighbours(x, z, 4 * h, inner=2 * h, box=(L, L)), h, L)
+    assert np.isfinite(good).all()
+    short = build_neighbours(x, z, 4 * h, inner=1.5 * h, box=(L, L))
+    with pytest.raises(ValueError, match="inner part"):
+        _weno(x, z, V, Q, short, h, L)
+
+
 def test_fast_path_equals_the_generic_path_on_the_vortex():
     case = engine.load_case({"problem": "vortex", "resolution": 16})
     s = Simulation.from_case(case).scheme

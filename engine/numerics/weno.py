@@ -22,10 +22,11 @@ Weights are computed as ratios to the central weight, lambda_s/lambda_0 ((eps + 
 sigma_s))^4, which cannot overflow or underflow to 0/0 the way the raw omega~ can for large sigma.
 
 Fast path (the default: reduced corrected SPH, degree 2, three components; :func:`_weno_rows_fast`).
-Each particle's row members within 4h are gathered into a structure-of-arrays table, their
-test-function values V_j psi_k and basis values B_k for the central and the lateral kernel are
-computed in loops LLVM vectorises, the members are sorted into their nine stencil lists, and each
-stencil's 5 x 8 system [A | b] is summed over its list with the rows in vector registers
+Each particle's row is gathered slot for slot into a structure-of-arrays table (the neighbours'
+data from one packed row each), the test-function values V_j psi_k and basis values B_k for the
+lateral kernel (every slot) and the central one (the row's inner part, where the central members
+are) are computed in loops LLVM vectorises, the members are sorted into their nine stencil
+lists, and each stencil's 5 x 8 system [A | b] is summed over its list with the rows in vector registers
 (:func:`engine.numerics.simd.sum_outer`). The sums are those of the scalar loop, term for term
 and in the same order, so the coefficients are bit-identical to the scalar fast path it replaced
 (the vortex states of eight schemes compared bit for bit) and equal to the generic path's to
@@ -338,13 +339,14 @@ def _weno_rows_fast(
     Icache,
     rcache,
     C_out,
+    nviol,
 ):
     """:func:`_weno_rows` for the default case, reduced corrected SPH of degree 2 for three
     components (the fast path of the module docstring); the same coefficients, bit for bit.
 
-    Per particle: its row members within 4h gathered into D (:func:`_gather_members`), their
-    terms in the central and lateral member tables TC, TL (:func:`_member_table`, vectorised),
-    sorted into stencil lists L (:func:`_bucket`), each stencil's 5 x 8 system summed in vector
+    Per particle: its row gathered into D (:func:`_gather_row`), the terms in the central and
+    lateral member tables TC, TL (:func:`_member_table`, vectorised), sorted into stencil lists L
+    (:func:`_bucket`), each stencil's 5 x 8 system summed in vector
     registers (:func:`_sum_stencil`) and solved: the central one in place
     (:func:`engine.numerics.fit.solve_gj5`), the eight lateral ones together, one a vector lane
     (:func:`engine.numerics.simd.solve_gj5x8`, bit-identical to solve_gj5); or, for fixed
@@ -373,6 +375,9 @@ def _weno_rows_fast(
         n = start[k + 1] - row0
         _gather_row(i, row0, n, P, idx, Lx, Lz, D)
         nc = ninner[k]
+        # the rows' contract: every pair within 2h in the inner part (the caller raises)
+        for m in range(nc, n):
+            nviol[0] += D[2, m] <= c2
         _member_table(n, nc, D, TC, TL, sect, inv_h, True, l2)
         _bucket(n, nc, D, sect, c2, L, stride, cnt)
         for t in range(NSTENCIL):
@@ -713,7 +718,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
         conserved variables.
     rows : :class:`~engine.numerics.containers.Rows` at radius 4h: row k belongs to particle
         ``targets[k]``; its first ``ninner`` slots hold every pair within 2h (the fast path
-        takes the central stencil's members from them).
+        takes the central stencil's members from them, and raises ValueError if one lies beyond).
     targets : (nrow,) int64 particle of each row (``arange(nf)`` for every fluid particle).
     par : :class:`~engine.numerics.containers.WenoParams`.
     cache : (mode, Icache, rcache), indexed by row. mode REUSE_NONE; or, for particles that
@@ -745,12 +750,19 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     nc = C_out.shape[2]
     nsys = nc + 1 if par.form == FORM_FULL else nc
     # the fast path: reduced corrected SPH, degree 2, three components (module docstring)
-    fast = par.method == FIT_CSPH and par.form != FORM_FULL and ncomp == 3 and nc == 5
+    fast = (
+        par.method == FIT_CSPH
+        and par.form != FORM_FULL
+        and ncomp == 3
+        and nc == 5
+        and par.scale == 1.0
+    )
     maxrow = 0
     for k in range(nquery):
         maxrow = max(maxrow, start[k + 1] - start[k])
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
+    viol = np.zeros(nchunk, np.int64)
     P = _packed(x, z, V, Q, nchunk, fast)
     for c in prange(nchunk):
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
@@ -787,6 +799,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
                 Icache,
                 rcache,
                 C_out,
+                viol[c : c + 1],
             )
         else:
             gen = (A, inv, psi, B, M, rhs)
@@ -818,6 +831,11 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
                 rcache,
                 C_out,
             )
+    if viol.sum() > 0:
+        raise ValueError(
+            "weno_coefficients: a pair within 2h lies beyond its row's inner part "
+            "(rows must hold every pair within 2h in their first ninner slots)"
+        )
     return nfail.sum()
 
 
