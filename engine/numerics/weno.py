@@ -22,15 +22,15 @@ Weights are computed as ratios to the central weight, lambda_s/lambda_0 ((eps + 
 sigma_s))^4, which cannot overflow or underflow to 0/0 the way the raw omega~ can for large sigma.
 
 Fast path (the default: reduced corrected SPH, degree 2, three components; :func:`_weno_rows_fast`).
-Each particle's row is gathered slot for slot into a structure-of-arrays table (the neighbours'
-data from one packed row each), the test-function values V_j psi_k and basis values B_k for the
-lateral kernel (every slot) and the central one (the row's inner part, where the central members
-are) are computed in loops LLVM vectorises, the members are sorted into their nine stencil
-lists, and each stencil's 5 x 8 system [A | b] is summed over its list with the rows in vector registers
-(:func:`engine.numerics.simd.sum_outer`). The sums are those of the scalar loop, term for term
-and in the same order, so the coefficients are bit-identical to the scalar fast path it replaced
-(the vortex states of eight schemes compared bit for bit) and equal to the generic path's to
-round-off (tested: the generic path computes the pair terms as dx / h, not dx * (1 / h)).
+Each particle's row is gathered slot for slot into a structure-of-arrays table (the neighbours' data
+from one packed row each), the test-function values V_j psi_k and basis values B_k for the lateral
+kernel (every slot) and the central one (the row's inner part, where the central members are) are
+computed in loops LLVM vectorises, the members are sorted into their nine stencil lists, and each
+stencil's 5 x 8 system [A | b] is summed over its list with the rows in vector registers
+(:func:`engine.numerics.simd.sum_outer`). The sums are those of the scalar loop, term for term and
+in the same order, so the coefficients are bit-identical to the scalar fast path it replaced (the
+vortex states of eight schemes compared bit for bit) and equal to the generic path's to round-off
+(tested: the generic path computes the pair terms as dx / h, not dx * (1 / h)).
 
 Stencil choices (``par.stencils``): ``all`` (the paper: nine stencils), ``central`` (the central
 stencil alone: a plain third-order polynomial reconstruction, no WENO) and ``adaptive``
