@@ -347,6 +347,17 @@ def _madd_loop(a, reps, out):
         out[c] = s
 
 
+def _scaling_row(label: str, t: dict[int, float]) -> dict:
+    """A row of the threads table from the 1- and 2-thread times t[1], t[2]."""
+    return {
+        "scheme": label,
+        "1 thread s": t[1],
+        "2 threads s": t[2],
+        "speed-up": t[1] / t[2],
+        "efficiency": t[1] / (2 * t[2]),
+    }
+
+
 def _machine_scaling(quick: bool) -> list[dict]:
     """The machine's own 1- against 2-thread speed-up, interleaved: a compute-bound loop and a
     memory-bound triad. Virtual cores need not scale like physical ones: these rows bound what
@@ -370,15 +381,7 @@ def _machine_scaling(quick: bool) -> list[dict]:
                     t[k] = min(t[k], _timed(f))
         finally:
             numba.set_num_threads(old)
-        rows.append(
-            {
-                "scheme": label,
-                "1 thread s": t[1],
-                "2 threads s": t[2],
-                "speed-up": t[1] / t[2],
-                "efficiency": t[1] / (2 * t[2]),
-            }
-        )
+        rows.append(_scaling_row(label, t))
     return rows
 
 
@@ -400,15 +403,7 @@ def threads(args) -> str:
                 for k in (1, 2):
                     numba.set_num_threads(k)
                     t[k] = min(t[k], per_step(case, 1)[0])
-            rows.append(
-                {
-                    "scheme": label,
-                    "1 thread s": t[1],
-                    "2 threads s": t[2],
-                    "speed-up": t[1] / t[2],
-                    "efficiency": t[1] / (2 * t[2]),
-                }
-            )
+            rows.append(_scaling_row(label, t))
     finally:
         numba.set_num_threads(old)
     return f"R/dx = {n}, per step (the two reference rows: per call of their kernel):\n\n" + table(

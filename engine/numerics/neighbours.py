@@ -59,8 +59,9 @@ def _image(d: float, L: float) -> float:
     """d less the multiple of L nearest to it (L > 0), d - L floor(d / L + 1/2).
 
     Within |d| < 1.25 L (particles kept in the box are within L of each other, plus what they
-    moved since) one period is added or taken away by selects: no division, no floor, no
-    branch (a periodic pair loop spent a third of its time on them). These give the floor
+    moved since) one period is added or taken away by selects, without the division and the
+    floor (a periodic pair loop spent a third of its time on them); the test of |d| is one
+    branch that always goes the same way in a pair loop. These give the floor
     formula's numbers exactly except where |d| is within rounding of L / 2, where the two pick
     opposite images of the same length: pairs at least half a period apart, beyond every search
     radius (``build_neighbours`` requires the radius below half the period).

@@ -131,6 +131,19 @@ STENCILS_ADAPTIVE = 2
 STENCIL_CODES = {"all": STENCILS_ALL, "central": STENCILS_CENTRAL, "adaptive": STENCILS_ADAPTIVE}
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _fast_case(par, ncomp, nc):
+    """Whether the fast paths apply: reduced corrected SPH of degree 2 (nc = 5 basis values) for
+    three components, the lateral kernel at the paper's scale (module docstring)."""
+    return (
+        par.method == FIT_CSPH
+        and par.form != FORM_FULL
+        and ncomp == 3
+        and nc == 5
+        and par.scale == 1.0
+    )
+
+
 @njit(cache=True, error_model="numpy")
 def _pack_points(x, z, V, Q, P, lo, hi):
     """P[j] = (x_j, z_j, V_j, Q_j0, Q_j1, Q_j2, -, -) for j in lo..hi-1: what the fast paths'
@@ -749,14 +762,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     ncomp = Q.shape[1]
     nc = C_out.shape[2]
     nsys = nc + 1 if par.form == FORM_FULL else nc
-    # the fast path: reduced corrected SPH, degree 2, three components (module docstring)
-    fast = (
-        par.method == FIT_CSPH
-        and par.form != FORM_FULL
-        and ncomp == 3
-        and nc == 5
-        and par.scale == 1.0
-    )
+    fast = _fast_case(par, ncomp, nc)
     maxrow = 0
     for k in range(nquery):
         maxrow = max(maxrow, start[k + 1] - start[k])
@@ -1068,13 +1074,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     ncomp = Q.shape[1]
     nc = C_out.shape[2]
     nsys = nc + 1 if par.form == FORM_FULL else nc
-    fast = (
-        par.method == FIT_CSPH
-        and par.form != FORM_FULL
-        and ncomp == 3
-        and nc == 5
-        and par.scale == 1.0
-    )
+    fast = _fast_case(par, ncomp, nc)
     maxrow = 0
     for k in range(nquery):
         maxrow = max(maxrow, start[k + 1] - start[k])
