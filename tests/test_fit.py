@@ -1,5 +1,6 @@
 """Polynomial coefficients: exactness on quadratics, observed order, thread independence."""
 
+import llvmlite.binding
 import numba
 import numpy as np
 import pytest
@@ -16,7 +17,16 @@ from engine.numerics.fit import (
 )
 from engine.numerics.neighbours import build_neighbours
 from engine.numerics.norms import orders
-from engine.numerics.simd import GJ8_INV, GJ8_RC, GJ8_ROWS, GJ8_X, LANES, solve_gj5x8
+from engine.numerics.simd import (
+    GJ8_INV,
+    GJ8_RC,
+    GJ8_ROWS,
+    GJ8_X,
+    LANES,
+    WIDE_ATTRIBUTE,
+    solve_gj5x8,
+    wide_vectors,
+)
 from tests.conftest import perturbed_lattice
 
 VARIANTS = [
@@ -249,3 +259,36 @@ def test_eight_lane_solver_is_bit_identical_to_the_5x5_one(rng):
             else:
                 failed += 1
     assert compared > 150 and failed >= 3, (compared, failed)
+
+
+@numba.njit(error_model="numpy")
+def _loop_wide(a, b, out):
+    wide_vectors()
+    for k in range(a.size):
+        out[k] = (a[k] * b[k] + a[k]) / (1.0 + b[k] * b[k])
+
+
+@numba.njit(error_model="numpy")
+def _loop_plain(a, b, out):
+    for k in range(a.size):
+        out[k] = (a[k] * b[k] + a[k]) / (1.0 + b[k] * b[k])
+
+
+def test_wide_vectors_marks_the_function_and_keeps_every_bit(rng):
+    """simd.wide_vectors sets LLVM's prefer-vector-width=512 on the function that calls it, and
+    only there; the loop's results are the same bits as without it (every lane does the scalar
+    operations). On an AVX-512 host the vectorised loop then uses 512-bit registers."""
+    a = rng.normal(size=1003)
+    b = rng.normal(size=1003)
+    o1 = np.empty_like(a)
+    o2 = np.empty_like(a)
+    _loop_wide(a, b, o1)
+    _loop_plain(a, b, o2)
+    assert np.array_equal(o1, o2)
+    assert np.array_equal(o1, (a * b + a) / (1.0 + b * b))
+    (ir_wide,) = _loop_wide.inspect_llvm().values()
+    (ir_plain,) = _loop_plain.inspect_llvm().values()
+    assert WIDE_ATTRIBUTE in ir_wide and WIDE_ATTRIBUTE not in ir_plain
+    if "+avx512f" in llvmlite.binding.get_host_cpu_features().flatten():
+        (asm,) = _loop_wide.inspect_asm().values()
+        assert "zmm" in asm

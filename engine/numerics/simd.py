@@ -23,6 +23,40 @@ from numba.extending import intrinsic
 
 LANES = 8
 
+#: the LLVM function attribute :func:`wide_vectors` sets
+WIDE_ATTRIBUTE = '"prefer-vector-width"="512"'
+
+
+@intrinsic
+def wide_vectors(typingctx):
+    """Let LLVM use 512-bit vector registers in the function this is called from.
+
+    LLVM tunes the AVX-512 Intel cores it knows (Skylake-SP onwards; this machine reports
+    itself as Rocket Lake) to prefer 256-bit vectors ("prefer-256-bit"): the loop vectoriser
+    then makes 4-wide double loops, and the backend splits the 8-wide vectors of
+    :func:`sum_outer` and :func:`solve_gj5x8` into two halves. The function attribute
+    ``prefer-vector-width=512`` lifts that for one function: the WENO fast path
+    (:func:`engine.numerics.weno._weno_rows_fast`) got 1.13 times faster on one thread and on
+    two, the other kernels nothing or less (the RSPH pair block 0.87-0.91;
+    docs/performance.md), so only it calls this. Every lane does the same operations whatever
+    the width, so results are bit-identical (tested); on a CPU without AVX-512 the attribute
+    changes nothing. Call it as a statement; in a ``prange`` body it marks the outlined loop
+    function, elsewhere the enclosing compiled function (the inlined helpers included). If a
+    future llvmlite refuses the attribute, it is left out (speed only).
+    """
+    sig = types.void()
+
+    def codegen(context, builder, signature, args):
+        try:
+            # llvmlite's FunctionAttributes accepts only its list of known attribute names; a
+            # string attribute goes into the set (the attributes print in sorted order)
+            set.add(builder.function.attributes, WIDE_ATTRIBUTE)
+        except (AttributeError, TypeError):
+            pass
+        return context.get_dummy_value()
+
+    return sig, codegen
+
 
 @intrinsic
 def sum_outer(typingctx, acc, ia, T, D, lst, l0, n):

@@ -65,7 +65,7 @@ from .fit import (
 )
 from .kernel import hessian_radial
 from .neighbours import EDGE2, build_neighbours, pair_vector
-from .simd import GJ8_INV, GJ8_RC, GJ8_ROWS, GJ8_X, LANES, solve_gj5x8, sum_outer
+from .simd import GJ8_INV, GJ8_RC, GJ8_ROWS, GJ8_X, LANES, solve_gj5x8, sum_outer, wide_vectors
 
 NSTENCIL = 9
 REUSE_NONE = 0
@@ -374,6 +374,7 @@ def _weno_rows_fast(
     ``prange`` body of :func:`weno_coefficients`: that doubles the cold compilation of a WENO
     run (62 to 131 s measured).
     """
+    wide_vectors()  # 512-bit vectors in this function (engine.numerics.simd)
     h = par.h
     hl = 2.0 * h  # kernel of the lateral stencils (par.scale is 1 for degree 2)
     c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
