@@ -4,10 +4,11 @@ LLVM does not vectorise the WENO stencils' accumulation by itself: each stencil 
 5 x 8 outer product (test functions x [basis, data differences]) to a stencil chosen by the
 member's sector, and the sums are a reduction in a fixed order. :func:`sum_outer` sums one
 stencil's 5 x 8 system over its member list with the five rows held in vector registers of 8
-doubles for the whole loop (an AVX-512 register; two AVX2 registers elsewhere: LLVM legalises
-the vector type for any target). Its predecessor, ``axpy8`` (one row ``acc[ia:ia+8] += p *
-r[ir:ir+8]`` a call), kept the sums in memory, so each member's update waited on the store of
-the one before: 6.6 against 2.9 ns a member and stencil (docs/performance.md).
+doubles for the whole loop (one AVX-512 register in a function marked by :func:`wide_vectors`,
+two 256-bit halves otherwise; LLVM legalises the vector type for any target). Its predecessor,
+``axpy8`` (one row ``acc[ia:ia+8] += p * r[ir:ir+8]`` a call), kept the sums in memory, so each
+member's update waited on the store of the one before: 6.6 against 2.9 ns a member and stencil
+(docs/performance.md).
 
 Each element gets exactly the operations of the scalar ``acc[k] += p * r[k]`` (a rounded
 product, then a rounded sum; no fused multiply-add), so results are bit-identical to the scalar

@@ -21,16 +21,18 @@ The three components share each stencil's matrix (one factorisation, three right
 Weights are computed as ratios to the central weight, lambda_s/lambda_0 ((eps + sigma_0)/(eps +
 sigma_s))^4, which cannot overflow or underflow to 0/0 the way the raw omega~ can for large sigma.
 
-Fast path (the default: reduced corrected SPH, degree 2, three components; :func:`_weno_rows_fast`).
-Each particle's row is gathered slot for slot into a structure-of-arrays table (the neighbours' data
-from one packed row each), the test-function values V_j psi_k and basis values B_k for the lateral
-kernel (every slot) and the central one (the row's inner part, where the central members are) are
-computed in loops LLVM vectorises, the members are sorted into their nine stencil lists, and each
-stencil's 5 x 8 system [A | b] is summed over its list with the rows in vector registers
-(:func:`engine.numerics.simd.sum_outer`). The sums are those of the scalar loop, term for term and
-in the same order, so the coefficients are bit-identical to the scalar fast path it replaced (the
-vortex states of eight schemes compared bit for bit) and equal to the generic path's to round-off
-(tested: the generic path computes the pair terms as dx / h, not dx * (1 / h)).
+Fast path (the default: reduced corrected SPH, degree 2, three components;
+:func:`_weno_rows_fast`). Each particle's row is gathered slot for slot into a
+structure-of-arrays table (the neighbours' data from one packed row each), the test-function
+values V_j psi_k and basis values B_k for the lateral kernel (every slot) and the central one
+(the row's inner part, where the central members are) are computed in loops LLVM vectorises, the
+members are sorted into their nine stencil lists, and each stencil's 5 x 8 system [A | b] is
+summed over its list with the rows in vector registers (:func:`engine.numerics.simd.sum_outer`);
+the particle loop is compiled for 512-bit vectors (:func:`engine.numerics.simd.wide_vectors`).
+The sums are those of the scalar loop, term for term and in the same order, so the coefficients
+are bit-identical to the scalar fast path it replaced (the vortex states of eight schemes
+compared bit for bit) and equal to the generic path's to round-off (tested: the generic path
+computes the pair terms as dx / h, not dx * (1 / h)).
 
 Stencil choices (``par.stencils``): ``all`` (the paper: nine stencils), ``central`` (the central
 stencil alone: a plain third-order polynomial reconstruction, no WENO) and ``adaptive``
@@ -258,7 +260,8 @@ def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral, l2):
     of 2h) and SEC[m] its sector 1..8, or NSTENCIL (no stencil) beyond the squared radius l2.
 
     Loops over contiguous members with no branch, no call and no gather, reading one array and
-    writing others: LLVM vectorises them (four members a vector instruction here), which it
+    writing others: LLVM vectorises them (eight members a vector instruction here, in 512-bit
+    registers: :func:`engine.numerics.simd.wide_vectors`), which it
     cannot do in the row loop that gathers through the neighbour index. The central and the
     lateral terms are two loops because one would need more run-time alias checks than LLVM
     allows. Every lane does the scalar operations, so the values are bit-identical to a scalar
