@@ -37,8 +37,8 @@ def wide_vectors(typingctx):
     then makes 4-wide double loops, and the backend splits the 8-wide vectors of
     :func:`sum_outer` and :func:`solve_gj5x8` into two halves. The function attribute
     ``prefer-vector-width=512`` lifts that for one function: the WENO fast path
-    (:func:`engine.numerics.weno._weno_rows_fast`) got 1.13 times faster on one thread and on
-    two, the other kernels nothing or less (the RSPH pair block 0.87-0.91;
+    (:func:`engine.numerics.weno._weno_rows_fast`) got 1.17 times faster on two threads and
+    1.10 on one, the other kernels nothing or less (the RSPH pair block 0.87-0.91;
     docs/performance.md), so only it calls this. Every lane does the same operations whatever
     the width, so results are bit-identical (tested); on a CPU without AVX-512 the attribute
     changes nothing. Call it as a statement; in a ``prange`` body it marks the outlined loop
