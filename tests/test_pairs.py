@@ -11,7 +11,7 @@ import pytest
 import engine
 from engine.driver import Simulation
 from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector
-from engine.numerics.pairs import INSERTION_MAX, build_pairs, sort_inner
+from engine.numerics.pairs import INSERTION_MAX, build_pairs, first_owned, sort_inner
 from engine.schemes.rsph import Recon, RSPHRates, RSPHState, _pair_flux, rsph_rates
 from engine.schemes.sph import SPHRates, SPHState, sph_rates
 from tests.conftest import perturbed_lattice
@@ -37,6 +37,29 @@ def test_every_pair_has_one_id_and_both_sides_find_it(rng):
         else:
             assert len(rest) == 1 and {i, j} == {rest[0][0], rest[0][1]}
             assert own != rest[0][2] and (own == (i < j))
+
+
+def test_owned_slots_are_each_rows_tail_with_consecutive_ids(rng):
+    # the pair loops and the gathers rely on this instead of testing ``owner`` a slot: the
+    # owned slots of a sorted row are those after first_owned, their ids consecutive, and the
+    # boundary particles (j >= nf) the end of that tail
+    x, z, dx = perturbed_lattice(20, 1.0, 0.3, rng)
+    nf = x.size - 37
+    nb = build_neighbours(x, z, 4.2 * dx, inner=2.2 * dx, nquery=nf, box=(1.0, 1.0))
+    p = build_pairs(nb.start, nb.idx, nb.ninner)
+    nboundary_rows = 0
+    for i in range(nf):
+        s0, e = nb.start[i], nb.start[i] + nb.ninner[i]
+        k0 = first_owned(nb.idx, s0, e, i)
+        kb = first_owned(nb.idx, k0, e, nf - 1)
+        own = p.owner[p.ioff[i] : p.ioff[i] + nb.ninner[i]]
+        assert np.array_equal(own, np.arange(s0, e) >= k0)
+        ids = p.pid[p.ioff[i] + (k0 - s0) : p.ioff[i] + nb.ninner[i]]
+        if ids.size:
+            assert np.array_equal(ids, ids[0] + np.arange(ids.size))
+        assert np.all(nb.idx[s0:kb] < nf) and np.all(nb.idx[kb:e] >= nf)
+        nboundary_rows += kb < e
+    assert nboundary_rows > 0  # the boundary part of the tail was exercised
 
 
 def test_row_sort_orders_each_inner_part_and_leaves_the_rest(rng):

@@ -14,6 +14,13 @@ row's slot order (a second parallel loop, each writing only its own rates): dete
 and 2 threads give identical bits, and the two halves of a pair are exactly opposite (mass and
 momentum conserved to the round-off of the sums alone).
 
+Because the inner part of every row is sorted by neighbour index when the pairs are built, the
+owner slots of row i are its tail (the neighbours j > i, boundary particles last, since their
+indices follow the fluid's), and their ids are consecutive: ``pid[ioff[i] + r] = pid[ioff[i] +
+k] + (r - k)`` for r >= k, k the first owner slot (:func:`first_owned`). The pair loops use this
+to visit only the owned slots, and the gathers to split a row into its other slots and its owned
+ones, with no test of ``owner`` a slot (1.1 to 1.25 times faster, the same bits: docs/design.md).
+
 To find the reverse slot, the inner part of every row is sorted by neighbour index when the
 pairs are built (then a binary search in row j finds i); inner membership is symmetric (the same
 |r_ij| from both sides), so every non-owner slot has its owner. Pair ids are stored per inner
@@ -79,6 +86,20 @@ def _find(idx, lo, hi, target):
         else:
             return mid
     return -1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def first_owned(idx, lo, hi, i):
+    """First slot of the sorted idx[lo:hi] with a neighbour index above i (hi if none): row i's
+    owner slots are lo + that .. hi - 1 once :func:`build_pairs` has sorted its inner part; with
+    i = nrow - 1, the first boundary particle's slot."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if idx[mid] <= i:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

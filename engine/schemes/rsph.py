@@ -44,7 +44,7 @@ from ..numerics.kernel import dw_dr_over_r
 from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
 from ..numerics.neighbours import EDGE2, pair_vector
 from ..numerics.operators import grad_partition_vec
-from ..numerics.pairs import build_pairs
+from ..numerics.pairs import build_pairs, first_owned
 from ..numerics.riemann import SPEED_CODES, physical_tensor, rusanov_dot, rusanov_tensor
 from ..numerics.weno import (
     REUSE_NONE,
@@ -448,9 +448,10 @@ def _weno_partner(W, row, c, hx, hz):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
-    """The owned pairs of row i gathered in W (columns 0..n-1, pair ids in P): their terms
-    (F_ij . G_ij, (v0_j - v0_i) . G_ij) computed column by column, then stored at F[P[c]].
+def _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2):
+    """The owned pairs of row i gathered in W (columns 0..n-1, consecutive pair ids from p0):
+    their terms (F_ij . G_ij, (v0_j - v0_i) . G_ij) computed column by column, then stored at
+    F[p0 + c].
 
     The column loop reads W alone and writes W's result rows, with no call, gather or branch
     that depends on the data (a face or a pair outside the support is a select; the helpers
@@ -532,11 +533,49 @@ def _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2):
             )
             _block_terms(W, c, states, vxi, vzi, g, par, supp2)
     for c in range(n):
-        p = P[c]
+        p = p0 + c
         F[p, 0] = W[_W_OUT * B + c]
         F[p, 1] = W[(_W_OUT + 1) * B + c]
         F[p, 2] = W[(_W_OUT + 2) * B + c]
         F[p, 3] = W[(_W_OUT + 3) * B + c]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z):
+    """Column n of W: the pair vector r_j - r_i, the partner's state and transport velocity."""
+    B = PBLOCK
+    dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
+    W[_W_DX * B + n] = dx
+    W[_W_DZ * B + n] = dz
+    W[_W_Q * B + n] = Q[j, 0]
+    W[(_W_Q + 1) * B + n] = Q[j, 1]
+    W[(_W_Q + 2) * B + n] = Q[j, 2]
+    W[_W_V0 * B + n] = v0x[j]
+    W[(_W_V0 + 1) * B + n] = v0z[j]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gather_recon(W, n, j, muscl, C, grad):
+    """Column n of W: particle j's reconstruction (MUSCL gradients or WENO coefficients)."""
+    B = PBLOCK
+    if muscl:
+        for k in range(3):
+            W[(_W_REC + 2 * k) * B + n] = grad[j, k, 0]
+            W[(_W_REC + 2 * k + 1) * B + n] = grad[j, k, 1]
+    else:
+        for k in range(3):
+            for m in range(5):
+                W[(_W_REC + 5 * k + m) * B + n] = C[j, k, m]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gather_matrix(W, n, j, L):
+    """Column n of W: particle j's renormalisation matrix."""
+    B = PBLOCK
+    W[_W_L * B + n] = L[j, 0, 0]
+    W[(_W_L + 1) * B + n] = L[j, 0, 1]
+    W[(_W_L + 2) * B + n] = L[j, 1, 0]
+    W[(_W_L + 3) * B + n] = L[j, 1, 1]
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -561,19 +600,21 @@ def _pair_rows(
     Qf,
     ioff,
     pid,
-    owner,
     par,
     W,
-    P,
     F,
 ):
     """:func:`rsph_pair_terms` for rows lo..hi-1, conservative forms, MUSCL or degree-2 WENO.
 
     Each row's owned pairs are gathered, PBLOCK at a time, into the work array W (the scalar
     part: the loads through the neighbour index), then :func:`_pair_block` computes their terms
-    vectorised. The terms are those of the scalar pass, bit for bit. Compiled without reference
-    counting, like :func:`engine.numerics.weno._weno_rows_fast` (it allocates nothing and
-    returns no array), so that the inlined helpers taking arrays add no calls to the loops.
+    vectorised. The terms are those of the scalar pass, bit for bit. The owned pairs are the
+    tail of the row's sorted inner part, fluid partners first and boundary particles (faces)
+    last, so the gather is two loops with no per-slot test of ownership or of being a face (the
+    pass 1.2-1.3 times faster: docs/performance.md); a fluid column leaves W's face-state rows
+    as they are (the block reads them only through a select on the face flag). Compiled without
+    reference counting, like :func:`engine.numerics.weno._weno_rows_fast` (it allocates nothing
+    and returns no array), so that the inlined helpers taking arrays add no calls to the loops.
     """
     nrow = start.shape[0] - 1
     use_faces = fstart.shape[0] == nrow + 1
@@ -583,64 +624,57 @@ def _pair_rows(
     supp2 = 4.0 * h * h * EDGE2
     B = PBLOCK
     for i in range(lo, hi):
-        kf = fstart[i] if use_faces else 0
         xi = x[i]
         zi = z[i]
         phi_i = phi[i]
         s0 = start[i]
-        o0 = ioff[i]
+        e = s0 + ninner[i]
+        # the sorted inner part's owned tail: fluid partners j > i, then the boundary particles
+        # (j >= nrow), whose ids are consecutive from p0 (engine.numerics.pairs)
+        k0 = first_owned(idx, s0, e, i)
+        kb = first_owned(idx, k0, e, nrow - 1)
+        p0 = pid[ioff[i] + (k0 - s0)] if k0 < e else 0
         n = 0
-        for r in range(ninner[i]):
-            j = idx[s0 + r]
-            face = -1
-            if use_faces and j >= nrow:
-                # faces are numbered in slot order over the inner part: count every one
-                face = kf
-                kf += 1
-            if not owner[o0 + r]:
-                continue
-            P[n] = pid[o0 + r]
-            dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
-            W[_W_DX * B + n] = dx
-            W[_W_DZ * B + n] = dz
-            W[_W_Q * B + n] = Q[j, 0]
-            W[(_W_Q + 1) * B + n] = Q[j, 1]
-            W[(_W_Q + 2) * B + n] = Q[j, 2]
-            W[_W_V0 * B + n] = v0x[j]
-            W[(_W_V0 + 1) * B + n] = v0z[j]
-            W[_W_PH * B + n] = max(phi_i, phi[j]) if j < nrow else phi_i
-            if face >= 0:
+        for sl in range(k0, kb):
+            j = idx[sl]
+            _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z)
+            W[_W_PH * B + n] = max(phi_i, phi[j])
+            W[_W_FACE * B + n] = 0.0
+            _gather_recon(W, n, j, muscl, C, grad)
+            if renorm:
+                _gather_matrix(W, n, j, L)
+            n += 1
+            if n == B:
+                _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
+                p0 += n
+                n = 0
+        # faces are numbered in slot order over the inner part, and all of them are owned
+        kf = fstart[i] if use_faces else 0
+        for sl in range(kb, e):
+            j = idx[sl]
+            _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z)
+            W[_W_PH * B + n] = phi_i
+            if use_faces:
                 # the face's state is Q_R; the partner's reconstruction is not used
                 W[_W_FACE * B + n] = 1.0
                 for k in range(3):
-                    W[(_W_QF + k) * B + n] = Qf[face, k]
+                    W[(_W_QF + k) * B + n] = Qf[kf, k]
+                kf += 1
                 for k in range(15 if not muscl else 6):
                     W[(_W_REC + k) * B + n] = 0.0
             else:
                 W[_W_FACE * B + n] = 0.0
-                for k in range(3):
-                    W[(_W_QF + k) * B + n] = 0.0
-                if muscl:
-                    for k in range(3):
-                        W[(_W_REC + 2 * k) * B + n] = grad[j, k, 0]
-                        W[(_W_REC + 2 * k + 1) * B + n] = grad[j, k, 1]
-                else:
-                    for k in range(3):
-                        for m in range(5):
-                            W[(_W_REC + 5 * k + m) * B + n] = C[j, k, m]
+                _gather_recon(W, n, j, muscl, C, grad)
             if renorm:
                 # a boundary particle has no matrix: its fluid partner's
-                jj = j if j < nrow else i
-                W[_W_L * B + n] = L[jj, 0, 0]
-                W[(_W_L + 1) * B + n] = L[jj, 0, 1]
-                W[(_W_L + 2) * B + n] = L[jj, 1, 0]
-                W[(_W_L + 3) * B + n] = L[jj, 1, 1]
+                _gather_matrix(W, n, i, L)
             n += 1
             if n == B:
-                _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2)
+                _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
+                p0 += n
                 n = 0
         if n > 0:
-            _pair_block(i, n, W, P, F, Q, v0x, v0z, L, C, grad, par, supp2)
+            _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -690,8 +724,7 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
         nchunk = max(1, min(nrow, 256))
         per = (nrow + nchunk - 1) // nchunk
         for c in prange(nchunk):
-            W = np.empty(_W_ROWS * PBLOCK)
-            P = np.empty(PBLOCK, np.int64)
+            W = np.zeros(_W_ROWS * PBLOCK)
             _pair_rows(
                 c * per,
                 min(nrow, (c + 1) * per),
@@ -713,10 +746,8 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
                 Qf,
                 ioff,
                 pid,
-                owner,
                 par,
                 W,
-                P,
                 F,
             )
         return
@@ -793,6 +824,8 @@ def rsph_gather(pts, rows, pairs, F, out):
 
     The non-owner side of a pair takes the owner's terms with G_ji = -G_ij and F_ji = F_ij: the
     flux terms change sign, (v0_i - v0_j) . G_ji = (v0_j - v0_i) . G_ij does not (eqs. 5, 6).
+    Each row in slot order: first the pairs it does not own (ids looked up), then its owned
+    tail (consecutive ids: :func:`~engine.numerics.pairs.first_owned`).
     """
     V = pts.V
     start = rows.start
@@ -800,7 +833,6 @@ def rsph_gather(pts, rows, pairs, F, out):
     ninner = rows.ninner
     ioff = pairs.ioff
     pid = pairs.pid
-    owner = pairs.owner
     dV = out.dV
     dm = out.dm
     dPx = out.dPx
@@ -810,18 +842,24 @@ def rsph_gather(pts, rows, pairs, F, out):
         am = 0.0
         ax = 0.0
         az = 0.0
-        for r in range(ninner[i]):
-            j = idx[start[i] + r]
-            p = pid[ioff[i] + r]
-            Vj = V[j]
-            if owner[ioff[i] + r]:
-                am += Vj * F[p, 0]
-                ax += Vj * F[p, 1]
-                az += Vj * F[p, 2]
-            else:
-                am -= Vj * F[p, 0]
-                ax -= Vj * F[p, 1]
-                az -= Vj * F[p, 2]
+        s0 = start[i]
+        e = s0 + ninner[i]
+        k0 = first_owned(idx, s0, e, i)
+        o = ioff[i] - s0
+        for s in range(s0, k0):
+            Vj = V[idx[s]]
+            p = pid[o + s]
+            am -= Vj * F[p, 0]
+            ax -= Vj * F[p, 1]
+            az -= Vj * F[p, 2]
+            aV += Vj * F[p, 3]
+        p0 = pid[o + k0] - k0 if k0 < e else 0
+        for s in range(k0, e):
+            Vj = V[idx[s]]
+            p = p0 + s
+            am += Vj * F[p, 0]
+            ax += Vj * F[p, 1]
+            az += Vj * F[p, 2]
             aV += Vj * F[p, 3]
         dV[i] = V[i] * aV
         dm[i] = -2.0 * V[i] * am

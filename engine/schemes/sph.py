@@ -25,7 +25,7 @@ from numba import njit, prange
 from ..numerics.containers import SPHParams
 from ..numerics.kernel import dw_dr_over_r, w
 from ..numerics.neighbours import EDGE2, pair_vector
-from ..numerics.pairs import build_pairs
+from ..numerics.pairs import build_pairs, first_owned
 from .base import Scheme
 
 #: rho, vx, vz, m (n,) of all particles
@@ -130,7 +130,11 @@ def sph_rates(pts, state, rows, par, out):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def sph_pair_terms(pts, state, rows, par, pairs, F):
-    """First pass of the half-pair rates: F[p] = (v_ab . g_a, P_ab g_a, visc) for owner a."""
+    """First pass of the half-pair rates: F[p] = (v_ab . g_a, P_ab g_a, visc) for owner a.
+
+    Row a's owned pairs are the tail of its sorted inner part, with consecutive ids
+    (:func:`~engine.numerics.pairs.first_owned`): the loop visits those slots only.
+    """
     x = pts.x
     z = pts.z
     rho = state.rho
@@ -148,7 +152,6 @@ def sph_pair_terms(pts, state, rows, par, pairs, F):
     tensile = par.tensile
     ioff = pairs.ioff
     pid = pairs.pid
-    owner = pairs.owner
     eta2 = 0.01 * h * h
     supp2 = 4.0 * h * h * EDGE2
     wdp = w(h / 1.5, h)
@@ -157,11 +160,14 @@ def sph_pair_terms(pts, state, rows, par, pairs, F):
         Ra = 0.0
         if tensile:
             Ra = (0.01 if pa > 0.0 else -0.2) * pa / (rho[a] * rho[a])
-        for r in range(ninner[a]):
-            if not owner[ioff[a] + r]:
-                continue
-            b = idx[start[a] + r]
-            p = pid[ioff[a] + r]
+        s0 = start[a]
+        e = s0 + ninner[a]
+        k0 = first_owned(idx, s0, e, a)
+        if k0 == e:
+            continue
+        p = pid[ioff[a] + (k0 - s0)]
+        for s in range(k0, e):
+            b = idx[s]
             dx, dz = pair_vector(x[a], z[a], x[b], z[b], Lx, Lz)
             rx = -dx  # r_ab = r_a - r_b
             rz = -dz
@@ -171,20 +177,24 @@ def sph_pair_terms(pts, state, rows, par, pairs, F):
                 F[p, 1] = 0.0
                 F[p, 2] = 0.0
                 F[p, 3] = 0.0
-                continue
-            u, fx, fz, vm = _pair_terms(
-                a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp, eta2, Ra
-            )
-            F[p, 0] = u
-            F[p, 1] = fx
-            F[p, 2] = fz
-            F[p, 3] = vm
+            else:
+                u, fx, fz, vm = _pair_terms(
+                    a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp, eta2, Ra
+                )
+                F[p, 0] = u
+                F[p, 1] = fx
+                F[p, 2] = fz
+                F[p, 3] = vm
+            p += 1
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def sph_gather(state, rows, pairs, F, out):
     """Second pass: with g_b = -g_a and v_ba = -v_ab, particle b gets m_a / rho_a (v_ab . g_a)
-    in its density rate and +m_a P_ab g_a in its acceleration (a gets -m_b P_ab g_a)."""
+    in its density rate and +m_a P_ab g_a in its acceleration (a gets -m_b P_ab g_a).
+
+    Each row in slot order: first the pairs it does not own (ids looked up), then its owned
+    tail (consecutive ids), so no slot tests ``owner``."""
     rho = state.rho
     m = state.m
     start = rows.start
@@ -192,7 +202,6 @@ def sph_gather(state, rows, pairs, F, out):
     ninner = rows.ninner
     ioff = pairs.ioff
     pid = pairs.pid
-    owner = pairs.owner
     drho = out.drho
     dvx = out.dvx
     dvz = out.dvz
@@ -202,16 +211,24 @@ def sph_gather(state, rows, pairs, F, out):
         axx = 0.0
         azz = 0.0
         vm = 0.0
-        for r in range(ninner[a]):
-            b = idx[start[a] + r]
-            p = pid[ioff[a] + r]
+        s0 = start[a]
+        e = s0 + ninner[a]
+        k0 = first_owned(idx, s0, e, a)
+        o = ioff[a] - s0
+        for s in range(s0, k0):
+            b = idx[s]
+            p = pid[o + s]
             ad += m[b] / rho[b] * F[p, 0]
-            if owner[ioff[a] + r]:
-                axx -= m[b] * F[p, 1]
-                azz -= m[b] * F[p, 2]
-            else:
-                axx += m[b] * F[p, 1]
-                azz += m[b] * F[p, 2]
+            axx += m[b] * F[p, 1]
+            azz += m[b] * F[p, 2]
+            vm = max(vm, F[p, 3])
+        p0 = pid[o + k0] - k0 if k0 < e else 0
+        for s in range(k0, e):
+            b = idx[s]
+            p = p0 + s
+            ad += m[b] / rho[b] * F[p, 0]
+            axx -= m[b] * F[p, 1]
+            azz -= m[b] * F[p, 2]
             vm = max(vm, F[p, 3])
         drho[a] = rho[a] * ad
         dvx[a] = axx
