@@ -10,9 +10,16 @@ import engine
 from engine.driver import Simulation
 from engine.integrator import landing_dt
 from engine.numerics.containers import Points, Rows, RSPHParams, SPHParams, no_faces
+from engine.numerics.kernel import dw_dr_over_r
 from engine.numerics.kernel import w as _w
-from engine.numerics.muscl import LIMITER_MINMOD, LIMITER_VANLEER, limit, sph_gradients
-from engine.numerics.neighbours import build_neighbours
+from engine.numerics.muscl import (
+    GBLOCK,
+    LIMITER_MINMOD,
+    LIMITER_VANLEER,
+    limit,
+    sph_gradients,
+)
+from engine.numerics.neighbours import build_neighbours, pair_vector
 from engine.numerics.riemann import SPEED_C0, SPEED_MAX
 from engine.problems import get
 from engine.problems.vortex import time_scale
@@ -93,6 +100,48 @@ def test_standard_sph_rates_against_oracle(rng):
         acc += -m[b] * ((p[a] + p[b]) / (rho[a] * rho[b]) + Pi + T) * gW
     assert out.drho[a] == pytest.approx(rho[a] * drho, rel=1e-12)
     np.testing.assert_allclose([out.dvx[a], out.dvz[a]], acc, rtol=1e-12)
+
+
+@njit(cache=True)
+def _one_loop_gradients(x, z, V, Q, start, idx, ninner, Lx, Lz, h, grad):
+    # the one-loop form the blocked sph_gradients replaced: its reference, term for term
+    for i in range(start.shape[0] - 1):
+        g = np.zeros(6)
+        for s in range(start[i], start[i] + ninner[i]):
+            j = idx[s]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], Lx, Lz)
+            f = -dw_dr_over_r(math.sqrt(dx * dx + dz * dz), h) * V[j]
+            for q in range(3):
+                d = Q[j, q] - Q[i, q]
+                g[2 * q] += f * d * dx
+                g[2 * q + 1] += f * d * dz
+        for q in range(3):
+            grad[i, q, 0] = g[2 * q]
+            grad[i, q, 1] = g[2 * q + 1]
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("hdx", [2.0, 3.3])
+def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, periodic, hdx):
+    # h = 3.3 dx: about 140 slots a row, over two blocks of GBLOCK = 64; h = 2 dx: one block
+    n, dx = 24, 1.0 / 24
+    x, z, _, _ = cloud(rng, n, dx)
+    if periodic:
+        x, z = x % 1.0, z % 1.0
+    h = hdx * dx
+    nb = (
+        build_neighbours(x, z, 2 * h, box=(1.0, 1.0)) if periodic else build_neighbours(x, z, 2 * h)
+    )
+    rows = rows_of(nb) if not periodic else Rows(nb.start, nb.idx, nb.ninner, 1.0, 1.0)
+    assert rows.ninner.max() > (2 * GBLOCK if hdx > 3 else 0)
+    V = dx * dx * rng.uniform(0.9, 1.1, x.size)
+    N = x.size
+    Q = np.stack([1 + 0.01 * rng.standard_normal(N), *(0.05 * rng.standard_normal((2, N)))], 1)
+    got = np.full((x.size, 3, 2), np.nan)
+    want = np.full((x.size, 3, 2), np.nan)
+    sph_gradients(Points(x, z, V), Q, rows, h, got)
+    _one_loop_gradients(x, z, V, Q, rows.start, rows.idx, rows.ninner, rows.Lx, rows.Lz, h, want)
+    assert np.array_equal(got, want)
 
 
 def _flux(Qs, v0, g, c0=1.0, rho0=1.0):

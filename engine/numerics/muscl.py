@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .kernel import dw_dr_over_r
@@ -32,26 +33,25 @@ def limit(a: float, b: float, kind: int) -> float:
     return 0.0 if a * b <= 0.0 else v
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def sph_gradients(pts, Q, rows, h, grad):
-    """grad[i, q, :] = sum_j V_j (Q_j,q - Q_i,q) grad_i W_ij over the kernel support.
+#: the gradients are computed a block of GBLOCK slots of a row at a time, in a work array of
+#: rows of GBLOCK numbers: the pair vector (2 rows), V_j, the three differences Q_j - Q_i, and
+#: the kernel factor f = -W'(r)/r V_j
+GBLOCK = 64
+_G_ROWS = 7
 
-    Q (n, 3): the conserved variables (rho, rho u, rho w), the only data the schemes limit.
 
-    ``pts`` (:class:`~engine.numerics.containers.Points`), ``rows``
-    (:class:`~engine.numerics.containers.Rows`); grad (nrow, 3, 2) written.
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _gradient_rows(lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, h, W, grad):
+    """:func:`sph_gradients` for rows lo..hi-1, a block of a row's slots at a time.
+
+    Three loops a block: the loads through the neighbour index into W (scalar), the kernel
+    factor of every slot (a square root and two divisions: vectorised, since it depends on its
+    own slot alone), then the six sums in slot order (scalar, each term the operations of the
+    one-loop form in the same order, so the gradients are bit-identical to it; 1.26 times faster
+    on one thread, docs/performance.md). Compiled without reference counting (allocates nothing).
     """
-    x = pts.x
-    z = pts.z
-    V = pts.V
-    start = rows.start
-    idx = rows.idx
-    ninner = rows.ninner
-    Lx = rows.Lx
-    Lz = rows.Lz
-    if Q.shape[1] != 3:
-        raise ValueError("sph_gradients: Q must have the three conserved components")
-    for i in prange(start.shape[0] - 1):
+    B = GBLOCK
+    for i in range(lo, hi):
         # the six sums in registers, not in grad (1.2 times faster, docs/performance.md)
         g00 = 0.0
         g01 = 0.0
@@ -64,24 +64,75 @@ def sph_gradients(pts, Q, rows, h, grad):
         q0 = Q[i, 0]
         q1 = Q[i, 1]
         q2 = Q[i, 2]
-        for s in range(start[i], start[i] + ninner[i]):
-            j = idx[s]
-            dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
-            r = math.sqrt(dx * dx + dz * dz)
-            # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
-            f = -dw_dr_over_r(r, h) * V[j]
-            d = Q[j, 0] - q0
-            g00 += f * d * dx
-            g01 += f * d * dz
-            d = Q[j, 1] - q1
-            g10 += f * d * dx
-            g11 += f * d * dz
-            d = Q[j, 2] - q2
-            g20 += f * d * dx
-            g21 += f * d * dz
+        s0 = start[i]
+        for b0 in range(0, ninner[i], B):
+            n = min(B, ninner[i] - b0)
+            for c in range(n):
+                j = idx[s0 + b0 + c]
+                dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
+                W[c] = dx
+                W[B + c] = dz
+                W[2 * B + c] = V[j]
+                W[3 * B + c] = Q[j, 0] - q0
+                W[4 * B + c] = Q[j, 1] - q1
+                W[5 * B + c] = Q[j, 2] - q2
+            for c in range(n):
+                dx = W[c]
+                dz = W[B + c]
+                r = math.sqrt(dx * dx + dz * dz)
+                # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
+                W[6 * B + c] = -dw_dr_over_r(r, h) * W[2 * B + c]
+            for c in range(n):
+                f = W[6 * B + c]
+                dx = W[c]
+                dz = W[B + c]
+                d = W[3 * B + c]
+                g00 += f * d * dx
+                g01 += f * d * dz
+                d = W[4 * B + c]
+                g10 += f * d * dx
+                g11 += f * d * dz
+                d = W[5 * B + c]
+                g20 += f * d * dx
+                g21 += f * d * dz
         grad[i, 0, 0] = g00
         grad[i, 0, 1] = g01
         grad[i, 1, 0] = g10
         grad[i, 1, 1] = g11
         grad[i, 2, 0] = g20
         grad[i, 2, 1] = g21
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def sph_gradients(pts, Q, rows, h, grad):
+    """grad[i, q, :] = sum_j V_j (Q_j,q - Q_i,q) grad_i W_ij over the kernel support.
+
+    Q (n, 3): the conserved variables (rho, rho u, rho w), the only data the schemes limit.
+
+    ``pts`` (:class:`~engine.numerics.containers.Points`), ``rows``
+    (:class:`~engine.numerics.containers.Rows`); grad (nrow, 3, 2) written. Chunks of rows in
+    parallel, each with its work array (:func:`_gradient_rows`).
+    """
+    if Q.shape[1] != 3:
+        raise ValueError("sph_gradients: Q must have the three conserved components")
+    nrow = rows.start.shape[0] - 1
+    nchunk = max(1, min(nrow, 256))
+    per = (nrow + nchunk - 1) // nchunk
+    for c in prange(nchunk):
+        W = np.zeros(_G_ROWS * GBLOCK)
+        _gradient_rows(
+            c * per,
+            min(nrow, (c + 1) * per),
+            pts.x,
+            pts.z,
+            pts.V,
+            Q,
+            rows.start,
+            rows.idx,
+            rows.ninner,
+            rows.Lx,
+            rows.Lz,
+            h,
+            W,
+            grad,
+        )
