@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .numerics.containers import Points, Rows
-from .numerics.neighbours import Neighbours, build_neighbours, max_displacement
+from .numerics.neighbours import Neighbours, build_neighbours, max_displacement, wrap_into
 
 #: Verlet skin in units of h (docs/design.md: 0.1 h costs ~10 % more pair visits and saves
 #: most rebuilds)
@@ -40,9 +40,7 @@ class Box:
         """Move positions into the box in its periodic directions (in place)."""
         for arr, L, o in ((x, self.Lx, self.origin[0]), (z, self.Lz, self.origin[1])):
             if L > 0.0:
-                np.subtract(arr, o, out=arr)
-                np.mod(arr, L, out=arr)
-                np.add(arr, o, out=arr)
+                wrap_into(arr, float(L), float(o))
 
 
 @dataclass(frozen=True)

@@ -121,3 +121,32 @@ def test_minimum_image_by_selects_is_the_floor_formula(rng):
         # the other direction, and an open direction untouched
         assert pair_vector(0.0, 0.0, 0.0, 0.8 * L, 0.0, L) == (0.0, 0.8 * L - L)
         assert pair_vector(0.0, 0.0, 3.0 * L, 0.0, 0.0, 0.0) == (3.0 * L, 0.0)
+
+
+def test_wrap_into_the_box_is_numpys_mod_bit_for_bit(rng):
+    # engine.numerics.neighbours.wrap_into (the periodic box's wrap of every stage) against the
+    # NumPy formula it replaced, o + ((a - o) mod L): positions inside, outside by several
+    # periods, on the box's edges and within rounding of them, signed zeros, huge and
+    # non-finite values
+    from engine.numerics.neighbours import wrap_into
+
+    for L, o in ((1.0, 0.0), (2.0, -1.0), (0.7, 0.3), (7.25, -3.5)):
+        edges = o + L * np.array([-3.0, -1.0, 0.0, 1.0, 2.0, 1 - 1e-16, 1 - 2e-16, 1e-300])
+        a = np.concatenate(
+            [
+                rng.uniform(o, o + L, 20_000),
+                rng.uniform(o - 3 * L, o + 4 * L, 20_000),
+                edges,
+                np.nextafter(edges, np.inf),
+                np.nextafter(edges, -np.inf),
+                [0.0, -0.0, 1e300, -1e300, np.inf, -np.inf, np.nan],
+            ]
+        )
+        want = a.copy()
+        with np.errstate(invalid="ignore"):
+            np.add(np.mod(np.subtract(want, o), L), o, out=want)
+        got = a.copy()
+        wrap_into(got, L, o)
+        assert np.array_equal(got.view(np.int64), want.view(np.int64))
+        inside = np.isfinite(a)
+        assert np.all((got[inside] >= o) & (got[inside] <= o + L))
