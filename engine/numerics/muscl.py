@@ -47,7 +47,7 @@ def _gradient_rows(lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, h, W, grad):
     Three loops a block: the loads through the neighbour index into W (scalar), the kernel
     factor of every slot (a square root and two divisions: vectorised, since it depends on its
     own slot alone), then the six sums in slot order (scalar, each term the operations of the
-    one-loop form in the same order, so the gradients are bit-identical to it; 1.26 times faster
+    one-loop form in the same order, so the gradients are bit-identical to it; 1.24 times faster
     on one thread, docs/performance.md). Compiled without reference counting (allocates nothing).
     """
     B = GBLOCK
