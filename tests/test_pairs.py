@@ -41,25 +41,29 @@ def test_every_pair_has_one_id_and_both_sides_find_it(rng):
 
 def test_owned_slots_are_each_rows_tail_with_consecutive_ids(rng):
     # the pair loops and the gathers rely on this instead of testing ``owner`` a slot: the
-    # owned slots of a sorted row are those after first_owned, their ids consecutive, and the
-    # boundary particles (j >= nf) the end of that tail
+    # owned slots of a sorted row are those from first_owned on, their ids consecutive, and
+    # the boundary particles (j >= nf) the end of that tail. Two sets: a periodic one whose
+    # last 37 particles play boundary particles, and an open one without (its last rows own
+    # no pair)
     x, z, dx = perturbed_lattice(20, 1.0, 0.3, rng)
-    nf = x.size - 37
-    nb = build_neighbours(x, z, 4.2 * dx, inner=2.2 * dx, nquery=nf, box=(1.0, 1.0))
-    p = build_pairs(nb.start, nb.idx, nb.ninner)
-    nboundary_rows = 0
-    for i in range(nf):
-        s0, e = nb.start[i], nb.start[i] + nb.ninner[i]
-        k0 = first_owned(nb.idx, s0, e, i)
-        kb = first_owned(nb.idx, k0, e, nf - 1)
-        own = p.owner[p.ioff[i] : p.ioff[i] + nb.ninner[i]]
-        assert np.array_equal(own, np.arange(s0, e) >= k0)
-        ids = p.pid[p.ioff[i] + (k0 - s0) : p.ioff[i] + nb.ninner[i]]
-        if ids.size:
-            assert np.array_equal(ids, ids[0] + np.arange(ids.size))
-        assert np.all(nb.idx[s0:kb] < nf) and np.all(nb.idx[kb:e] >= nf)
-        nboundary_rows += kb < e
-    assert nboundary_rows > 0  # the boundary part of the tail was exercised
+    kinds = {"no owned slot": 0, "boundary tail after fluid": 0, "only boundary owned": 0}
+    for nf, box in ((x.size - 37, (1.0, 1.0)), (x.size, (0.0, 0.0))):
+        nb = build_neighbours(x, z, 4.2 * dx, inner=2.2 * dx, nquery=nf, box=box)
+        p = build_pairs(nb.start, nb.idx, nb.ninner)
+        for i in range(nf):
+            s0, e = nb.start[i], nb.start[i] + nb.ninner[i]
+            k0 = first_owned(nb.idx, s0, e, i)
+            kb = first_owned(nb.idx, k0, e, nf - 1)
+            own = p.owner[p.ioff[i] : p.ioff[i] + nb.ninner[i]]
+            assert np.array_equal(own, np.arange(s0, e) >= k0)
+            ids = p.pid[p.ioff[i] + (k0 - s0) : p.ioff[i] + nb.ninner[i]]
+            if ids.size:
+                assert np.array_equal(ids, ids[0] + np.arange(ids.size))
+            assert np.all(nb.idx[s0:kb] < nf) and np.all(nb.idx[kb:e] >= nf)
+            kinds["no owned slot"] += k0 == e
+            kinds["boundary tail after fluid"] += k0 < kb < e
+            kinds["only boundary owned"] += k0 == kb < e
+    assert all(kinds.values()), kinds  # every case was exercised
 
 
 def test_row_sort_orders_each_inner_part_and_leaves_the_rest(rng):
@@ -162,13 +166,20 @@ def test_sph_half_pairs_equal_the_full_list():
 
 
 @numba.njit(cache=True)
-def _scalar_pair_terms(pts, state, rows, recon, par, pairs, F):
+def _scalar_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     # the scalar half-pair pass the vectorised one replaced (engine.schemes.rsph._pair_flux on
-    # every owned slot, no faces): its reference, term for term
+    # every owned slot, tested by the owner flags, faces numbered over every inner slot): its
+    # reference, term for term
     nrow = rows.start.shape[0] - 1
     supp2 = 4.0 * par.h * par.h * EDGE2
+    use_faces = faces.start.shape[0] == nrow + 1
     for i in range(nrow):
+        kf = faces.start[i] if use_faces else 0
         for r in range(rows.ninner[i]):
+            face = -1
+            if use_faces and rows.idx[rows.start[i] + r] >= nrow:
+                face = kf
+                kf += 1
             if not pairs.owner[pairs.ioff[i] + r]:
                 continue
             j = rows.idx[rows.start[i] + r]
@@ -179,12 +190,13 @@ def _scalar_pair_terms(pts, state, rows, recon, par, pairs, F):
                 F[p, :] = 0.0
                 continue
             F[p, 0], F[p, 1], F[p, 2], F[p, 3] = _pair_flux(
-                i, j, -1, nrow, dx, dz, math.sqrt(d2), state.Q, state.v0x, state.v0z,
-                state.phi, state.L, recon.C, recon.grad, state.Q, par.h, par.recon, par.limiter,
+                i, j, face, nrow, dx, dz, math.sqrt(d2), state.Q, state.v0x, state.v0z,
+                state.phi, state.L, recon.C, recon.grad, faces.Q, par.h, par.recon, par.limiter,
                 par.c0, par.rho0, par.speed, par.divergence,
             )  # fmt: skip
 
 
+@pytest.mark.parametrize("with_faces", [False, True])
 @pytest.mark.parametrize(
     "recon, limiter, speed, divergence",
     [
@@ -194,22 +206,34 @@ def _scalar_pair_terms(pts, state, rows, recon, par, pairs, F):
         ("weno", "minmod", "max", "renormalised"),
     ],
 )
-def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(rng, recon, limiter, speed, divergence):
+def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
+    rng, recon, limiter, speed, divergence, with_faces
+):
     # rows with more owned pairs than two blocks of the vectorised pass (PBLOCK = 64; h = 3.3 dx:
-    # up to about 165 a row), a periodic box, a perturbed lattice, random states
-    from engine.numerics.containers import Points, Rows, RSPHParams, no_faces
+    # up to about 165 a row), a periodic box, a perturbed lattice, random states; with faces,
+    # the lattice's last 3 rows are boundary particles with random face states, so the rows
+    # near them end in faces, some of them after a full block of fluid partners
+    from engine.numerics.containers import Faces, Points, Rows, RSPHParams, no_faces
     from engine.numerics.muscl import LIMITER_CODES
     from engine.numerics.riemann import SPEED_CODES
-    from engine.schemes.rsph import DIVERGENCE_CODES, PBLOCK, RECON_CODES, rsph_pair_terms
+    from engine.schemes.rsph import (
+        DIVERGENCE_CODES,
+        PBLOCK,
+        RECON_CODES,
+        face_offsets,
+        rsph_pair_terms,
+    )
 
     n, L = 24, 1.0
     x, z, dx = perturbed_lattice(n, L, 0.25, rng)
     h = 3.3 * dx
-    nb = build_neighbours(x, z, 2.3 * h, inner=2.2 * h, box=(L, L))
+    nf = x.size - (3 * n if with_faces else 0)
+    nb = build_neighbours(x, z, 2.3 * h, inner=2.2 * h, nquery=nf, box=(L, L))
     pairs = build_pairs(nb.start, nb.idx, nb.ninner)
     owned = np.add.reduceat(pairs.owner.astype(np.int64), pairs.ioff[:-1])
-    # rows of two full blocks and more, rows of a part block, rows that own no pair
-    assert owned.max() > 2 * PBLOCK and (owned == 0).any(), owned.max()
+    # rows of two full blocks and more, rows of a part block, rows that own no pair (without
+    # boundary particles: with them, the last rows own their faces)
+    assert owned.max() > 2 * PBLOCK and (with_faces or (owned == 0).any()), owned.max()
     m = x.size
     Q = np.stack(
         [1 + 0.01 * rng.normal(size=m), 0.1 * rng.normal(size=m), 0.1 * rng.normal(size=m)], 1
@@ -225,9 +249,19 @@ def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(rng, recon, limiter,
     )  # fmt: skip
     pts = Points(x, z, np.full(m, dx * dx))
     rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
+    faces = no_faces()
+    if with_faces:
+        fstart = face_offsets(rows)
+        nface = np.diff(fstart)
+        fluid_before = owned - nface  # the owned fluid partners before a row's faces
+        assert nface.max() > 0 and (fluid_before[nface > 0] > PBLOCK).any()
+        Qf = np.stack(
+            [1 + 0.01 * rng.normal(size=fstart[-1]), *(0.1 * rng.normal(size=(2, fstart[-1])))], 1
+        )
+        faces = Faces(fstart, Qf)
     got = np.full((pairs.npairs, 4), np.nan)
     ref = np.full((pairs.npairs, 4), np.nan)
-    rsph_pair_terms(pts, state, rows, recon_, no_faces(), par, pairs, got)
-    _scalar_pair_terms(pts, state, rows, recon_, par, pairs, ref)
+    rsph_pair_terms(pts, state, rows, recon_, faces, par, pairs, got)
+    _scalar_pair_terms(pts, state, rows, recon_, faces, par, pairs, ref)
     assert np.isfinite(ref).all() and np.abs(ref).max() > 0
     assert np.array_equal(got.view(np.int64), ref.view(np.int64))

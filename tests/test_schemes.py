@@ -123,17 +123,24 @@ def _one_loop_gradients(x, z, V, Q, start, idx, ninner, Lx, Lz, h, grad):
 @pytest.mark.parametrize("periodic", [False, True])
 @pytest.mark.parametrize("hdx", [2.0, 3.3])
 def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, periodic, hdx):
-    # h = 3.3 dx: about 140 slots a row, over two blocks of GBLOCK = 64; h = 2 dx: one block
+    # h = 3.3 dx: about 140 slots a row, over two blocks of GBLOCK = 64; h = 2 dx: one block.
+    # In the open set one particle stands apart (a row with no slot)
     n, dx = 24, 1.0 / 24
     x, z, _, _ = cloud(rng, n, dx)
     if periodic:
         x, z = x % 1.0, z % 1.0
+    else:
+        x, z = np.append(x, 5.0), np.append(z, 5.0)
     h = hdx * dx
     nb = (
         build_neighbours(x, z, 2 * h, box=(1.0, 1.0)) if periodic else build_neighbours(x, z, 2 * h)
     )
     rows = rows_of(nb) if not periodic else Rows(nb.start, nb.idx, nb.ninner, 1.0, 1.0)
-    assert rows.ninner.max() > (2 * GBLOCK if hdx > 3 else 0)
+    if hdx > 3:
+        assert rows.ninner.max() > 2 * GBLOCK
+    else:
+        assert 0 < rows.ninner.max() <= GBLOCK
+    assert periodic or rows.ninner.min() == 0
     V = dx * dx * rng.uniform(0.9, 1.1, x.size)
     N = x.size
     Q = np.stack([1 + 0.01 * rng.standard_normal(N), *(0.05 * rng.standard_normal((2, N)))], 1)
@@ -141,6 +148,7 @@ def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, periodic, hdx)
     want = np.full((x.size, 3, 2), np.nan)
     sph_gradients(Points(x, z, V), Q, rows, h, got)
     _one_loop_gradients(x, z, V, Q, rows.start, rows.idx, rows.ninner, rows.Lx, rows.Lz, h, want)
+    assert np.isfinite(got).all() and np.abs(got).max() > 0
     assert np.array_equal(got, want)
 
 

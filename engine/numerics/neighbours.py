@@ -74,14 +74,15 @@ def _image(d: float, L: float) -> float:
 
 @njit(cache=True, error_model="numpy")
 def wrap_into(a, L, o):
-    """a <- o + ((a - o) mod L) in place (L > 0), as NumPy's np.mod computes it (in [0, L)).
+    """a <- o + ((a - o) mod L) in place (L > 0), as NumPy's np.mod computes it: in [o, o + L]
+    (o + L itself when a - o is a tiny negative number whose remainder rounds to L).
 
     A position already in the box, 0 < a - o < L, gets the value the formula gives, (a - o) +
-    o, without the remainder; the others (listed in a first pass) take Python's float
-    remainder, which is NumPy's: the same numbers bit for bit (tested). The remainder is kept
-    out of the main loop: in it, LLVM computes it for every element (it speculates the
-    remainder out of the branch) and the loop is 50 times slower. np.subtract, np.mod and
-    np.add took 0.4 ms an array of 40,000 positions; this takes about 0.03 ms."""
+    o, without the remainder; the others (counted in a first pass, listed in a second) then
+    take Python's float remainder, which is NumPy's: the same numbers bit for bit (tested).
+    The remainder is kept out of the main loop: in it, LLVM computes it for every element (it
+    speculates the remainder out of the branch) and the loop is 50 times slower. np.subtract,
+    np.mod and np.add took 0.4 ms an array of 40,000 positions; this takes about 0.03 ms."""
     n = 0
     for k in range(a.shape[0]):
         y = a[k] - o

@@ -17,7 +17,8 @@ momentum conserved to the round-off of the sums alone).
 Because the inner part of every row is sorted by neighbour index when the pairs are built, the
 owner slots of row i are its tail (the neighbours j > i, boundary particles last, since their
 indices follow the fluid's), and their ids are consecutive: ``pid[ioff[i] + r] = pid[ioff[i] +
-k] + (r - k)`` for r >= k, k the first owner slot (:func:`first_owned`). The pair loops use this
+k] + (r - k)`` for r >= k, k = first_owned(idx, start[i], start[i] + ninner[i], i) - start[i]
+the first owner slot's offset in the row (:func:`first_owned`). The pair loops use this
 to visit only the owned slots, and the gathers to split a row into its other slots and its owned
 ones, with no test of ``owner`` a slot (1.1 to 1.25 times faster, the same bits: docs/design.md).
 
@@ -90,9 +91,11 @@ def _find(idx, lo, hi, target):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def first_owned(idx, lo, hi, i):
-    """First slot of the sorted idx[lo:hi] with a neighbour index above i (hi if none): row i's
-    owner slots are lo + that .. hi - 1 once :func:`build_pairs` has sorted its inner part; with
-    i = nrow - 1, the first boundary particle's slot."""
+    """The first slot s in lo..hi-1 with idx[s] > i, or hi if there is none (idx[lo:hi] sorted).
+
+    With lo, hi row i's inner part after :func:`build_pairs` has sorted it, row i's owner slots
+    are s .. hi - 1 (an absolute slot: its pair id is pid[ioff[i] + s - lo]); with i = nrow - 1,
+    s is the first boundary particle's slot."""
     while lo < hi:
         mid = (lo + hi) // 2
         if idx[mid] <= i:

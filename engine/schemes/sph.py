@@ -164,7 +164,7 @@ def sph_pair_terms(pts, state, rows, par, pairs, F):
         e = s0 + ninner[a]
         k0 = first_owned(idx, s0, e, a)
         if k0 == e:
-            continue
+            continue  # owns no pair (and pid[ioff[a] + ninner[a]] is the next row's)
         p = pid[ioff[a] + (k0 - s0)]
         for s in range(k0, e):
             b = idx[s]
