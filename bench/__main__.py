@@ -11,8 +11,9 @@ paper's equal-error comparison: standard SPH at R/dx 160 against WENO at R/dx 52
 ``consistency`` (per-step cost of the divergence forms, dissipation, transport and degree),
 ``throughput`` (particle-steps and pair interactions per second at R/dx 40, 80, 160),
 ``threads`` (1 against 2 threads, interleaved rounds), ``memory`` (bytes per particle of every
-array a running simulation holds, R/dx 160) and ``gflops`` (the exact WENO reconstruction's
-achieved GFLOP/s against the measured peak and bandwidth).
+array a running simulation holds, R/dx 160), ``gflops`` (the exact WENO reconstruction's
+achieved GFLOP/s against the measured peak and bandwidth) and ``skin`` (per-step time of four
+schemes against the Verlet skin, the case key ``verlet_skin``).
 
 Times are wall-clock seconds per step of the time loop (compilation excluded: every variant runs
 once first), the minimum over interleaved rounds: the machine is shared, and only ratios measured
@@ -529,6 +530,34 @@ def weno_flops(s) -> float:
     )
 
 
+SKINS = (0.05, 0.1, 0.2, 0.3)
+
+
+def skin(args) -> str:
+    """Per-step time against the Verlet skin (the case key ``verlet_skin``), interleaved: a wider
+    skin rebuilds the rows less often and makes every pass visit more slots."""
+    n = 40 if args.quick else 80
+    rounds = 1 if args.quick else 3
+    schemes = ("standard SPH", "MUSCL", "WENO", "WENO adaptive")
+    cases = {
+        (k, sk): vortex(n, 0.05, verlet_skin=sk, **SCHEMES[k]) for k in schemes for sk in SKINS
+    }
+    t = interleaved(cases, rounds)
+    rows = []
+    for sk in SKINS:
+        row = {"skin / h": sk}
+        for k in schemes:
+            row[f"{k} s"] = t[(k, sk)]
+            row[f"{k} / at 0.1 h"] = t[(k, sk)] / t[(k, 0.1)]
+        row["WENO / SPH"] = t[("WENO", sk)] / t[("standard SPH", sk)]
+        rows.append(row)
+    keys = ["skin / h"] + [f"{k} {c}" for k in schemes for c in ("s", "/ at 0.1 h")]
+    return (
+        f"R/dx = {n}, t_hat 0.05, seconds per step, minimum of {rounds} interleaved rounds (the "
+        "engine's default skin is 0.1 h):\n\n" + table(rows, keys + ["WENO / SPH"])
+    )
+
+
 SECTIONS = {
     "machine": ("The machine", machine),
     "compile": ("Compilation", compile_times),
@@ -539,6 +568,7 @@ SECTIONS = {
     "threads": ("1 against 2 threads", threads),
     "memory": ("Memory per particle (the arrays a simulation holds)", memory),
     "gflops": ("The exact WENO reconstruction against the peak", gflops),
+    "skin": ("The Verlet skin: cost per step", skin),
 }
 
 

@@ -15,8 +15,8 @@ import numpy as np
 from .numerics.containers import Points, Rows
 from .numerics.neighbours import Neighbours, build_neighbours, max_displacement, wrap_into
 
-#: Verlet skin in units of h (docs/design.md: 0.1 h costs ~10 % more pair visits and saves
-#: most rebuilds)
+#: default Verlet skin in units of h (the case key ``verlet_skin``; docs/design.md: 0.1 h costs
+#: ~10 % more pair visits and saves most rebuilds; docs/performance.md measures others)
 SKIN = 0.1
 
 
@@ -97,11 +97,13 @@ class NeighbourLists:
     rebuilt when it changes.
     """
 
-    def __init__(self, particles: ParticleSet, radius_factor: float, moving: bool):
+    def __init__(
+        self, particles: ParticleSet, radius_factor: float, moving: bool, skin: float = SKIN
+    ):
         self.p = particles
         self.radius_factor = float(radius_factor)
         self.moving = bool(moving)
-        self.skin = SKIN * particles.h if moving else 0.0
+        self.skin = float(skin) * particles.h if moving else 0.0
         self.nb: Neighbours | None = None
         self.version = 0
         self.seconds = 0.0

@@ -110,6 +110,8 @@ class FlowCase(ProblemCase, SchemeOptions):
         refuses it): a case too coarse for its periodic box is rejected here, not at run time."""
         radius = self.search_radius(self.h)
         key = "resolution" if "resolution" in type(self).model_fields else "(case)"
+        skin = getattr(self, "verlet_skin", 0.0) if getattr(self, "moving", False) else 0.0
+        hint = f" or lower verlet_skin ({skin:g} h)" if skin > 0.0 else ""
         for axis, L in zip("xz", self.periodic_lengths(), strict=True):
             if L > 0.0 and radius * PERIOD_MARGIN > 0.5 * L:
                 return [
@@ -117,7 +119,7 @@ class FlowCase(ProblemCase, SchemeOptions):
                         key,
                         f"too coarse for the periodic box: the neighbour search radius "
                         f"{radius / self.dx:g} dx = {radius:g} exceeds half the period in {axis} "
-                        f"({0.5 * L:g}); refine the resolution",
+                        f"({0.5 * L:g}); refine the resolution{hint}",
                     )
                 ]
         return []

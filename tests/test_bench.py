@@ -25,6 +25,21 @@ def test_quick_sections_print_their_tables(capsys):
         assert 200 < float(per_particle) < 20_000
 
 
+def test_skin_section_prints_every_skin_against_the_default(capsys):
+    assert bench.main(["--quick", "--only", "skin"]) == 0
+    out = capsys.readouterr().out
+    rows = re.findall(r"^\| ([\d.]+) \| (.+) \|$", out, re.M)
+    assert [float(r[0]) for r in rows] == list(bench.SKINS)
+    for sk, rest in rows:
+        cells = [float(c) for c in rest.split(" | ")]
+        assert len(cells) == 9 and all(c > 0 for c in cells)
+        ratios = cells[1:8:2]  # each scheme's time over its time at the default skin
+        if float(sk) == 0.1:
+            assert ratios == [1.0, 1.0, 1.0, 1.0]
+        # the last column is WENO's time over standard SPH's at the same skin
+        assert cells[8] == pytest.approx(cells[4] / cells[0], rel=0.01)
+
+
 def test_weno_flop_count_grows_with_the_stencils():
     # the count follows the membership: at R/dx 20 a particle has ~200 members within 4h
     from engine.driver import Simulation

@@ -52,6 +52,8 @@ def test_reconstruction_bad_specs(spec, key, words):
         ({"outputs": [0.37, 0.2]}, "outputs[1]", "increasing"),
         ({"reconstruction": "eno"}, "reconstruction", "'weno'"),
         ({"transport": "shifted"}, "transport", "'eulerian'"),
+        ({"verlet_skin": -0.1}, "verlet_skin", "greater than or equal to 0"),
+        ({"verlet_skin": 2.0}, "verlet_skin", "less than or equal to 1"),
     ],
 )
 def test_vortex_bad_specs(override, key, word):

@@ -222,21 +222,22 @@ def test_rsph_rates_against_oracle(rng, recon, speed):
     "spec", [dict(reconstruction="weno"), dict(scheme="sph"), dict(reconstruction="muscl")]
 )
 def test_verlet_skin_equals_rebuilding_every_stage(spec):
-    case = engine.load_case({"problem": "vortex", "resolution": 12, "outputs": [0.2], **spec})
-    t_out = 0.2 * time_scale(case)
+    # the case key verlet_skin: 0 rebuilds the rows at every stage, the default 0.1 h and a
+    # wider 0.3 h rebuild less and less often; the pairs used are the same, so the states
+    # agree to round-off (only the sums' order differs)
+    base = {"problem": "vortex", "resolution": 12, "outputs": [0.2], **spec}
     runs = []
-    for skin in (None, 0.0):
+    for skin in (0.0, None, 0.3):
+        case = engine.load_case(base if skin is None else {**base, "verlet_skin": skin})
         sim = Simulation.from_case(case)
-        if skin is not None:
-            sim.scheme.lists.skin = 0.0  # rebuild at every stage
-        sim.advance_to(t_out)
+        sim.advance_to(0.2 * time_scale(case))
         runs.append((sim.scheme, get("vortex").diagnostics(case, sim.view())[1]))
-    (a, oa), (b, ob) = runs
-    assert a.lists.version < b.lists.version // 3  # the skin does save rebuilds
-    da, db = a.primitive()[0], b.primitive()[0]
-    np.testing.assert_allclose(da[: a.nf], db[: b.nf], rtol=0, atol=1e-14)
-    np.testing.assert_allclose(a.particles.x, b.particles.x, rtol=0, atol=1e-14)
-    assert oa["p_l2_rms"] == pytest.approx(ob["p_l2_rms"], rel=1e-10)
+    (b, ob), (a, oa), (c, oc) = runs
+    assert c.lists.version < a.lists.version < b.lists.version // 3  # the skin saves rebuilds
+    for s, o in ((a, oa), (c, oc)):
+        np.testing.assert_allclose(s.primitive()[0][: s.nf], b.primitive()[0][: b.nf], atol=1e-14)
+        np.testing.assert_allclose(s.particles.x, b.particles.x, rtol=0, atol=1e-14)
+        assert o["p_l2_rms"] == pytest.approx(ob["p_l2_rms"], rel=1e-10)
 
 
 def test_landing_takes_equal_steps_no_longer_than_dt_cfl():

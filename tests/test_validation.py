@@ -230,7 +230,11 @@ def test_a_case_too_coarse_for_its_periodic_box_is_refused_with_the_reason() -> 
         validate(_PeriodicCase, {"problem": "periodic_probe", "resolution": 16})
     key, msg = e.value.errors[0]
     assert key == "resolution" and "half the period" in msg and "8.2 dx" in msg
+    assert "lower verlet_skin (0.1 h)" in msg
     assert validate(_PeriodicCase, {"problem": "periodic_probe", "resolution": 17})
+    # the skin is part of the radius: 0.5 h more makes 17 too coarse
+    with pytest.raises(engine.CaseError, match="9.2 dx"):
+        validate(_PeriodicCase, {"problem": "periodic_probe", "resolution": 17, "verlet_skin": 0.6})
     # constant reconstruction: 2h + skin = 4.2 dx
     validate(
         _PeriodicCase, {"problem": "periodic_probe", "resolution": 9, "reconstruction": "constant"}

@@ -69,7 +69,9 @@ class Scheme(ABC):
             raise ValueError(
                 f"{n - nf} particles beyond the fluid but the boundary has {self.boundary.count}"
             )
-        self.lists = NeighbourLists(self.particles, self.radius_factor, self.moving)
+        self.lists = NeighbourLists(
+            self.particles, self.radius_factor, self.moving, options.verlet_skin
+        )
         self.timings = Timings()
         self.fallbacks = 0
         self.nchunk = max(1, 8 * numba.get_num_threads())

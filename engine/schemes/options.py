@@ -63,6 +63,14 @@ class SchemeOptions(BaseModel):
     alpha: float = Field(0.05, ge=0.0, le=10.0, description="artificial viscosity (SPH)")
     tensile: bool = Field(True, description="Monaghan's tensile correction (SPH)")
     cfl: float = Field(0.2, ge=1e-4, le=1.0, description="CFL number")
+    verlet_skin: float = Field(
+        0.1,
+        ge=0.0,
+        le=1.0,
+        description="Verlet skin of the neighbour rows, in units of h: rows hold the pairs within "
+        "radius + skin and are rebuilt when a particle has moved half of it (0: at every stage; "
+        "a speed knob only, the pairs used are the same; docs/performance.md)",
+    )
     riemann_speed: Literal["c0", "max"] = Field(
         "c0", description="Rusanov speed: c0, or max over L, R of |(v - v0) . n| + c0"
     )
@@ -131,7 +139,6 @@ class SchemeOptions(BaseModel):
         sensor flags."""
         from ..numerics.basis import ncoef
         from ..numerics.containers import stencil_scale
-        from ..particles import SKIN
 
         weno = self.scheme == "rsph" and self.reconstruction == "weno"
         sc = stencil_scale(ncoef(self.degree)) if weno else 1.0  # radii scale with the degree
@@ -139,7 +146,7 @@ class SchemeOptions(BaseModel):
             factor = 4.0 * sc
         else:
             factor = 2.0 * max(1.0, sc)
-        rows = factor * h + (SKIN * h if self.moving else 0.0)
+        rows = factor * h + (self.verlet_skin * h if self.moving else 0.0)
         if weno and self.weno_stencils == "adaptive":
             return max(rows, 4.0 * sc * h)
         return rows
