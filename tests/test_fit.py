@@ -24,6 +24,7 @@ from engine.numerics.simd import (
     GJ8_X,
     LANES,
     WIDE_ATTRIBUTE,
+    bucket8,
     solve_gj5x8,
     wide_vectors,
 )
@@ -259,6 +260,43 @@ def test_eight_lane_solver_is_bit_identical_to_the_5x5_one(rng):
             else:
                 failed += 1
     assert compared > 150 and failed >= 3, (compared, failed)
+
+
+@numba.njit(cache=True)
+def _bucket8(sec, n, lst, stride, cnt):
+    bucket8(sec, n, lst, stride, cnt)
+
+
+def test_compress_bucketing_gives_the_scalar_loops_lists(rng):
+    """simd.bucket8 (eight members a step by vector compress) gives, for sectors 1..8, the
+    lists and counts of the scalar loop ``lst[s stride + cnt[s]] = m; cnt[s] += 1``, entry for
+    entry, for every remainder of n modulo 8; it ignores sectors outside 1..8 and everything
+    from n on, and writes nothing beyond each list's eight entries of slack."""
+    sentinel = -12345
+    cases = 0
+    for n in (0, 1, 5, 7, 8, 9, 15, 16, 17, 63, 64, 65, 212, 213):
+        maxrow = n + 5  # the sector array is longer than n: entries from n on must be ignored
+        stride = maxrow + 8
+        if n > 100:
+            # rows like the WENO's: long runs of one sector (cell order), and the rest
+            sec = np.repeat(rng.integers(1, 9, maxrow // 10 + 1), 10)[:maxrow]
+        else:
+            sec = rng.integers(-1, 11, maxrow)
+        sec = sec.astype(np.int64)
+        lst = np.full(9 * stride, sentinel, np.int64)
+        cnt = np.full(10, sentinel, np.int64)
+        _bucket8(sec, n, lst, stride, cnt)
+        for s in range(1, 9):
+            want = np.flatnonzero(sec[:n] == s)
+            assert cnt[s] == want.size, (n, s)
+            got = lst[s * stride : s * stride + want.size]
+            assert np.array_equal(got, want), (n, s)
+            # the slack (8 entries) may hold scratch; past it nothing was written
+            assert (lst[s * stride + want.size + 8 : (s + 1) * stride] == sentinel).all()
+        assert cnt[0] == sentinel and cnt[9] == sentinel
+        assert (lst[:stride] == sentinel).all()  # list 0 (the central one) is not touched
+        cases += int(n > 0 and n % 8 != 0)
+    assert cases >= 8
 
 
 @numba.njit(error_model="numpy")

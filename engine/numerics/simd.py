@@ -132,6 +132,95 @@ def sum_outer(typingctx, acc, ia, T, D, lst, l0, n):
     return sig, codegen
 
 
+@intrinsic
+def bucket8(typingctx, sec, n, lst, stride, cnt):
+    """Stable bucketing by vector compress: for s = 1..8, the members m < n with sec[m] == s,
+    in increasing m, go to ``lst[s stride : s stride + cnt[s]]`` and their number to cnt[s].
+
+    The WENO fast path's eight lateral stencil lists (:func:`engine.numerics.weno._bucket`).
+    The scalar loop ``lst[s stride + cnt[s]] = m; cnt[s] += 1`` makes each member wait on the
+    store of the one before it to the same count (about 8 cycles a member here); this takes
+    eight members a step: their sectors in a vector, then for each s the compare, the
+    compress of the members' numbers (``llvm.experimental.vector.compress``, one instruction
+    on AVX-512, expanded by LLVM elsewhere), one 8-wide store and the count advanced by the
+    mask's population count; the eight counts stay in registers. The lists are the scalar
+    loop's, entry for entry. Each store writes eight entries, those past the list's end are
+    scratch: ``lst`` needs stride >= n + 7 (the list of s = 8 included: ``lst`` at least
+    9 stride long). Members with another sector (0 or above 8) are in no list. ``sec`` is read
+    under a mask up to n only. All int64, C-contiguous; no bounds check.
+    """
+    ok = all(
+        isinstance(a, types.Array) and a.layout == "C" and a.dtype == types.int64 and a.ndim == 1
+        for a in (sec, lst, cnt)
+    )
+    if not ok:
+        return None
+    sig = types.void(sec, types.intp, lst, types.intp, cnt)
+
+    def codegen(context, builder, signature, args):
+        sec_v, n_v, lst_v, stride_v, cnt_v = args
+        sec_arr = context.make_array(signature.args[0])(context, builder, sec_v)
+        lst_arr = context.make_array(signature.args[2])(context, builder, lst_v)
+        cnt_arr = context.make_array(signature.args[4])(context, builder, cnt_v)
+        ity = ir.IntType(64)
+        i32 = ir.IntType(32)
+        i8 = ir.IntType(8)
+        vty = ir.VectorType(ity, LANES)
+        mty = ir.VectorType(ir.IntType(1), LANES)
+        mod = builder.module
+        compress = cgutils.get_or_insert_function(
+            mod, ir.FunctionType(vty, [vty, mty, vty]), "llvm.experimental.vector.compress.v8i64"
+        )
+        mload = cgutils.get_or_insert_function(
+            mod,
+            ir.FunctionType(vty, [vty.as_pointer(), i32, mty, vty]),
+            "llvm.masked.load.v8i64.p0",
+        )
+        popcount = cgutils.get_or_insert_function(mod, ir.FunctionType(i8, [i8]), "llvm.ctpop.i8")
+        undef = ir.Constant(vty, ir.Undefined)
+        zeros = ir.Constant(ir.VectorType(i32, LANES), [0] * LANES)
+
+        def splat(v):
+            return builder.shuffle_vector(
+                builder.insert_element(undef, v, ir.Constant(i32, 0)), undef, zeros
+            )
+
+        iota = ir.Constant(vty, list(range(LANES)))
+        nv = splat(n_v)
+        counts = [cgutils.alloca_once_value(builder, ir.Constant(ity, 0)) for _ in range(8)]
+        nstep = builder.udiv(builder.add(n_v, ir.Constant(ity, LANES - 1)), ir.Constant(ity, LANES))
+        with cgutils.for_range(builder, nstep) as loop:
+            m0 = builder.mul(loop.index, ir.Constant(ity, LANES))
+            ids = builder.add(iota, splat(m0))
+            valid = builder.icmp_signed("<", ids, nv)
+            src = builder.bitcast(builder.gep(sec_arr.data, [m0]), vty.as_pointer())
+            secs = builder.call(
+                mload, [src, ir.Constant(i32, 8), valid, ir.Constant(vty, [0] * LANES)]
+            )
+            for s in range(1, 9):
+                mask = builder.and_(
+                    builder.icmp_signed("==", secs, ir.Constant(vty, [s] * LANES)), valid
+                )
+                c = builder.load(counts[s - 1])
+                dst = builder.gep(
+                    lst_arr.data, [builder.add(builder.mul(ir.Constant(ity, s), stride_v), c)]
+                )
+                builder.store(
+                    builder.call(compress, [ids, mask, undef]),
+                    builder.bitcast(dst, vty.as_pointer()),
+                    align=8,
+                )
+                k = builder.zext(builder.call(popcount, [builder.bitcast(mask, i8)]), ity)
+                builder.store(builder.add(c, k), counts[s - 1])
+        for s in range(1, 9):
+            builder.store(
+                builder.load(counts[s - 1]), builder.gep(cnt_arr.data, [ir.Constant(ity, s)])
+            )
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 #: outputs of :func:`solve_gj5x8`, rows of LANES numbers (lane t of row k at out[k LANES + t]):
 #: the inverses (25, row-major), the solutions (15, x[r, q] at 3 r + q), the reciprocal
 #: condition numbers (1)

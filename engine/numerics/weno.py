@@ -67,7 +67,17 @@ from .fit import (
 )
 from .kernel import hessian_radial
 from .neighbours import EDGE2, build_neighbours, pair_vector
-from .simd import GJ8_INV, GJ8_RC, GJ8_ROWS, GJ8_X, LANES, solve_gj5x8, sum_outer, wide_vectors
+from .simd import (
+    GJ8_INV,
+    GJ8_RC,
+    GJ8_ROWS,
+    GJ8_X,
+    LANES,
+    bucket8,
+    solve_gj5x8,
+    sum_outer,
+    wide_vectors,
+)
 
 NSTENCIL = 9
 REUSE_NONE = 0
@@ -300,15 +310,11 @@ def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral, l2):
 @njit(cache=True, inline="always", error_model="numpy")
 def _bucket(n, nc, D, SEC, c2, L, stride, cnt):
     """Members sorted into their stencils, in member (row) order: stencil t's are
-    L[t stride : t stride + cnt[t]]; the central one's are those within c2 (squared), all
-    before nc; list NSTENCIL collects the members of no stencil. Without branches; the central
-    count in a register (kept in cnt[0] it would wait on each member's store to cnt[s])."""
-    for t in range(NSTENCIL + 1):
-        cnt[t] = 0
-    for m in range(n):
-        s = SEC[m]
-        L[s * stride + cnt[s]] = m
-        cnt[s] += 1
+    L[t stride : t stride + cnt[t]]; the lateral ones by vector compress, eight members a step
+    (:func:`engine.numerics.simd.bucket8`; L's lists have 8 entries of slack for it), the
+    central one's, those within c2 (squared), all before nc, with the count in a register.
+    Members beyond 4h (SEC = NSTENCIL) are in no list. Without branches."""
+    bucket8(SEC, n, L, stride, cnt)
     c0 = 0
     for m in range(nc):
         L[c0] = m
@@ -383,7 +389,7 @@ def _weno_rows_fast(
     c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
     l2 = 4.0 * hl * hl * EDGE2  # lateral stencils: |r_ij| <= 4h
     inv_h = 1.0 / h
-    stride = L.shape[0] // (NSTENCIL + 1)
+    stride = L.shape[0] // NSTENCIL  # _scratch: nine lists of maxrow + 8
     nmin = min_stencil(5)
     nfail = 0
     for k in range(lo, hi):
@@ -717,7 +723,8 @@ def _scratch(maxrow, nsys, ncomp, nc):
     D = np.empty((7, max(maxrow, 1)))
     TC = np.empty((10, max(maxrow, 1)))
     TL = np.empty((10, max(maxrow, 1)))
-    L = np.empty((NSTENCIL + 1) * max(maxrow, 1), np.int64)
+    # eight entries of slack a list: simd.bucket8 stores eight at a time
+    L = np.empty(NSTENCIL * (max(maxrow, 1) + 8), np.int64)
     # zeros: a lateral stencil with too few members is solved from what ACC holds
     ACC = np.zeros(NSTENCIL * 40)
     I5 = np.empty(25)
