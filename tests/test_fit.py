@@ -25,6 +25,7 @@ from engine.numerics.simd import (
     LANES,
     WIDE_ATTRIBUTE,
     bucket8,
+    gather_row8,
     solve_gj5x8,
     wide_vectors,
 )
@@ -297,6 +298,38 @@ def test_compress_bucketing_gives_the_scalar_loops_lists(rng):
         assert (lst[:stride] == sentinel).all()  # list 0 (the central one) is not touched
         cases += int(n > 0 and n % 8 != 0)
     assert cases >= 8
+
+
+@numba.njit(cache=True)
+def _gather_row8(P, idx, row0, n, D, xi, zi, q0, q1, q2):
+    gather_row8(P, idx, row0, n, D, xi, zi, q0, q1, q2)
+
+
+def test_vector_row_gather_gives_the_scalar_loops_bits(rng):
+    """simd.gather_row8 (eight 64-byte rows loaded and transposed in registers) gives the
+    differences, the squared distance and the volume of the scalar loop bit for bit, for every
+    remainder of n modulo 8, from any place in the index; it writes no column from n on, and
+    the two padding columns of the packed table (NaN here) reach nothing."""
+    npt = 300
+    P = np.full((npt, 8), np.nan)
+    P[:, :6] = rng.normal(size=(npt, 6)) * [3.0, 3.0, 1e-3, 1.0, 0.1, 0.1]
+    idx = rng.integers(0, npt, 400).astype(np.int32)
+    xi, zi, q0, q1, q2 = rng.normal(size=5)
+    for n in (0, 1, 3, 7, 8, 9, 16, 31, 212):
+        row0 = int(rng.integers(0, 400 - n + 1))
+        D = np.full((7, n + 9), -7.0)
+        _gather_row8(P, idx, row0, n, D, xi, zi, q0, q1, q2)
+        j = idx[row0 : row0 + n]
+        dx = P[j, 0] - xi
+        dz = P[j, 1] - zi
+        want = [dx, dz, dx * dx + dz * dz, P[j, 2], P[j, 3] - q0, P[j, 4] - q1, P[j, 5] - q2]
+        for k in range(7):
+            assert np.array_equal(D[k, :n].view(np.int64), want[k].view(np.int64)), (n, k)
+        assert (D[:, n:] == -7.0).all(), n
+    # the periodic caller's form: the origin 0.0 leaves the positions exactly as stored
+    D = np.empty((7, 20))
+    _gather_row8(P, idx, 5, 20, D, 0.0, 0.0, q0, q1, q2)
+    assert np.array_equal(D[0].view(np.int64), P[idx[5:25], 0].view(np.int64))
 
 
 @numba.njit(error_model="numpy")

@@ -221,6 +221,142 @@ def bucket8(typingctx, sec, n, lst, stride, cnt):
     return sig, codegen
 
 
+@intrinsic
+def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
+    """A neighbour row gathered eight slots a step: for r < n and j = idx[row0 + r],
+    D[:, r] = (x_j - xi, z_j - zi, dx^2 + dz^2, V_j, Q_j0 - q0, Q_j1 - q1, Q_j2 - q2) from the
+    packed point table P (n, 8): row j = (x, z, V, Q0, Q1, Q2, -, -), 64 bytes.
+
+    The WENO fast path's row gather (:func:`engine.numerics.weno._gather_row`). The scalar loop
+    makes seven loads and seven stores a slot; this loads the eight neighbours' whole rows (one
+    64-byte vector load each), transposes them in registers (24 shuffles) and writes seven
+    8-wide stores. Vector gather instructions instead were no faster here (measured: each
+    issues one load an element, and this machine's microcode may slow them further). The
+    differences are those of :func:`engine.numerics.neighbours.pair_vector` without the
+    periodic image, each lane the same operations as the scalar loop, so the same bits; for a
+    periodic box the caller passes xi = zi = 0 (x_j - 0.0 is x_j exactly) and applies the
+    image to D[0], D[1] itself. The last step's stores are masked to r < n (``idx`` read
+    under the same mask); D needs n columns, P 8 of its own. C-contiguous, no bounds check.
+    """
+    ok = (
+        isinstance(P, types.Array)
+        and P.ndim == 2
+        and P.layout == "C"
+        and P.dtype == types.float64
+        and isinstance(D, types.Array)
+        and D.ndim == 2
+        and D.layout == "C"
+        and D.dtype == types.float64
+        and isinstance(idx, types.Array)
+        and idx.ndim == 1
+        and idx.layout == "C"
+        and idx.dtype == types.int32
+    )
+    if not ok:
+        return None
+    f8 = types.float64
+    sig = types.void(P, idx, types.intp, types.intp, D, f8, f8, f8, f8, f8)
+
+    def codegen(context, builder, signature, args):
+        p_v, idx_v, row0_v, n_v, d_v, xi_v, zi_v, q0_v, q1_v, q2_v = args
+        p_arr = context.make_array(signature.args[0])(context, builder, p_v)
+        i_arr = context.make_array(signature.args[1])(context, builder, idx_v)
+        d_arr = context.make_array(signature.args[4])(context, builder, d_v)
+        ity = ir.IntType(64)
+        i32 = ir.IntType(32)
+        vty = ir.VectorType(ir.DoubleType(), LANES)
+        vi64 = ir.VectorType(ity, LANES)
+        vi32 = ir.VectorType(i32, LANES)
+        mty = ir.VectorType(ir.IntType(1), LANES)
+        mod = builder.module
+        mstore = cgutils.get_or_insert_function(
+            mod,
+            ir.FunctionType(ir.VoidType(), [vty, vty.as_pointer(), i32, mty]),
+            "llvm.masked.store.v8f64.p0",
+        )
+        mload = cgutils.get_or_insert_function(
+            mod,
+            ir.FunctionType(vi32, [vi32.as_pointer(), i32, mty, vi32]),
+            "llvm.masked.load.v8i32.p0",
+        )
+        zeros = ir.Constant(vi32, [0] * LANES)
+
+        def splat(v, vt):
+            u = ir.Constant(vt, ir.Undefined)
+            return builder.shuffle_vector(
+                builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros
+            )
+
+        def shuffle(a, b, m):
+            return builder.shuffle_vector(a, b, ir.Constant(vi32, m))
+
+        iota = ir.Constant(vi64, list(range(LANES)))
+        nv = splat(n_v, vi64)
+        origin = [splat(v, vty) for v in (xi_v, zi_v, q0_v, q1_v, q2_v)]
+        ncol = cgutils.unpack_tuple(builder, p_arr.shape, 2)[1]
+        nrow = cgutils.unpack_tuple(builder, d_arr.shape, 2)[1]
+        nstep = builder.udiv(builder.add(n_v, ir.Constant(ity, LANES - 1)), ir.Constant(ity, LANES))
+        with cgutils.for_range(builder, nstep) as loop:
+            r0 = builder.mul(loop.index, ir.Constant(ity, LANES))
+            valid = builder.icmp_signed("<", builder.add(iota, splat(r0, vi64)), nv)
+            src = builder.gep(i_arr.data, [builder.add(row0_v, r0)])
+            js = builder.call(
+                mload, [builder.bitcast(src, vi32.as_pointer()), ir.Constant(i32, 4), valid, zeros]
+            )
+            rows = []
+            for lane in range(LANES):
+                j = builder.sext(builder.extract_element(js, ir.Constant(i32, lane)), ity)
+                pj = builder.gep(p_arr.data, [builder.mul(j, ncol)])
+                rows.append(builder.load(builder.bitcast(pj, vty.as_pointer()), align=8))
+            # 8 x 8 transpose: pairs of rows interleaved, then pairs of pairs, then halves
+            a = []
+            for k in range(0, LANES, 2):
+                a.append(shuffle(rows[k], rows[k + 1], [0, 8, 2, 10, 4, 12, 6, 14]))  # even cols
+                a.append(shuffle(rows[k], rows[k + 1], [1, 9, 3, 11, 5, 13, 7, 15]))  # odd cols
+            b = []
+            for g in (0, 4):  # rows 0-3, rows 4-7
+                ev0, od0, ev1, od1 = a[g], a[g + 1], a[g + 2], a[g + 3]
+                b.append(
+                    (
+                        shuffle(ev0, ev1, [0, 1, 8, 9, 4, 5, 12, 13]),  # cols 0 | 4
+                        shuffle(od0, od1, [0, 1, 8, 9, 4, 5, 12, 13]),  # cols 1 | 5
+                        shuffle(ev0, ev1, [2, 3, 10, 11, 6, 7, 14, 15]),  # cols 2 | 6
+                        shuffle(od0, od1, [2, 3, 10, 11, 6, 7, 14, 15]),  # cols 3 | 7
+                    )
+                )
+            first = [0, 1, 2, 3, 8, 9, 10, 11]
+            second = [4, 5, 6, 7, 12, 13, 14, 15]
+            col = [
+                shuffle(b[0][0], b[1][0], first),
+                shuffle(b[0][1], b[1][1], first),
+                shuffle(b[0][2], b[1][2], first),
+                shuffle(b[0][3], b[1][3], first),
+                shuffle(b[0][0], b[1][0], second),
+                shuffle(b[0][1], b[1][1], second),
+            ]
+            dx = builder.fsub(col[0], origin[0])
+            dz = builder.fsub(col[1], origin[1])
+            out = [
+                dx,
+                dz,
+                builder.fadd(builder.fmul(dx, dx), builder.fmul(dz, dz)),
+                col[2],
+                builder.fsub(col[3], origin[2]),
+                builder.fsub(col[4], origin[3]),
+                builder.fsub(col[5], origin[4]),
+            ]
+            for k, v in enumerate(out):
+                dst = builder.gep(
+                    d_arr.data, [builder.add(builder.mul(ir.Constant(ity, k), nrow), r0)]
+                )
+                builder.call(
+                    mstore, [v, builder.bitcast(dst, vty.as_pointer()), ir.Constant(i32, 8), valid]
+                )
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 #: outputs of :func:`solve_gj5x8`, rows of LANES numbers (lane t of row k at out[k LANES + t]):
 #: the inverses (25, row-major), the solutions (15, x[r, q] at 3 r + q), the reciprocal
 #: condition numbers (1)

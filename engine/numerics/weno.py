@@ -74,6 +74,7 @@ from .simd import (
     GJ8_X,
     LANES,
     bucket8,
+    gather_row8,
     solve_gj5x8,
     sum_outer,
     wide_vectors,
@@ -189,24 +190,23 @@ def _gather_row(i, row0, nrow, P, idx, Lx, Lz, D):
     Every slot, the few beyond the stencils' radius too (about one in ten of a 4h row, in the
     Verlet skin): they get a table column like the others and no stencil
     (:func:`_member_table`). A compacting gather (:func:`_gather_members`) costs a dependent
-    store address a slot; this loop has none. The slots keep the row's order, so every
-    stencil's members are summed in the order they always were.
+    store address a slot; this has none. The slots keep the row's order, so every stencil's
+    members are summed in the order they always were. Eight slots a step, by whole-row vector
+    loads and a transpose (:func:`engine.numerics.simd.gather_row8`: 1.05 times the scalar
+    loop's speed for the whole reconstruction, the same bits).
     """
     xi = P[i, 0]
     zi = P[i, 1]
-    q0 = P[i, 3]
-    q1 = P[i, 4]
-    q2 = P[i, 5]
+    if Lx == 0.0 and Lz == 0.0:
+        gather_row8(P, idx, row0, nrow, D, xi, zi, P[i, 3], P[i, 4], P[i, 5])
+        return
+    # periodic: the positions as they are, then the minimum image slot by slot
+    gather_row8(P, idx, row0, nrow, D, 0.0, 0.0, P[i, 3], P[i, 4], P[i, 5])
     for r in range(nrow):
-        j = idx[row0 + r]
-        dx, dz = pair_vector(xi, zi, P[j, 0], P[j, 1], Lx, Lz)
+        dx, dz = pair_vector(xi, zi, D[0, r], D[1, r], Lx, Lz)
         D[0, r] = dx
         D[1, r] = dz
         D[2, r] = dx * dx + dz * dz
-        D[3, r] = P[j, 2]
-        D[4, r] = P[j, 3] - q0
-        D[5, r] = P[j, 4] - q1
-        D[6, r] = P[j, 5] - q2
 
 
 @njit(cache=True, inline="always", error_model="numpy")
