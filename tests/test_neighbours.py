@@ -150,3 +150,52 @@ def test_wrap_into_the_box_is_numpys_mod_bit_for_bit(rng):
         assert np.array_equal(got.view(np.int64), want.view(np.int64))
         inside = np.isfinite(a)
         assert np.all((got[inside] >= o) & (got[inside] <= o + L))
+
+
+def _same_rows(x, z, radius, **kw):
+    """build_neighbours with the vector fill and with the scalar loop: the same arrays."""
+    a = build_neighbours(x, z, radius, **kw)
+    b = build_neighbours(x, z, radius, vector_fill=False, **kw)
+    assert np.array_equal(a.start, b.start)
+    assert np.array_equal(a.ninner, b.ninner)
+    assert np.array_equal(a.idx, b.idx)  # slot for slot: the order the sums follow
+    return a
+
+
+def test_vector_fill_gives_the_scalar_fill_slot_for_slot(rng):
+    """simd.fill_cell (eight candidates a step, compressed to the row's front or back) puts
+    every pair where the scalar loop does: open and periodic, inner radius below, at and above
+    0, lattice ties exactly at both radii, clusters (cells of 1 to 100 particles, remainders of
+    every size), a subset of query particles; and it is exact against brute force."""
+    x = rng.uniform(-1, 3, 900)
+    z = rng.uniform(0, 1, 900)
+    for inner in (0.0, 0.05, 0.13):
+        _same_rows(x, z, 0.13, inner=inner)
+    nb = _same_rows(x, z, 0.13, inner=0.07, nquery=300)
+    assert rows(nb) == brute_force_neighbours(x, z, 0.13, nquery=300)
+    xp = rng.uniform(0, 2, 700)
+    zp = rng.uniform(-1, 1, 700)
+    nb = _same_rows(xp, zp, 0.2, inner=0.1, box=(2.0, 2.0), origin=(0.0, -1.0))
+    assert rows(nb) == brute_force_neighbours(xp, zp, 0.2, box=(2.0, 2.0))
+    _same_rows(xp, zp, 0.2, inner=0.1, box=(2.0, 0.0), origin=(0.0, 0.0))  # one direction
+    # a lattice whose neighbours lie exactly at the inner radius and at the radius
+    g = np.arange(40) * 0.0625
+    lx, lz = (a.ravel() for a in np.meshgrid(g, g))
+    nb = _same_rows(lx, lz, 0.125, inner=0.0625)
+    assert rows(nb) == brute_force_neighbours(lx, lz, 0.125)
+    assert nb.ninner.max() == 4 and (np.diff(nb.start) == 12).any()
+    c = np.concatenate([rng.normal(0, 0.02, (2, 150)), rng.normal(0, 0.3, (2, 150))], axis=1)
+    _same_rows(c[0], c[1], 0.05, inner=0.02)
+    q = np.array([5, 0, 77, 299], dtype=np.int64)
+    _same_rows(c[0], c[1], 0.05, inner=0.02, queries=q)
+
+
+def test_positions_spread_beyond_the_period_take_the_scalar_fill(rng):
+    """In a periodic direction the vector fill's minimum image (selects) is exact only within
+    1.25 periods; positions spread wider (not wrapped into the box) are searched by the scalar
+    loop, whose image falls back to the floor formula: still exact."""
+    x = rng.uniform(0, 2, 400)
+    x[:5] += 2.0 * np.arange(1, 6)  # up to five periods out
+    z = rng.uniform(0, 2, 400)
+    check(x, z, 0.2, box=(2.0, 2.0))
+    _same_rows(x, z, 0.2, box=(2.0, 2.0))  # here both are the scalar loop

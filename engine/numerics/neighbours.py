@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from .simd import fill_cell
+
 _CELL_MARGIN = 1.0 + 1e-9
 #: pairs at |r_ij| <= radius (1 + 1e-9) count as inside: on a lattice, nodes exactly on a
 #: stencil radius would otherwise be kept or dropped by the round-off in r_j - r_i (as
@@ -186,6 +188,7 @@ def _search(
     start,
     idx,
     ninner,
+    vec,
 ):
     r2 = radius * radius * EDGE2
     in2 = inner * inner * EDGE2
@@ -217,6 +220,30 @@ def _search(
                     for s in range(cstart[c], cstart[c + 1]):
                         dx, dz = pair_vector(xp, zp, xs[s], zs[s], Lx, Lz)
                         nall += dx * dx + dz * dz <= r2
+                    continue
+                if vec:
+                    # eight candidates a step, by vector compress (engine.numerics.simd)
+                    f2, b2 = fill_cell(
+                        xs,
+                        zs,
+                        order,
+                        cstart[c],
+                        cstart[c + 1],
+                        xp,
+                        zp,
+                        p,
+                        Lx,
+                        Lz,
+                        r2,
+                        in2,
+                        idx,
+                        front,
+                        back,
+                    )
+                    nin += f2 - front
+                    nall += (f2 - front) + (back - b2)
+                    front = f2
+                    back = b2
                     continue
                 for s in range(cstart[c], cstart[c + 1]):
                     j = order[s]
@@ -251,6 +278,7 @@ def build_neighbours(
     box: tuple[float, float] = (0.0, 0.0),
     origin: tuple[float, float] = (0.0, 0.0),
     queries: np.ndarray | None = None,
+    vector_fill: bool | None = None,
 ) -> Neighbours:
     """Neighbours of particles ``0 .. nquery-1`` (or of ``queries``) among all particles.
 
@@ -265,6 +293,10 @@ def build_neighbours(
         belongs to particle ``queries[k]`` (e.g. the few that need WENO's lateral stencils).
     box : periodic lengths (Lx, Lz); 0 for an open direction.
     origin : lower corner of the periodic box (ignored in open directions).
+    vector_fill : fill the rows eight candidates a step (:func:`engine.numerics.simd.fill_cell`)
+        or by the scalar loop (False: the reference the tests compare it with); None, the
+        default, takes the vector fill wherever its minimum image is exact. Same rows either
+        way, slot for slot.
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     z = np.ascontiguousarray(z, dtype=np.float64)
@@ -312,6 +344,13 @@ def build_neighbours(
     cell, cstart, order = _bin(x, z, x0, z0, csx, csz, ncx, ncz, px, pz)
     xs = x[order]  # the positions in cell order: each cell's are contiguous
     zs = z[order]
+    # the vector fill applies the minimum image by selects, exact for |d| < 1.25 L
+    # (simd.fill_cell): positions kept in a periodic box always are; others take the scalar loop
+    exact = all(
+        not (L > 0.0 and n and not float(p.max() - p.min()) < 1.25 * L)
+        for L, p in ((Lx, x), (Lz, z))
+    )
+    vec = exact if vector_fill is None else bool(vector_fill) and exact
     dummy_i64 = np.zeros(1, np.int64)
     dummy_i32 = np.zeros(1, np.int32)
     counts = _search(
@@ -335,6 +374,7 @@ def build_neighbours(
         dummy_i64,
         dummy_i32,
         dummy_i64,
+        False,
     )
     start = np.zeros(nquery + 1, np.int64)
     np.cumsum(counts, out=start[1:])
@@ -361,6 +401,7 @@ def build_neighbours(
         start,
         idx,
         ninner,
+        vec,
     )
     return Neighbours(start, idx, ninner, float(radius), inner, (Lx, Lz))
 

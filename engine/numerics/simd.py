@@ -357,6 +357,164 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
     return sig, codegen
 
 
+@intrinsic
+def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx, front, back):
+    """One cell's candidates s0 <= s < s1 for query particle p at (xp, zp), eight a step: the
+    neighbour search's fill (:func:`engine.numerics.neighbours._search`). Candidate j = order[s]
+    at (xs[s], zs[s]), j != p, with d2 = |r_j - r_p|^2 <= r2 goes to the row's front,
+    idx[front], front + 1, ... if d2 <= in2 (in2 <= r2), else to its back, idx[back - 1],
+    back - 2, ...: in candidate order, as the scalar loop puts them. Returns (front, back).
+
+    The scalar loop's two data-dependent branches mispredict at the circle's edge (the fill
+    took 3.5 times the count pass at 4h). Here the candidates' positions and numbers are masked
+    vector loads, the pair vector is :func:`engine.numerics.neighbours.pair_vector`'s (the
+    minimum image by its selects, in a direction whose L is > 0), the inner and outer ones are
+    compressed (``llvm.experimental.vector.compress``) and written by masked stores, the outer
+    ones reversed. The rows are the scalar loop's slot for slot (tested). The selects are
+    ``_image``'s formula only for |d| < 1.25 L: the caller must hold every position within
+    1.25 L of every other in a periodic direction (positions wrapped into the box are).
+    xs, zs float64, order int64, idx int32; C-contiguous, no bounds check.
+    """
+    ok = all(
+        isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" for a in (xs, zs, order, idx)
+    )
+    ok = ok and xs.dtype == types.float64 and zs.dtype == types.float64
+    ok = ok and order.dtype == types.int64 and idx.dtype == types.int32
+    if not ok:
+        return None
+    f8 = types.float64
+    ip = types.intp
+    sig = types.UniTuple(ip, 2)(xs, zs, order, ip, ip, f8, f8, ip, f8, f8, f8, f8, idx, ip, ip)
+
+    def codegen(context, builder, signature, args):
+        xs_v, zs_v, o_v, s0_v, s1_v, xp_v, zp_v, p_v, lx_v, lz_v, r2_v, in2_v, idx_v, f_v, b_v = (
+            args
+        )
+        xs_a = context.make_array(signature.args[0])(context, builder, xs_v)
+        zs_a = context.make_array(signature.args[1])(context, builder, zs_v)
+        o_a = context.make_array(signature.args[2])(context, builder, o_v)
+        idx_a = context.make_array(signature.args[12])(context, builder, idx_v)
+        i64 = ir.IntType(64)
+        i32 = ir.IntType(32)
+        i8 = ir.IntType(8)
+        dbl = ir.DoubleType()
+        vd = ir.VectorType(dbl, LANES)
+        vi64 = ir.VectorType(i64, LANES)
+        vi32 = ir.VectorType(i32, LANES)
+        mty = ir.VectorType(ir.IntType(1), LANES)
+        mod = builder.module
+
+        def fn(name, ret, argt):
+            return cgutils.get_or_insert_function(mod, ir.FunctionType(ret, argt), name)
+
+        mload_d = fn("llvm.masked.load.v8f64.p0", vd, [vd.as_pointer(), i32, mty, vd])
+        mload_q = fn("llvm.masked.load.v8i64.p0", vi64, [vi64.as_pointer(), i32, mty, vi64])
+        mstore_i = fn(
+            "llvm.masked.store.v8i32.p0", ir.VoidType(), [vi32, vi32.as_pointer(), i32, mty]
+        )
+        compress = fn("llvm.experimental.vector.compress.v8i32", vi32, [vi32, mty, vi32])
+        popcount = fn("llvm.ctpop.i8", i8, [i8])
+        zeros = ir.Constant(vi32, [0] * LANES)
+
+        def splat(v, vt):
+            u = ir.Constant(vt, ir.Undefined)
+            return builder.shuffle_vector(
+                builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros
+            )
+
+        def image(d, L):
+            # neighbours._image within 1.25 L, by selects; L <= 0: d as it is
+            Ls = splat(L, vd)
+            half = builder.fmul(ir.Constant(vd, [0.5] * LANES), Ls)
+            d1 = builder.select(builder.fcmp_ordered(">", d, half), builder.fsub(d, Ls), d)
+            nhalf = builder.fmul(ir.Constant(vd, [-0.5] * LANES), Ls)
+            d2_ = builder.select(builder.fcmp_ordered("<", d1, nhalf), builder.fadd(d1, Ls), d1)
+            per = builder.fcmp_ordered(">", L, ir.Constant(dbl, 0.0))
+            return builder.select(per, d2_, d)
+
+        iota = ir.Constant(vi64, list(range(LANES)))
+        lanes32 = ir.Constant(vi32, list(range(LANES)))
+        s1v = splat(s1_v, vi64)
+        xpv = splat(xp_v, vd)
+        zpv = splat(zp_v, vd)
+        r2v = splat(r2_v, vd)
+        in2v = splat(in2_v, vd)
+        pv = splat(p_v, vi64)
+        front = cgutils.alloca_once_value(builder, f_v)
+        back = cgutils.alloca_once_value(builder, b_v)
+        nc = builder.sub(s1_v, s0_v)
+        nstep = builder.sdiv(builder.add(nc, ir.Constant(i64, LANES - 1)), ir.Constant(i64, LANES))
+        rev = ir.Constant(vi32, list(range(LANES - 1, -1, -1)))
+        with cgutils.for_range(builder, nstep) as loop:
+            s = builder.add(s0_v, builder.mul(loop.index, ir.Constant(i64, LANES)))
+            valid = builder.icmp_signed("<", builder.add(iota, splat(s, vi64)), s1v)
+            x8 = builder.call(
+                mload_d,
+                [
+                    builder.bitcast(builder.gep(xs_a.data, [s]), vd.as_pointer()),
+                    ir.Constant(i32, 8),
+                    valid,
+                    ir.Constant(vd, [0.0] * LANES),
+                ],
+            )
+            z8 = builder.call(
+                mload_d,
+                [
+                    builder.bitcast(builder.gep(zs_a.data, [s]), vd.as_pointer()),
+                    ir.Constant(i32, 8),
+                    valid,
+                    ir.Constant(vd, [0.0] * LANES),
+                ],
+            )
+            j8 = builder.call(
+                mload_q,
+                [
+                    builder.bitcast(builder.gep(o_a.data, [s]), vi64.as_pointer()),
+                    ir.Constant(i32, 8),
+                    valid,
+                    ir.Constant(vi64, [0] * LANES),
+                ],
+            )
+            dx = image(builder.fsub(x8, xpv), lx_v)
+            dz = image(builder.fsub(z8, zpv), lz_v)
+            d2 = builder.fadd(builder.fmul(dx, dx), builder.fmul(dz, dz))
+            keep = builder.and_(valid, builder.icmp_signed("!=", j8, pv))
+            allm = builder.and_(keep, builder.fcmp_ordered("<=", d2, r2v))
+            inm = builder.and_(allm, builder.fcmp_ordered("<=", d2, in2v))
+            outm = builder.and_(allm, builder.not_(inm))
+            j32 = builder.trunc(j8, vi32)
+            kin = builder.call(popcount, [builder.bitcast(inm, i8)])
+            kout = builder.call(popcount, [builder.bitcast(outm, i8)])
+            f = builder.load(front)
+            ci = builder.call(compress, [j32, inm, zeros])
+            pm = builder.icmp_signed("<", lanes32, splat(builder.zext(kin, i32), vi32))
+            builder.call(
+                mstore_i,
+                [
+                    ci,
+                    builder.bitcast(builder.gep(idx_a.data, [f]), vi32.as_pointer()),
+                    ir.Constant(i32, 4),
+                    pm,
+                ],
+            )
+            builder.store(builder.add(f, builder.zext(kin, i64)), front)
+            b = builder.load(back)
+            co = builder.shuffle_vector(builder.call(compress, [j32, outm, zeros]), zeros, rev)
+            # lanes 8 - k .. 7 hold the k outer ones, last first: addresses back - k .. back - 1
+            lo = builder.sub(ir.Constant(i32, LANES), builder.zext(kout, i32))
+            sm = builder.icmp_signed(">=", lanes32, splat(lo, vi32))
+            dst = builder.gep(idx_a.data, [builder.sub(b, ir.Constant(i64, LANES))])
+            builder.call(
+                mstore_i, [co, builder.bitcast(dst, vi32.as_pointer()), ir.Constant(i32, 4), sm]
+            )
+            builder.store(builder.sub(b, builder.zext(kout, i64)), back)
+        return context.make_tuple(
+            builder, signature.return_type, [builder.load(front), builder.load(back)]
+        )
+
+    return sig, codegen
+
+
 #: outputs of :func:`solve_gj5x8`, rows of LANES numbers (lane t of row k at out[k LANES + t]):
 #: the inverses (25, row-major), the solutions (15, x[r, q] at 3 r + q), the reciprocal
 #: condition numbers (1)
