@@ -189,11 +189,11 @@ def _gather_row(i, row0, nrow, P, idx, Lx, Lz, D):
 
     Every slot, the few beyond the stencils' radius too (about one in ten of a 4h row, in the
     Verlet skin): they get a table column like the others and no stencil
-    (:func:`_member_table`). A compacting gather (:func:`_gather_members`) costs a dependent
-    store address a slot; this has none. The slots keep the row's order, so every stencil's
-    members are summed in the order they always were. Eight slots a step, by whole-row vector
-    loads and a transpose (:func:`engine.numerics.simd.gather_row8`: 1.05 times the scalar
-    loop's speed for the whole reconstruction, the same bits).
+    (:func:`_member_table`). A compacting gather (the members within a radius only) costs a
+    dependent store address a slot; this has none. The slots keep the row's order, so every
+    stencil's members are summed in the order they always were. Eight slots a step, by whole-row
+    vector loads and a transpose (:func:`engine.numerics.simd.gather_row8`: the whole
+    reconstruction 1.05 times faster than with the scalar loop, the same bits).
     """
     xi = P[i, 0]
     zi = P[i, 1]
@@ -207,33 +207,6 @@ def _gather_row(i, row0, nrow, P, idx, Lx, Lz, D):
         D[0, r] = dx
         D[1, r] = dz
         D[2, r] = dx * dx + dz * dz
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _gather_members(i, row0, nrow, P, idx, Lx, Lz, r2, D):
-    """Particle i's row members within the squared radius r2, in row order, into D (the
-    layout of :func:`_gather_row`); returns their number. Every slot is written and the count
-    advanced by the comparison, without a branch (a mispredicted branch costs more than the
-    stores of a slot that is overwritten next)."""
-    xi = P[i, 0]
-    zi = P[i, 1]
-    q0 = P[i, 3]
-    q1 = P[i, 4]
-    q2 = P[i, 5]
-    n = 0
-    for r in range(nrow):
-        j = idx[row0 + r]
-        dx, dz = pair_vector(xi, zi, P[j, 0], P[j, 1], Lx, Lz)
-        d2 = dx * dx + dz * dz
-        D[0, n] = dx
-        D[1, n] = dz
-        D[2, n] = d2
-        D[3, n] = P[j, 2]
-        D[4, n] = P[j, 3] - q0
-        D[5, n] = P[j, 4] - q1
-        D[6, n] = P[j, 5] - q2
-        n += d2 <= r2
-    return n
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1004,8 +977,10 @@ def _central_rows_fast(
 ):
     """:func:`_central_one` for the particles lo..hi-1 in the default case (reduced corrected SPH,
     degree 2, three components), the way :func:`_weno_rows_fast` does the nine stencils: the
-    same coefficients and sensor, bit for bit, without reference counting. Returns the number
-    of failed fits."""
+    same coefficients and sensor, bit for bit, without reference counting: the row's inner
+    part gathered whole (:func:`_gather_row`), its members within 2h listed in row order, the
+    table made for every slot and the sums and the sensor taken over the list. Returns the
+    number of failed fits."""
     h = par.h
     c2 = 4.0 * h * h * EDGE2
     inv_h = 1.0 / h
@@ -1013,12 +988,15 @@ def _central_rows_fast(
     nfail = 0
     for i in range(lo, hi):
         row0 = start[i]
-        n = _gather_members(i, row0, ninner[i], P, idx, Lx, Lz, c2, D)
+        nrow = ninner[i]
+        _gather_row(i, row0, nrow, P, idx, Lx, Lz, D)
+        n = 0
+        for m in range(nrow):
+            L[n] = m
+            n += D[2, m] <= c2
         rc = 0.0
         if n >= nmin:
-            _member_table(n, n, D, TC, TC, sect, inv_h, False, c2)
-            for c in range(n):
-                L[c] = c
+            _member_table(nrow, nrow, D, TC, TC, sect, inv_h, False, c2)
             _sum_stencil(TC, D, L, ACC, 0, n, 0)
             rc = solve_gj5(ACC, 0, I5, sol)
         if not rc >= RCOND_MIN:
@@ -1029,33 +1007,41 @@ def _central_rows_fast(
             continue
         # the central stencil's basis is x / h already (the factor of
         # :func:`_to_common_basis` is 1): the coefficients as solved
-        worst = 0.0
         for q in range(3):
-            c0_ = sol[0, q]
-            c1_ = sol[1, q]
-            c2_ = sol[2, q]
-            c3_ = sol[3, q]
-            c4_ = sol[4, q]
-            C_out[i, q, 0] = c0_
-            C_out[i, q, 1] = c1_
-            C_out[i, q, 2] = c2_
-            C_out[i, q, 3] = c3_
-            C_out[i, q, 4] = c4_
-            # the sensor: the fit's relative residual on its own members (their basis values
-            # and data differences are in the member tables)
-            res = 0.0
-            var = 0.0
-            for c in range(n):
-                dq = D[4 + q, c]
-                e = dq - (
-                    c0_ * TC[5, c]
-                    + c1_ * TC[6, c]
-                    + c2_ * TC[7, c]
-                    + c3_ * TC[8, c]
-                    + c4_ * TC[9, c]
-                )
-                res += e * e
-                var += dq * dq
+            for m in range(5):
+                C_out[i, q, m] = sol[m, q]
+        # the sensor: the fit's relative residual on its own members (their basis values and
+        # data differences are in the member tables); the three components in one loop, each
+        # sum in member order, so six independent chains of additions instead of two
+        res0 = res1 = res2 = 0.0
+        var0 = var1 = var2 = 0.0
+        for c in range(n):
+            mm = L[c]
+            b5 = TC[5, mm]
+            b6 = TC[6, mm]
+            b7 = TC[7, mm]
+            b8 = TC[8, mm]
+            b9 = TC[9, mm]
+            d0 = D[4, mm]
+            d1 = D[5, mm]
+            d2 = D[6, mm]
+            e0 = d0 - (
+                sol[0, 0] * b5 + sol[1, 0] * b6 + sol[2, 0] * b7 + sol[3, 0] * b8 + sol[4, 0] * b9
+            )
+            e1 = d1 - (
+                sol[0, 1] * b5 + sol[1, 1] * b6 + sol[2, 1] * b7 + sol[3, 1] * b8 + sol[4, 1] * b9
+            )
+            e2 = d2 - (
+                sol[0, 2] * b5 + sol[1, 2] * b6 + sol[2, 2] * b7 + sol[3, 2] * b8 + sol[4, 2] * b9
+            )
+            res0 += e0 * e0
+            res1 += e1 * e1
+            res2 += e2 * e2
+            var0 += d0 * d0
+            var1 += d1 * d1
+            var2 += d2 * d2
+        worst = 0.0
+        for q, res, var in ((0, res0, var0), (1, res1, var1), (2, res2, var2)):
             den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(P[i, 3 + q]) + 1e-300
             worst = max(worst, math.sqrt(res) / den)
         fallback[i] = 0
