@@ -1,9 +1,15 @@
 """Cell-linked list against brute force: periodic wrap, empty cells, cell edges, one particle."""
 
+import numba
 import numpy as np
 import pytest
 
-from engine.numerics.neighbours import brute_force_neighbours, build_neighbours
+from engine.numerics.neighbours import (
+    brute_force_neighbours,
+    build_neighbours,
+    vector_fill_exact,
+)
+from engine.numerics.simd import fill_cell
 
 
 def rows(nb):
@@ -152,8 +158,10 @@ def test_wrap_into_the_box_is_numpys_mod_bit_for_bit(rng):
         assert np.all((got[inside] >= o) & (got[inside] <= o + L))
 
 
-def _same_rows(x, z, radius, **kw):
-    """build_neighbours with the vector fill and with the scalar loop: the same arrays."""
+def _same_rows(x, z, radius, vector=True, **kw):
+    """build_neighbours with the vector fill and with the scalar loop: the same arrays (and the
+    vector fill did run when ``vector``)."""
+    assert vector_fill_exact(x, z, kw.get("box", (0.0, 0.0))) == vector
     a = build_neighbours(x, z, radius, **kw)
     b = build_neighbours(x, z, radius, vector_fill=False, **kw)
     assert np.array_equal(a.start, b.start)
@@ -178,6 +186,13 @@ def test_vector_fill_gives_the_scalar_fill_slot_for_slot(rng):
     nb = _same_rows(xp, zp, 0.2, inner=0.1, box=(2.0, 2.0), origin=(0.0, -1.0))
     assert rows(nb) == brute_force_neighbours(xp, zp, 0.2, box=(2.0, 2.0))
     _same_rows(xp, zp, 0.2, inner=0.1, box=(2.0, 0.0), origin=(0.0, 0.0))  # one direction
+    # positions drifted out of the box by up to a tenth of a period (within 1.25 periods)
+    xo = xp * 1.1 - 0.1
+    nb = _same_rows(xo, zp, 0.2, inner=0.1, box=(2.0, 2.0), origin=(0.0, -1.0))
+    assert rows(nb) == brute_force_neighbours(xo, zp, 0.2, box=(2.0, 2.0))
+    # a period of under three search radii: one cell in that direction
+    nb = _same_rows(xp / 2, zp, 0.45, inner=0.2, box=(1.0, 2.0), origin=(0.0, -1.0))
+    assert rows(nb) == brute_force_neighbours(xp / 2, zp, 0.45, box=(1.0, 2.0))
     # a lattice whose neighbours lie exactly at the inner radius and at the radius
     g = np.arange(40) * 0.0625
     lx, lz = (a.ravel() for a in np.meshgrid(g, g))
@@ -198,4 +213,65 @@ def test_positions_spread_beyond_the_period_take_the_scalar_fill(rng):
     x[:5] += 2.0 * np.arange(1, 6)  # up to five periods out
     z = rng.uniform(0, 2, 400)
     check(x, z, 0.2, box=(2.0, 2.0))
-    _same_rows(x, z, 0.2, box=(2.0, 2.0))  # here both are the scalar loop
+    _same_rows(x, z, 0.2, vector=False, box=(2.0, 2.0))  # here both are the scalar loop
+
+
+@numba.njit(cache=True)
+def _fill(xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx, front, back):
+    return fill_cell(xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx, front, back)
+
+
+def _fill_reference(xs, zs, order, s0, s1, xp, zp, p, r2, in2, idx, front, back):
+    for s in range(s0, s1):
+        j = order[s]
+        if j == p:
+            continue
+        dx = xs[s] - xp
+        dz = zs[s] - zp
+        d2 = dx * dx + dz * dz
+        if d2 <= r2:
+            if d2 <= in2:
+                idx[front] = j
+                front += 1
+            else:
+                back -= 1
+                idx[back] = j
+    return front, back
+
+
+def test_cell_fill_writes_only_its_slots(rng):
+    """simd.fill_cell on one cell, against the scalar loop, in a buffer with sentinels on both
+    sides: eight inner ones in a step, eight outer ones in a step, the query itself among the
+    candidates, a row whose back is below 8 (the backward store's base is then before the
+    buffer) and one whose front ends at the buffer's last slot; nothing outside the row's
+    slots is written."""
+    sentinel = -99
+    seen = {"inner8": 0, "outer8": 0, "short back": 0, "full front": 0, "self": 0}
+    for case in range(40):
+        m = int(rng.integers(1, 30))
+        xs = rng.uniform(-1, 1, m)
+        zs = rng.uniform(-1, 1, m)
+        if case % 4 == 0:
+            xs *= 0.01  # all inner
+            zs *= 0.01
+        elif case % 4 == 1:
+            xs = 0.7 + 0.05 * xs  # all outer (0.49 < d2 <= 1)
+            zs *= 0.05
+        order = rng.permutation(1000)[:m].astype(np.int64)
+        p = int(order[m // 2]) if case % 3 == 0 else 5000
+        r2, in2 = 1.0, 0.25
+        want = np.full(m, sentinel, np.int32)
+        f_ref, b_ref = _fill_reference(xs, zs, order, 0, m, 0.0, 0.0, p, r2, in2, want, 0, m)
+        pad = 9
+        buf = np.full(m + 2 * pad, sentinel, np.int32)
+        row = buf[pad : pad + m]  # a view: the sentinels lie just outside it
+        got = _fill(xs, zs, order, 0, m, 0.0, 0.0, p, 0.0, 0.0, r2, in2, row, 0, m)
+        assert got == (f_ref, b_ref)
+        assert np.array_equal(row, want)
+        assert (buf[:pad] == sentinel).all() and (buf[pad + m :] == sentinel).all()
+        seen["inner8"] += f_ref >= 8 and case % 4 == 0
+        seen["outer8"] += m - b_ref >= 8 and case % 4 == 1
+        seen["short back"] += m < 8 and b_ref < m
+        seen["full front"] += f_ref == m
+        seen["self"] += p < 1000
+    assert all(v > 0 for v in seen.values()), seen

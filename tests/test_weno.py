@@ -308,18 +308,37 @@ def test_central_option_is_the_central_fit_exactly(rng):
     Q = _fields(x, z, L, "jump")
     ref, _ = _weno(x, z, V, Q, nb, h, L, lam_l=0.0)
     C = np.zeros_like(ref)
+    fb = np.zeros(x.size, np.int8)
+    sensor = np.full(x.size, np.nan)
     central_coefficients(
         Points(x, z, V),
         Q,
         Rows(nb.start, nb.idx, nb.ninner, L, L),
         WenoParams(h, 0, 0, 0, 1e5, 1.0, 1e-14, 4.0, True, 1, 0.3, 1.0),
         C,
-        np.zeros(x.size, np.int8),
-        np.zeros(x.size),
+        fb,
+        sensor,
         8,
         np.zeros(3),
     )
     assert np.array_equal(C, ref)
+    # the sensor, by its definition: the fit's relative residual on its own members (those
+    # within 2h), the worst of the three components, recomputed here in NumPy
+    assert not fb.any()
+    want = np.empty(x.size)
+    for i in range(x.size):
+        j = nb.idx[nb.start[i] : nb.start[i + 1]]
+        d = np.stack([x[j] - x[i], z[j] - z[i]])
+        d -= L * np.round(d / L)
+        keep = (d**2).sum(0) <= 4 * h * h * (1 + 2e-9)
+        xi, ze = d[:, keep] / h
+        B = np.stack([xi, ze, xi * xi, ze * ze, xi * ze])
+        dq = Q[j[keep]] - Q[i]
+        res = ((dq - (C[i] @ B).T) ** 2).sum(0)
+        den = np.sqrt((dq**2).sum(0)) + 1e-12 * np.abs(Q[i]) + 1e-300
+        want[i] = (np.sqrt(res) / den).max()
+    assert np.allclose(sensor, want, rtol=1e-9, atol=0), np.abs(sensor / want - 1).max()
+    assert want.max() > 1e-3 and want.min() < 1e-6  # the jump and the smooth parts are there
 
 
 def test_adaptive_weno_at_a_jump_is_the_full_weno_where_it_matters(rng):

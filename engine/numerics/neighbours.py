@@ -268,6 +268,17 @@ def _search(
     return counts
 
 
+def vector_fill_exact(x: np.ndarray, z: np.ndarray, box: tuple[float, float]) -> bool:
+    """Whether the vector fill (:func:`engine.numerics.simd.fill_cell`) gives these positions'
+    rows exactly: its minimum image, ``_image``'s selects, holds for |d| < 1.25 L, so in each
+    periodic direction the positions must spread over less than 1.25 periods (positions kept
+    in the box always do). Open directions impose nothing."""
+    for L, p in ((float(box[0]), x), (float(box[1]), z)):
+        if L > 0.0 and p.size and not float(p.max() - p.min()) < 1.25 * L:
+            return False
+    return True
+
+
 def build_neighbours(
     x: np.ndarray,
     z: np.ndarray,
@@ -294,9 +305,10 @@ def build_neighbours(
     box : periodic lengths (Lx, Lz); 0 for an open direction.
     origin : lower corner of the periodic box (ignored in open directions).
     vector_fill : fill the rows eight candidates a step (:func:`engine.numerics.simd.fill_cell`)
-        or by the scalar loop (False: the reference the tests compare it with); None, the
-        default, takes the vector fill wherever its minimum image is exact. Same rows either
-        way, slot for slot.
+        or by the scalar loop (False: the reference the tests compare it with); None (the
+        default) or True take the vector fill wherever its minimum image is exact
+        (:func:`vector_fill_exact`) and the scalar loop elsewhere. Same rows either way, slot
+        for slot.
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     z = np.ascontiguousarray(z, dtype=np.float64)
@@ -344,12 +356,7 @@ def build_neighbours(
     cell, cstart, order = _bin(x, z, x0, z0, csx, csz, ncx, ncz, px, pz)
     xs = x[order]  # the positions in cell order: each cell's are contiguous
     zs = z[order]
-    # the vector fill applies the minimum image by selects, exact for |d| < 1.25 L
-    # (simd.fill_cell): positions kept in a periodic box always are; others take the scalar loop
-    exact = all(
-        not (L > 0.0 and n and not float(p.max() - p.min()) < 1.25 * L)
-        for L, p in ((Lx, x), (Lz, z))
-    )
+    exact = vector_fill_exact(x, z, (Lx, Lz))
     vec = exact if vector_fill is None else bool(vector_fill) and exact
     dummy_i64 = np.zeros(1, np.int64)
     dummy_i32 = np.zeros(1, np.int32)

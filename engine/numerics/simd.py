@@ -13,6 +13,16 @@ member's update waited on the store of the one before: 6.6 against 2.9 ns a memb
 Each element gets exactly the operations of the scalar ``acc[k] += p * r[k]`` (a rounded
 product, then a rounded sum; no fused multiply-add), so results are bit-identical to the scalar
 loop: the tests compare them.
+
+The other intrinsics here replace loops whose data-dependent stores or branches LLVM cannot
+vectorise, each with the scalar loop's results entry for entry (tested): :func:`bucket8` sorts
+members into lists by vector compress, :func:`gather_row8` gathers a neighbour row by whole-row
+vector loads and an 8 x 8 transpose, :func:`fill_cell` fills the neighbour search's rows eight
+candidates at a time by compress and masked stores, and :func:`solve_gj5x8` solves eight 5 x 5
+systems, one a vector lane. ``llvm.experimental.vector.compress`` needs LLVM 19 or later
+(llvmlite 0.45 brings LLVM 20; pyproject.toml asks for it). Numba's cache does not see a change
+to this file in the functions that inline these intrinsics: clear ``__pycache__`` after editing
+it.
 """
 
 from __future__ import annotations
@@ -236,7 +246,8 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
     periodic image, each lane the same operations as the scalar loop, so the same bits; for a
     periodic box the caller passes xi = zi = 0 (x_j - 0.0 is x_j exactly) and applies the
     image to D[0], D[1] itself. The last step's stores are masked to r < n (``idx`` read
-    under the same mask); D needs n columns, P 8 of its own. C-contiguous, no bounds check.
+    under the same mask; a masked-off lane loads row 0, so P needs a row); D needs n columns,
+    P exactly 8. C-contiguous, no bounds check.
     """
     ok = (
         isinstance(P, types.Array)
