@@ -25,6 +25,7 @@ from engine.numerics.simd import (
     LANES,
     WIDE_ATTRIBUTE,
     bucket8,
+    gather_cols8,
     gather_row8,
     solve_gj5x8,
     wide_vectors,
@@ -330,6 +331,42 @@ def test_vector_row_gather_gives_the_scalar_loops_bits(rng):
     D = np.empty((7, 20))
     _gather_row8(P, idx, 5, 20, D, 0.0, 0.0, q0, q1, q2)
     assert np.array_equal(D[0].view(np.int64), P[idx[5:25], 0].view(np.int64))
+
+
+@numba.njit(cache=True)
+def _cols15(C, J, n, W, w0, B):
+    gather_cols8(C, J, n, W, w0, B, 15)
+
+
+@numba.njit(cache=True)
+def _cols6(G, J, n, W, w0, B):
+    gather_cols8(G, J, n, W, w0, B, 6)
+
+
+def test_vector_column_gather_copies_each_partners_numbers(rng):
+    """simd.gather_cols8 (eight particles' 15 WENO coefficients or 6 MUSCL gradients loaded as
+    vectors and transposed) puts particle J[c]'s numbers in column c of the work array's rows,
+    for every remainder of n modulo 8, the last particle of the array among them (its 6
+    gradients are read under a mask, nothing past the array); nothing from column n on and no
+    other row is written, whatever J holds past n."""
+    npt = 90
+    C = rng.normal(size=(npt, 3, 5))
+    G = rng.normal(size=(npt, 3, 2))
+    B, w0 = 64, 12
+    for n in (0, 1, 6, 8, 9, 15, 63, 64):
+        J = rng.integers(0, npt, B).astype(np.int64)
+        J[n:] = 10**9  # stale entries past n must not be read as particle numbers
+        J[: min(n, 2)] = npt - 1
+        for arr, k, f in ((C, 15, _cols15), (G, 6, _cols6)):
+            W = np.full(35 * B, -3.0)
+            f(arr, J, n, W, w0, B)
+            flat = arr.reshape(npt, k)
+            for r in range(k):
+                got = W[(w0 + r) * B : (w0 + r) * B + n]
+                assert np.array_equal(got.view(np.int64), flat[J[:n], r].view(np.int64)), (n, r)
+            block = W.reshape(35, B)
+            assert (block[w0 : w0 + k, n:] == -3.0).all(), n
+            assert (block[:w0] == -3.0).all() and (block[w0 + k :] == -3.0).all(), n
 
 
 @numba.njit(error_model="numpy")

@@ -231,6 +231,37 @@ def bucket8(typingctx, sec, n, lst, stride, cnt):
     return sig, codegen
 
 
+def _transpose8(builder, rows, ncol):
+    """Columns 0 .. ncol-1 of the 8 x 8 matrix whose rows are the 8-vectors ``rows``: pairs of
+    rows interleaved, then pairs of pairs, then halves (24 shuffles for all eight columns;
+    LLVM drops the ones no column needs)."""
+    vi32 = ir.VectorType(ir.IntType(32), LANES)
+
+    def shuffle(a, b, m):
+        return builder.shuffle_vector(a, b, ir.Constant(vi32, m))
+
+    a = []
+    for k in range(0, LANES, 2):
+        a.append(shuffle(rows[k], rows[k + 1], [0, 8, 2, 10, 4, 12, 6, 14]))  # even columns
+        a.append(shuffle(rows[k], rows[k + 1], [1, 9, 3, 11, 5, 13, 7, 15]))  # odd columns
+    b = []
+    for g in (0, 4):  # rows 0-3, rows 4-7
+        ev0, od0, ev1, od1 = a[g], a[g + 1], a[g + 2], a[g + 3]
+        b.append(
+            (
+                shuffle(ev0, ev1, [0, 1, 8, 9, 4, 5, 12, 13]),  # columns 0 | 4
+                shuffle(od0, od1, [0, 1, 8, 9, 4, 5, 12, 13]),  # columns 1 | 5
+                shuffle(ev0, ev1, [2, 3, 10, 11, 6, 7, 14, 15]),  # columns 2 | 6
+                shuffle(od0, od1, [2, 3, 10, 11, 6, 7, 14, 15]),  # columns 3 | 7
+            )
+        )
+    first = [0, 1, 2, 3, 8, 9, 10, 11]
+    second = [4, 5, 6, 7, 12, 13, 14, 15]
+    cols = [shuffle(b[0][k], b[1][k], first) for k in range(4)]
+    cols += [shuffle(b[0][k], b[1][k], second) for k in range(4)]
+    return cols[:ncol]
+
+
 @intrinsic
 def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
     """A neighbour row gathered eight slots a step: for r < n and j = idx[row0 + r],
@@ -298,9 +329,6 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
                 builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros
             )
 
-        def shuffle(a, b, m):
-            return builder.shuffle_vector(a, b, ir.Constant(vi32, m))
-
         iota = ir.Constant(vi64, list(range(LANES)))
         nv = splat(n_v, vi64)
         origin = [splat(v, vty) for v in (xi_v, zi_v, q0_v, q1_v, q2_v)]
@@ -319,32 +347,7 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
                 j = builder.sext(builder.extract_element(js, ir.Constant(i32, lane)), ity)
                 pj = builder.gep(p_arr.data, [builder.mul(j, ncol)])
                 rows.append(builder.load(builder.bitcast(pj, vty.as_pointer()), align=8))
-            # 8 x 8 transpose: pairs of rows interleaved, then pairs of pairs, then halves
-            a = []
-            for k in range(0, LANES, 2):
-                a.append(shuffle(rows[k], rows[k + 1], [0, 8, 2, 10, 4, 12, 6, 14]))  # even cols
-                a.append(shuffle(rows[k], rows[k + 1], [1, 9, 3, 11, 5, 13, 7, 15]))  # odd cols
-            b = []
-            for g in (0, 4):  # rows 0-3, rows 4-7
-                ev0, od0, ev1, od1 = a[g], a[g + 1], a[g + 2], a[g + 3]
-                b.append(
-                    (
-                        shuffle(ev0, ev1, [0, 1, 8, 9, 4, 5, 12, 13]),  # cols 0 | 4
-                        shuffle(od0, od1, [0, 1, 8, 9, 4, 5, 12, 13]),  # cols 1 | 5
-                        shuffle(ev0, ev1, [2, 3, 10, 11, 6, 7, 14, 15]),  # cols 2 | 6
-                        shuffle(od0, od1, [2, 3, 10, 11, 6, 7, 14, 15]),  # cols 3 | 7
-                    )
-                )
-            first = [0, 1, 2, 3, 8, 9, 10, 11]
-            second = [4, 5, 6, 7, 12, 13, 14, 15]
-            col = [
-                shuffle(b[0][0], b[1][0], first),
-                shuffle(b[0][1], b[1][1], first),
-                shuffle(b[0][2], b[1][2], first),
-                shuffle(b[0][3], b[1][3], first),
-                shuffle(b[0][0], b[1][0], second),
-                shuffle(b[0][1], b[1][1], second),
-            ]
+            col = _transpose8(builder, rows, 6)
             dx = builder.fsub(col[0], origin[0])
             dz = builder.fsub(col[1], origin[1])
             out = [
@@ -655,6 +658,122 @@ def solve_gj5x8(typingctx, acc, base, out):
                 store(GJ8_X + 3 * r + q, s)
         rc = builder.fdiv(splat(1.0), builder.fmul(anorm, inorm))
         store(GJ8_RC, builder.select(fail, zero, rc))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def gather_cols8(typingctx, src, J, n, W, w0, B, K):
+    """W[(w0 + k) B + c] = src[J[c]].flat[k] for c < n and k < K: the K numbers of each of n
+    particles (rows of ``src``, C-contiguous, K numbers each) into K rows of the work array W
+    (row length B), column c for particle J[c]; K a literal, 15 (the WENO coefficients,
+    src (n, 3, 5)) or 6 (the MUSCL gradients, (n, 3, 2)).
+
+    The RSPH pass's gather of its partners' reconstructions
+    (:func:`engine.schemes.rsph._pair_rows`): the scalar loop did K loads and K stores a
+    partner into K rows; this takes eight partners a
+    step, loads each one's numbers as one or two vectors (15: elements 0-7 and 7-14, both within
+    the particle's row; 6: a masked load), transposes them (:func:`_transpose8`) and writes K
+    8-wide stores, the last step masked to c < n. A lane past n reads particle 0 (J there may
+    be stale), so ``src`` needs a row. The values are copies: the same bits.
+    """
+    if not isinstance(K, types.IntegerLiteral):
+        return None
+    k_ = K.literal_value
+    if k_ not in (6, 15):
+        return None
+    ok = (
+        isinstance(src, types.Array)
+        and src.layout == "C"
+        and src.dtype == types.float64
+        and isinstance(W, types.Array)
+        and W.layout == "C"
+        and W.ndim == 1
+        and W.dtype == types.float64
+        and isinstance(J, types.Array)
+        and J.dtype == types.int64
+    )
+    if not ok:
+        return None
+    sig = types.void(src, J, types.intp, W, types.intp, types.intp, K)
+
+    def codegen(context, builder, signature, args):
+        s_v, j_v, n_v, w_v, w0_v, b_v, _ = args
+        s_a = context.make_array(signature.args[0])(context, builder, s_v)
+        j_a = context.make_array(signature.args[1])(context, builder, j_v)
+        w_a = context.make_array(signature.args[3])(context, builder, w_v)
+        i64 = ir.IntType(64)
+        i32 = ir.IntType(32)
+        vd = ir.VectorType(ir.DoubleType(), LANES)
+        vi64 = ir.VectorType(i64, LANES)
+        mty = ir.VectorType(ir.IntType(1), LANES)
+        mod = builder.module
+        mstore = cgutils.get_or_insert_function(
+            mod,
+            ir.FunctionType(ir.VoidType(), [vd, vd.as_pointer(), i32, mty]),
+            "llvm.masked.store.v8f64.p0",
+        )
+        mloadd = cgutils.get_or_insert_function(
+            mod, ir.FunctionType(vd, [vd.as_pointer(), i32, mty, vd]), "llvm.masked.load.v8f64.p0"
+        )
+        zeros = ir.Constant(ir.VectorType(i32, LANES), [0] * LANES)
+
+        def splat(v, vt):
+            u = ir.Constant(vt, ir.Undefined)
+            return builder.shuffle_vector(
+                builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros
+            )
+
+        iota = ir.Constant(vi64, list(range(LANES)))
+        nv = splat(n_v, vi64)
+        six = ir.Constant(mty, [1] * 6 + [0] * 2)
+        nstep = builder.udiv(builder.add(n_v, ir.Constant(i64, LANES - 1)), ir.Constant(i64, LANES))
+        with cgutils.for_range(builder, nstep) as loop:
+            c0 = builder.mul(loop.index, ir.Constant(i64, LANES))
+            valid = builder.icmp_signed("<", builder.add(iota, splat(c0, vi64)), nv)
+            lo, hi = [], []
+            for lane in range(LANES):
+                c = builder.add(c0, ir.Constant(i64, lane))
+                inrange = builder.icmp_signed("<", c, n_v)
+                # a lane past n reads row 0 (J there may be stale or unset); its stores are masked
+                safe = builder.select(inrange, c, ir.Constant(i64, 0))
+                j = builder.load(builder.gep(j_a.data, [safe]))
+                j = builder.select(inrange, j, ir.Constant(i64, 0))
+                base = builder.gep(s_a.data, [builder.mul(j, ir.Constant(i64, k_))])
+                if k_ == 15:
+                    lo.append(builder.load(builder.bitcast(base, vd.as_pointer()), align=8))
+                    hi.append(
+                        builder.load(
+                            builder.bitcast(
+                                builder.gep(base, [ir.Constant(i64, 7)]), vd.as_pointer()
+                            ),
+                            align=8,
+                        )
+                    )
+                else:
+                    lo.append(
+                        builder.call(
+                            mloadd,
+                            [
+                                builder.bitcast(base, vd.as_pointer()),
+                                ir.Constant(i32, 8),
+                                six,
+                                ir.Constant(vd, [0.0] * LANES),
+                            ],
+                        )
+                    )
+            cols = _transpose8(builder, lo, min(k_, 8))
+            if k_ == 15:
+                cols += _transpose8(builder, hi, 8)[1:]
+            for k, v in enumerate(cols):
+                dst = builder.gep(
+                    w_a.data,
+                    [builder.add(builder.mul(builder.add(w0_v, ir.Constant(i64, k)), b_v), c0)],
+                )
+                builder.call(
+                    mstore, [v, builder.bitcast(dst, vd.as_pointer()), ir.Constant(i32, 8), valid]
+                )
         return context.get_dummy_value()
 
     return sig, codegen

@@ -46,6 +46,7 @@ from ..numerics.neighbours import EDGE2, pair_vector
 from ..numerics.operators import grad_partition_vec
 from ..numerics.pairs import build_pairs, first_owned
 from ..numerics.riemann import SPEED_CODES, physical_tensor, rusanov_dot, rusanov_tensor
+from ..numerics.simd import gather_cols8
 from ..numerics.weno import (
     REUSE_NONE,
     REUSE_READ,
@@ -555,17 +556,13 @@ def _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _gather_recon(W, n, j, muscl, C, grad):
-    """Column n of W: particle j's reconstruction (MUSCL gradients or WENO coefficients)."""
-    B = PBLOCK
+def _recon_cols(W, Jb, nj, muscl, C, grad):
+    """Columns 0 .. nj-1 of W: the reconstructions (MUSCL gradients or WENO coefficients) of
+    the partners Jb[0 .. nj-1], eight a step (:func:`engine.numerics.simd.gather_cols8`)."""
     if muscl:
-        for k in range(3):
-            W[(_W_REC + 2 * k) * B + n] = grad[j, k, 0]
-            W[(_W_REC + 2 * k + 1) * B + n] = grad[j, k, 1]
+        gather_cols8(grad, Jb, nj, W, _W_REC, PBLOCK, 6)
     else:
-        for k in range(3):
-            for m in range(5):
-                W[(_W_REC + 5 * k + m) * B + n] = C[j, k, m]
+        gather_cols8(C, Jb, nj, W, _W_REC, PBLOCK, 15)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -603,12 +600,14 @@ def _pair_rows(
     par,
     W,
     F,
+    Jb,
 ):
     """:func:`rsph_pair_terms` for rows lo..hi-1, conservative forms, MUSCL or degree-2 WENO.
 
     Each row's owned pairs are gathered, PBLOCK at a time, into the work array W (the scalar
-    part: the loads through the neighbour index), then :func:`_pair_block` computes their terms
-    vectorised. The terms are those of the scalar pass, bit for bit. The owned pairs are the
+    part: the loads through the neighbour index; the partners' reconstructions eight at a time,
+    :func:`_recon_cols`, from their numbers kept in Jb), then :func:`_pair_block` computes their
+    terms vectorised. The terms are those of the scalar pass, bit for bit. The owned pairs are the
     tail of the row's sorted inner part, fluid partners first and boundary particles (faces)
     last, so the gather is two loops with no per-slot test of ownership or of being a face (the
     pass 1.2-1.3 times faster: docs/performance.md); a fluid column leaves W's face-state rows
@@ -635,19 +634,23 @@ def _pair_rows(
         kb = first_owned(idx, k0, e, nrow - 1)
         p0 = pid[ioff[i] + (k0 - s0)] if k0 < e else 0
         n = 0
+        nj = 0
         for sl in range(k0, kb):
             j = idx[sl]
             _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z)
             W[_W_PH * B + n] = max(phi_i, phi[j])
             W[_W_FACE * B + n] = 0.0
-            _gather_recon(W, n, j, muscl, C, grad)
+            Jb[n] = j
+            nj = n + 1
             if renorm:
                 _gather_matrix(W, n, j, L)
             n += 1
             if n == B:
+                _recon_cols(W, Jb, nj, muscl, C, grad)
                 _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
                 p0 += n
                 n = 0
+                nj = 0
         # faces are numbered in slot order over the inner part, and all of them are owned
         kf = fstart[i] if use_faces else 0
         for sl in range(kb, e):
@@ -664,16 +667,20 @@ def _pair_rows(
                     W[(_W_REC + k) * B + n] = 0.0
             else:
                 W[_W_FACE * B + n] = 0.0
-                _gather_recon(W, n, j, muscl, C, grad)
+                Jb[n] = j
+                nj = n + 1
             if renorm:
                 # a boundary particle has no matrix: its fluid partner's
                 _gather_matrix(W, n, i, L)
             n += 1
             if n == B:
+                _recon_cols(W, Jb, nj, muscl, C, grad)
                 _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
                 p0 += n
                 n = 0
+                nj = 0
         if n > 0:
+            _recon_cols(W, Jb, nj, muscl, C, grad)
             _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
 
 
@@ -725,6 +732,7 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
         per = (nrow + nchunk - 1) // nchunk
         for c in prange(nchunk):
             W = np.zeros(_W_ROWS * PBLOCK)
+            Jb = np.zeros(PBLOCK, np.int64)
             _pair_rows(
                 c * per,
                 min(nrow, (c + 1) * per),
@@ -749,6 +757,7 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
                 par,
                 W,
                 F,
+                Jb,
             )
         return
     for i in prange(nrow):
