@@ -142,6 +142,59 @@ def sum_outer(typingctx, acc, ia, T, D, lst, l0, n):
     return sig, codegen
 
 
+def _splat(builder, v, vt):
+    """The scalar v in every lane of the vector type vt."""
+    i32 = ir.IntType(32)
+    u = ir.Constant(vt, ir.Undefined)
+    zeros = ir.Constant(ir.VectorType(i32, vt.count), [0] * vt.count)
+    return builder.shuffle_vector(builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros)
+
+
+def _vname(vt):
+    """LLVM's type suffix of a vector type: v8f64, v8i64, v8i32."""
+    e = vt.element
+    return f"v{vt.count}" + ("f64" if isinstance(e, ir.DoubleType) else f"i{e.width}")
+
+
+def _llvm_call(builder, name, ret, args):
+    """A call of the LLVM intrinsic ``name`` (declared in the module once)."""
+    fn = cgutils.get_or_insert_function(
+        builder.module, ir.FunctionType(ret, [a.type for a in args]), name
+    )
+    return builder.call(fn, args)
+
+
+def _masked_load(builder, ptr, mask, passthru, align):
+    """Lanes of the vector at ptr where mask is set, passthru's elsewhere (no access there)."""
+    vt = passthru.type
+    args = [
+        builder.bitcast(ptr, vt.as_pointer()),
+        ir.Constant(ir.IntType(32), align),
+        mask,
+        passthru,
+    ]
+    return _llvm_call(builder, f"llvm.masked.load.{_vname(vt)}.p0", vt, args)
+
+
+def _masked_store(builder, v, ptr, mask, align):
+    """The lanes of v where mask is set, stored to the vector at ptr (no access elsewhere)."""
+    args = [v, builder.bitcast(ptr, v.type.as_pointer()), ir.Constant(ir.IntType(32), align), mask]
+    _llvm_call(builder, f"llvm.masked.store.{_vname(v.type)}.p0", ir.VoidType(), args)
+
+
+def _compress(builder, v, mask, passthru):
+    """The lanes of v where mask is set, in order, packed into the first lanes."""
+    name = f"llvm.experimental.vector.compress.{_vname(v.type)}"
+    return _llvm_call(builder, name, v.type, [v, mask, passthru])
+
+
+def _popcount8(builder, mask):
+    """The number of set lanes of an 8-lane mask, as an i64."""
+    i8 = ir.IntType(8)
+    k = _llvm_call(builder, "llvm.ctpop.i8", i8, [builder.bitcast(mask, i8)])
+    return builder.zext(k, ir.IntType(64))
+
+
 @intrinsic
 def bucket8(typingctx, sec, n, lst, stride, cnt):
     """Stable bucketing by vector compress: for s = 1..8, the members m < n with sec[m] == s,
@@ -173,40 +226,18 @@ def bucket8(typingctx, sec, n, lst, stride, cnt):
         lst_arr = context.make_array(signature.args[2])(context, builder, lst_v)
         cnt_arr = context.make_array(signature.args[4])(context, builder, cnt_v)
         ity = ir.IntType(64)
-        i32 = ir.IntType(32)
-        i8 = ir.IntType(8)
         vty = ir.VectorType(ity, LANES)
-        mty = ir.VectorType(ir.IntType(1), LANES)
-        mod = builder.module
-        compress = cgutils.get_or_insert_function(
-            mod, ir.FunctionType(vty, [vty, mty, vty]), "llvm.experimental.vector.compress.v8i64"
-        )
-        mload = cgutils.get_or_insert_function(
-            mod,
-            ir.FunctionType(vty, [vty.as_pointer(), i32, mty, vty]),
-            "llvm.masked.load.v8i64.p0",
-        )
-        popcount = cgutils.get_or_insert_function(mod, ir.FunctionType(i8, [i8]), "llvm.ctpop.i8")
         undef = ir.Constant(vty, ir.Undefined)
-        zeros = ir.Constant(ir.VectorType(i32, LANES), [0] * LANES)
-
-        def splat(v):
-            return builder.shuffle_vector(
-                builder.insert_element(undef, v, ir.Constant(i32, 0)), undef, zeros
-            )
-
         iota = ir.Constant(vty, list(range(LANES)))
-        nv = splat(n_v)
+        nv = _splat(builder, n_v, vty)
         counts = [cgutils.alloca_once_value(builder, ir.Constant(ity, 0)) for _ in range(8)]
         nstep = builder.udiv(builder.add(n_v, ir.Constant(ity, LANES - 1)), ir.Constant(ity, LANES))
         with cgutils.for_range(builder, nstep) as loop:
             m0 = builder.mul(loop.index, ir.Constant(ity, LANES))
-            ids = builder.add(iota, splat(m0))
+            ids = builder.add(iota, _splat(builder, m0, vty))
             valid = builder.icmp_signed("<", ids, nv)
-            src = builder.bitcast(builder.gep(sec_arr.data, [m0]), vty.as_pointer())
-            secs = builder.call(
-                mload, [src, ir.Constant(i32, 8), valid, ir.Constant(vty, [0] * LANES)]
-            )
+            src = builder.gep(sec_arr.data, [m0])
+            secs = _masked_load(builder, src, valid, ir.Constant(vty, [0] * LANES), 8)
             for s in range(1, 9):
                 mask = builder.and_(
                     builder.icmp_signed("==", secs, ir.Constant(vty, [s] * LANES)), valid
@@ -216,12 +247,11 @@ def bucket8(typingctx, sec, n, lst, stride, cnt):
                     lst_arr.data, [builder.add(builder.mul(ir.Constant(ity, s), stride_v), c)]
                 )
                 builder.store(
-                    builder.call(compress, [ids, mask, undef]),
+                    _compress(builder, ids, mask, undef),
                     builder.bitcast(dst, vty.as_pointer()),
                     align=8,
                 )
-                k = builder.zext(builder.call(popcount, [builder.bitcast(mask, i8)]), ity)
-                builder.store(builder.add(c, k), counts[s - 1])
+                builder.store(builder.add(c, _popcount8(builder, mask)), counts[s - 1])
         for s in range(1, 9):
             builder.store(
                 builder.load(counts[s - 1]), builder.gep(cnt_arr.data, [ir.Constant(ity, s)])
@@ -309,39 +339,19 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
         vty = ir.VectorType(ir.DoubleType(), LANES)
         vi64 = ir.VectorType(ity, LANES)
         vi32 = ir.VectorType(i32, LANES)
-        mty = ir.VectorType(ir.IntType(1), LANES)
-        mod = builder.module
-        mstore = cgutils.get_or_insert_function(
-            mod,
-            ir.FunctionType(ir.VoidType(), [vty, vty.as_pointer(), i32, mty]),
-            "llvm.masked.store.v8f64.p0",
-        )
-        mload = cgutils.get_or_insert_function(
-            mod,
-            ir.FunctionType(vi32, [vi32.as_pointer(), i32, mty, vi32]),
-            "llvm.masked.load.v8i32.p0",
-        )
         zeros = ir.Constant(vi32, [0] * LANES)
 
-        def splat(v, vt):
-            u = ir.Constant(vt, ir.Undefined)
-            return builder.shuffle_vector(
-                builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros
-            )
-
         iota = ir.Constant(vi64, list(range(LANES)))
-        nv = splat(n_v, vi64)
-        origin = [splat(v, vty) for v in (xi_v, zi_v, q0_v, q1_v, q2_v)]
+        nv = _splat(builder, n_v, vi64)
+        origin = [_splat(builder, v, vty) for v in (xi_v, zi_v, q0_v, q1_v, q2_v)]
         ncol = cgutils.unpack_tuple(builder, p_arr.shape, 2)[1]
         nrow = cgutils.unpack_tuple(builder, d_arr.shape, 2)[1]
         nstep = builder.udiv(builder.add(n_v, ir.Constant(ity, LANES - 1)), ir.Constant(ity, LANES))
         with cgutils.for_range(builder, nstep) as loop:
             r0 = builder.mul(loop.index, ir.Constant(ity, LANES))
-            valid = builder.icmp_signed("<", builder.add(iota, splat(r0, vi64)), nv)
+            valid = builder.icmp_signed("<", builder.add(iota, _splat(builder, r0, vi64)), nv)
             src = builder.gep(i_arr.data, [builder.add(row0_v, r0)])
-            js = builder.call(
-                mload, [builder.bitcast(src, vi32.as_pointer()), ir.Constant(i32, 4), valid, zeros]
-            )
+            js = _masked_load(builder, src, valid, zeros, 4)
             rows = []
             for lane in range(LANES):
                 j = builder.sext(builder.extract_element(js, ir.Constant(i32, lane)), ity)
@@ -363,9 +373,7 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
                 dst = builder.gep(
                     d_arr.data, [builder.add(builder.mul(ir.Constant(ity, k), nrow), r0)]
                 )
-                builder.call(
-                    mstore, [v, builder.bitcast(dst, vty.as_pointer()), ir.Constant(i32, 8), valid]
-                )
+                _masked_store(builder, v, dst, valid, 8)
         return context.get_dummy_value()
 
     return sig, codegen
@@ -410,35 +418,15 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
         idx_a = context.make_array(signature.args[12])(context, builder, idx_v)
         i64 = ir.IntType(64)
         i32 = ir.IntType(32)
-        i8 = ir.IntType(8)
         dbl = ir.DoubleType()
         vd = ir.VectorType(dbl, LANES)
         vi64 = ir.VectorType(i64, LANES)
         vi32 = ir.VectorType(i32, LANES)
-        mty = ir.VectorType(ir.IntType(1), LANES)
-        mod = builder.module
-
-        def fn(name, ret, argt):
-            return cgutils.get_or_insert_function(mod, ir.FunctionType(ret, argt), name)
-
-        mload_d = fn("llvm.masked.load.v8f64.p0", vd, [vd.as_pointer(), i32, mty, vd])
-        mload_q = fn("llvm.masked.load.v8i64.p0", vi64, [vi64.as_pointer(), i32, mty, vi64])
-        mstore_i = fn(
-            "llvm.masked.store.v8i32.p0", ir.VoidType(), [vi32, vi32.as_pointer(), i32, mty]
-        )
-        compress = fn("llvm.experimental.vector.compress.v8i32", vi32, [vi32, mty, vi32])
-        popcount = fn("llvm.ctpop.i8", i8, [i8])
         zeros = ir.Constant(vi32, [0] * LANES)
-
-        def splat(v, vt):
-            u = ir.Constant(vt, ir.Undefined)
-            return builder.shuffle_vector(
-                builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros
-            )
 
         def image(d, L):
             # neighbours._image within 1.25 L, by selects; L <= 0: d as it is
-            Ls = splat(L, vd)
+            Ls = _splat(builder, L, vd)
             half = builder.fmul(ir.Constant(vd, [0.5] * LANES), Ls)
             d1 = builder.select(builder.fcmp_ordered(">", d, half), builder.fsub(d, Ls), d)
             nhalf = builder.fmul(ir.Constant(vd, [-0.5] * LANES), Ls)
@@ -448,12 +436,12 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
 
         iota = ir.Constant(vi64, list(range(LANES)))
         lanes32 = ir.Constant(vi32, list(range(LANES)))
-        s1v = splat(s1_v, vi64)
-        xpv = splat(xp_v, vd)
-        zpv = splat(zp_v, vd)
-        r2v = splat(r2_v, vd)
-        in2v = splat(in2_v, vd)
-        pv = splat(p_v, vi64)
+        s1v = _splat(builder, s1_v, vi64)
+        xpv = _splat(builder, xp_v, vd)
+        zpv = _splat(builder, zp_v, vd)
+        r2v = _splat(builder, r2_v, vd)
+        in2v = _splat(builder, in2_v, vd)
+        pv = _splat(builder, p_v, vi64)
         front = cgutils.alloca_once_value(builder, f_v)
         back = cgutils.alloca_once_value(builder, b_v)
         nc = builder.sub(s1_v, s0_v)
@@ -461,33 +449,15 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
         rev = ir.Constant(vi32, list(range(LANES - 1, -1, -1)))
         with cgutils.for_range(builder, nstep) as loop:
             s = builder.add(s0_v, builder.mul(loop.index, ir.Constant(i64, LANES)))
-            valid = builder.icmp_signed("<", builder.add(iota, splat(s, vi64)), s1v)
-            x8 = builder.call(
-                mload_d,
-                [
-                    builder.bitcast(builder.gep(xs_a.data, [s]), vd.as_pointer()),
-                    ir.Constant(i32, 8),
-                    valid,
-                    ir.Constant(vd, [0.0] * LANES),
-                ],
+            valid = builder.icmp_signed("<", builder.add(iota, _splat(builder, s, vi64)), s1v)
+            x8 = _masked_load(
+                builder, builder.gep(xs_a.data, [s]), valid, ir.Constant(vd, [0.0] * LANES), 8
             )
-            z8 = builder.call(
-                mload_d,
-                [
-                    builder.bitcast(builder.gep(zs_a.data, [s]), vd.as_pointer()),
-                    ir.Constant(i32, 8),
-                    valid,
-                    ir.Constant(vd, [0.0] * LANES),
-                ],
+            z8 = _masked_load(
+                builder, builder.gep(zs_a.data, [s]), valid, ir.Constant(vd, [0.0] * LANES), 8
             )
-            j8 = builder.call(
-                mload_q,
-                [
-                    builder.bitcast(builder.gep(o_a.data, [s]), vi64.as_pointer()),
-                    ir.Constant(i32, 8),
-                    valid,
-                    ir.Constant(vi64, [0] * LANES),
-                ],
+            j8 = _masked_load(
+                builder, builder.gep(o_a.data, [s]), valid, ir.Constant(vi64, [0] * LANES), 8
             )
             dx = image(builder.fsub(x8, xpv), lx_v)
             dz = image(builder.fsub(z8, zpv), lz_v)
@@ -497,31 +467,21 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
             inm = builder.and_(allm, builder.fcmp_ordered("<=", d2, in2v))
             outm = builder.and_(allm, builder.not_(inm))
             j32 = builder.trunc(j8, vi32)
-            kin = builder.call(popcount, [builder.bitcast(inm, i8)])
-            kout = builder.call(popcount, [builder.bitcast(outm, i8)])
+            kin = _popcount8(builder, inm)
+            kout = _popcount8(builder, outm)
             f = builder.load(front)
-            ci = builder.call(compress, [j32, inm, zeros])
-            pm = builder.icmp_signed("<", lanes32, splat(builder.zext(kin, i32), vi32))
-            builder.call(
-                mstore_i,
-                [
-                    ci,
-                    builder.bitcast(builder.gep(idx_a.data, [f]), vi32.as_pointer()),
-                    ir.Constant(i32, 4),
-                    pm,
-                ],
-            )
-            builder.store(builder.add(f, builder.zext(kin, i64)), front)
+            ci = _compress(builder, j32, inm, zeros)
+            pm = builder.icmp_signed("<", lanes32, _splat(builder, builder.trunc(kin, i32), vi32))
+            _masked_store(builder, ci, builder.gep(idx_a.data, [f]), pm, 4)
+            builder.store(builder.add(f, kin), front)
             b = builder.load(back)
-            co = builder.shuffle_vector(builder.call(compress, [j32, outm, zeros]), zeros, rev)
+            co = builder.shuffle_vector(_compress(builder, j32, outm, zeros), zeros, rev)
             # lanes 8 - k .. 7 hold the k outer ones, last first: addresses back - k .. back - 1
-            lo = builder.sub(ir.Constant(i32, LANES), builder.zext(kout, i32))
-            sm = builder.icmp_signed(">=", lanes32, splat(lo, vi32))
+            lo = builder.sub(ir.Constant(i32, LANES), builder.trunc(kout, i32))
+            sm = builder.icmp_signed(">=", lanes32, _splat(builder, lo, vi32))
             dst = builder.gep(idx_a.data, [builder.sub(b, ir.Constant(i64, LANES))])
-            builder.call(
-                mstore_i, [co, builder.bitcast(dst, vi32.as_pointer()), ir.Constant(i32, 4), sm]
-            )
-            builder.store(builder.sub(b, builder.zext(kout, i64)), back)
+            _masked_store(builder, co, dst, sm, 4)
+            builder.store(builder.sub(b, kout), back)
         return context.make_tuple(
             builder, signature.return_type, [builder.load(front), builder.load(back)]
         )
@@ -575,7 +535,7 @@ def solve_gj5x8(typingctx, acc, base, out):
             builder.module, ir.FunctionType(vty, [vty]), "llvm.fabs.v8f64"
         )
 
-        def splat(x):
+        def _splat(builder, x):
             return ir.Constant(vty, [x] * LANES)
 
         def load(e):
@@ -598,8 +558,8 @@ def solve_gj5x8(typingctx, acc, base, out):
 
         A = [[load(8 * r + c) for c in range(5)] for r in range(5)]
         bq = [[load(8 * r + 5 + q) for q in range(3)] for r in range(5)]
-        inv = [[splat(1.0 if r == c else 0.0) for c in range(5)] for r in range(5)]
-        zero = splat(0.0)
+        inv = [[_splat(builder, 1.0 if r == c else 0.0) for c in range(5)] for r in range(5)]
+        zero = _splat(builder, 0.0)
 
         def norm1(M):  # the largest column sum of |M|, summed and compared as solve_gj5 does
             m = zero
@@ -631,7 +591,7 @@ def solve_gj5x8(typingctx, acc, base, out):
                     a, b = inv[c][k], inv[r][k]
                     inv[c][k] = builder.select(sw, b, a)
                     inv[r][k] = builder.select(sw, a, b)
-            d = builder.fdiv(splat(1.0), A[c][c])
+            d = builder.fdiv(_splat(builder, 1.0), A[c][c])
             for k in range(c + 1, 5):
                 A[c][k] = builder.fmul(A[c][k], d)
             for k in range(5):
@@ -656,7 +616,7 @@ def solve_gj5x8(typingctx, acc, base, out):
                 for k in range(5):
                     s = builder.fadd(s, builder.fmul(inv[r][k], bq[k][q]))
                 store(GJ8_X + 3 * r + q, s)
-        rc = builder.fdiv(splat(1.0), builder.fmul(anorm, inorm))
+        rc = builder.fdiv(_splat(builder, 1.0), builder.fmul(anorm, inorm))
         store(GJ8_RC, builder.select(fail, zero, rc))
         return context.get_dummy_value()
 
@@ -692,6 +652,8 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
         and W.ndim == 1
         and W.dtype == types.float64
         and isinstance(J, types.Array)
+        and J.ndim == 1
+        and J.layout == "C"
         and J.dtype == types.int64
     )
     if not ok:
@@ -704,34 +666,17 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
         j_a = context.make_array(signature.args[1])(context, builder, j_v)
         w_a = context.make_array(signature.args[3])(context, builder, w_v)
         i64 = ir.IntType(64)
-        i32 = ir.IntType(32)
         vd = ir.VectorType(ir.DoubleType(), LANES)
         vi64 = ir.VectorType(i64, LANES)
         mty = ir.VectorType(ir.IntType(1), LANES)
-        mod = builder.module
-        mstore = cgutils.get_or_insert_function(
-            mod,
-            ir.FunctionType(ir.VoidType(), [vd, vd.as_pointer(), i32, mty]),
-            "llvm.masked.store.v8f64.p0",
-        )
-        mloadd = cgutils.get_or_insert_function(
-            mod, ir.FunctionType(vd, [vd.as_pointer(), i32, mty, vd]), "llvm.masked.load.v8f64.p0"
-        )
-        zeros = ir.Constant(ir.VectorType(i32, LANES), [0] * LANES)
-
-        def splat(v, vt):
-            u = ir.Constant(vt, ir.Undefined)
-            return builder.shuffle_vector(
-                builder.insert_element(u, v, ir.Constant(i32, 0)), u, zeros
-            )
 
         iota = ir.Constant(vi64, list(range(LANES)))
-        nv = splat(n_v, vi64)
+        nv = _splat(builder, n_v, vi64)
         six = ir.Constant(mty, [1] * 6 + [0] * 2)
         nstep = builder.udiv(builder.add(n_v, ir.Constant(i64, LANES - 1)), ir.Constant(i64, LANES))
         with cgutils.for_range(builder, nstep) as loop:
             c0 = builder.mul(loop.index, ir.Constant(i64, LANES))
-            valid = builder.icmp_signed("<", builder.add(iota, splat(c0, vi64)), nv)
+            valid = builder.icmp_signed("<", builder.add(iota, _splat(builder, c0, vi64)), nv)
             lo, hi = [], []
             for lane in range(LANES):
                 c = builder.add(c0, ir.Constant(i64, lane))
@@ -752,17 +697,7 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
                         )
                     )
                 else:
-                    lo.append(
-                        builder.call(
-                            mloadd,
-                            [
-                                builder.bitcast(base, vd.as_pointer()),
-                                ir.Constant(i32, 8),
-                                six,
-                                ir.Constant(vd, [0.0] * LANES),
-                            ],
-                        )
-                    )
+                    lo.append(_masked_load(builder, base, six, ir.Constant(vd, [0.0] * LANES), 8))
             cols = _transpose8(builder, lo, min(k_, 8))
             if k_ == 15:
                 cols += _transpose8(builder, hi, 8)[1:]
@@ -771,9 +706,7 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
                     w_a.data,
                     [builder.add(builder.mul(builder.add(w0_v, ir.Constant(i64, k)), b_v), c0)],
                 )
-                builder.call(
-                    mstore, [v, builder.bitcast(dst, vd.as_pointer()), ir.Constant(i32, 8), valid]
-                )
+                _masked_store(builder, v, dst, valid, 8)
         return context.get_dummy_value()
 
     return sig, codegen

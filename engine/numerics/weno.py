@@ -288,11 +288,18 @@ def _bucket(n, nc, D, SEC, c2, L, stride, cnt):
     central one's, those within c2 (squared), all before nc, with the count in a register.
     Members beyond 4h (SEC = NSTENCIL) are in no list. Without branches."""
     bucket8(SEC, n, L, stride, cnt)
+    cnt[0] = _central_list(nc, D, c2, L)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _central_list(nc, D, c2, L):
+    """L[0 .. count) = the members m < nc within the squared radius c2 (D[2, m] <= c2), in
+    member order; returns the count. Without a branch, the count in a register."""
     c0 = 0
     for m in range(nc):
         L[c0] = m
         c0 += D[2, m] <= c2
-    cnt[0] = c0
+    return c0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -990,10 +997,7 @@ def _central_rows_fast(
         row0 = start[i]
         nrow = ninner[i]
         _gather_row(i, row0, nrow, P, idx, Lx, Lz, D)
-        n = 0
-        for m in range(nrow):
-            L[n] = m
-            n += D[2, m] <= c2
+        n = _central_list(nrow, D, c2, L)
         rc = 0.0
         if n >= nmin:
             _member_table(nrow, nrow, D, TC, TC, sect, inv_h, False, c2)
