@@ -66,3 +66,30 @@ def test_totals_conserved_over_20_steps(rng, variant, transport):
         assert moved > 0.0
     # the state did change: the test is not trivially satisfied by a frozen system
     assert np.abs(s.m / s.particles.V - 1.0).max() > 1e-4
+
+
+def test_standard_sph_momentum_conserved_over_20_steps(rng):
+    """Standard SPH (the vectorised full-list form, unequal masses, the tensile term and the
+    viscosity active): each pair's two rows compute the same P_ab and opposite gradients, so the
+    total momentum changes by round-off only; mass is fixed per particle."""
+    n, L = 20, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.1, rng)
+    k = 2 * math.pi / L
+    rho = 1.0 + 0.005 * np.sin(k * x) * np.cos(k * z)
+    vx = 0.03 * np.sin(k * z) + 0.01
+    vz = 0.02 * np.cos(k * x) - 0.005
+    V = np.full(x.size, dx * dx) * (1 + 0.05 * np.cos(k * x))
+    setup = Setup(x, z, V, rho, vx, vz, x.size, 2 * dx, Fluid(1.0, 1.0), Periodic(L, L))
+    sim = Simulation(setup, SchemeOptions(scheme="sph", alpha=0.5))
+    s = sim.scheme
+    assert np.ptp(s.mass) > 0.05 * s.mass.mean()  # unequal masses: no cancellation by symmetry
+    _, px0, pz0 = _totals(sim)
+    scale_p = float(np.abs(s.mass * s.vx).sum() + np.abs(s.mass * s.vz).sum())
+    v0 = s.vx.copy()
+    for _ in range(20):
+        sim.step(1e9)
+    _, px1, pz1 = _totals(sim)
+    # round-off of each pair's terms and of the sums (~1e-16 each, 400 particles x ~50 pairs)
+    assert abs(px1 - px0) <= 1e-13 * scale_p and abs(pz1 - pz0) <= 1e-13 * scale_p
+    # the velocities did change, by far more than the bound: the test is not trivially met
+    assert np.abs(s.vx - v0).max() > 1e-6

@@ -343,23 +343,31 @@ def _cols6(G, J, n, W, w0, B):
     gather_cols8(G, J, n, W, w0, B, 6)
 
 
+@numba.njit(cache=True)
+def _cols8(T, J, n, W, w0, B):
+    gather_cols8(T, J, n, W, w0, B, 8)
+
+
 def test_vector_column_gather_copies_each_partners_numbers(rng):
-    """simd.gather_cols8 (eight particles' 15 WENO coefficients or 6 MUSCL gradients loaded as
-    vectors and transposed) puts particle J[c]'s numbers in column c of the work array's rows,
-    for every remainder of n modulo 8, the last particle of the array among them (its 6
-    gradients are read under a mask, nothing past the array); nothing from column n on and no
-    other row is written, whatever J holds past n."""
+    """simd.gather_cols8 (eight particles' 15 WENO coefficients, 6 MUSCL gradients or 8-number
+    packed rows loaded as vectors and transposed) puts particle J[c]'s numbers in column c of
+    the work array's rows, for every remainder of n modulo 8, the last particle of the array
+    among them (its 6 gradients are read under a mask, nothing past the array), with int64 and
+    int32 particle numbers; nothing from column n on and no other row is written, whatever J
+    holds past n."""
     npt = 90
     C = rng.normal(size=(npt, 3, 5))
     G = rng.normal(size=(npt, 3, 2))
+    T = rng.normal(size=(npt, 8))
     B, w0 = 64, 12
     for n in (0, 1, 6, 8, 9, 15, 63, 64):
         J = rng.integers(0, npt, B).astype(np.int64)
         J[n:] = 10**9  # stale entries past n must not be read as particle numbers
         J[: min(n, 2)] = npt - 1
-        for arr, k, f in ((C, 15, _cols15), (G, 6, _cols6)):
+        cases = ((C, 15, _cols15, J), (G, 6, _cols6, J), (T, 8, _cols8, J.astype(np.int32)))
+        for arr, k, f, Jk in cases:
             W = np.full(35 * B, -3.0)
-            f(arr, J, n, W, w0, B)
+            f(arr, Jk, n, W, w0, B)
             flat = arr.reshape(npt, k)
             for r in range(k):
                 got = W[(w0 + r) * B : (w0 + r) * B + n]

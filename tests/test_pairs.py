@@ -150,19 +150,34 @@ def test_rsph_half_pairs_equal_the_full_list(spec):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
 
 
-def test_sph_half_pairs_equal_the_full_list():
-    case = engine.load_case({"problem": "vortex", "resolution": 14, "scheme": "sph"})
-    sim = Simulation.from_case(case)
+@pytest.mark.parametrize(
+    "case",
+    [
+        {"problem": "vortex", "resolution": 14, "scheme": "sph"},
+        {"problem": "vortex", "resolution": 14, "scheme": "sph", "tensile": False},
+        {"problem": "acoustic_pulse", "resolution": 16, "scheme": "sph", "outputs": [1.0]},
+    ],
+    ids=["vortex", "vortex-no-tensile", "periodic"],
+)
+def test_sph_fast_form_equals_the_strict_full_list(case):
+    """The scheme's vectorised form (sph_rates_fast: packed partner rows, one division fewer
+    for the viscosity, reciprocals of h and rho) against the formulas as written (sph_rates),
+    with the dummies of a wall (the vortex) and the minimum image (the periodic box)."""
+    sim = Simulation.from_case(engine.load_case(case))
     for _ in range(3):
         sim.step(1.0)
     s = sim.scheme
-    half = [d.copy() for d in s.rates(sim.t)] + [s.visc.copy()]
+    fast = [d.copy() for d in s.rates(sim.t)] + [s.visc.copy()]
     full = SPHRates(*[np.zeros(s.nf) for _ in range(4)])
     sph_rates(
         s.particles.points(), SPHState(s.rho, s.vx, s.vz, s.mass), s.lists.current(), s.par, full
     )
-    for a, b in zip(half, full, strict=True):
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+    for a, b in zip(fast, full, strict=True):
+        # each term differs by a few roundings (~1e-16 of it), ~50 terms a sum, terms up to
+        # ~10 times the largest sum where pressure terms cancel: well under 1e-13 of the scale;
+        # a wrong term (a sign, a missing factor) moves the sums by O(1) of it
+        assert np.abs(b).max() > 0.0
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
 
 
 @numba.njit(cache=True)

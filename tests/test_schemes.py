@@ -24,7 +24,7 @@ from engine.numerics.riemann import SPEED_C0, SPEED_MAX
 from engine.problems import get
 from engine.problems.vortex import time_scale
 from engine.schemes.rsph import RECON_CONSTANT, RECON_MUSCL, Recon, RSPHRates, RSPHState, rsph_rates
-from engine.schemes.sph import SPHRates, SPHState, sph_rates
+from engine.schemes.sph import SPHRates, SPHState, sph_pack, sph_rates, sph_rates_fast
 
 
 def rows_of(nb):
@@ -65,7 +65,8 @@ def test_limiters():
     assert _limit(2.0, 2.0, LIMITER_VANLEER) == 2.0
 
 
-def test_standard_sph_rates_against_oracle(rng):
+@pytest.mark.parametrize("form", ["strict", "fast"])
+def test_standard_sph_rates_against_oracle(rng, form):
     x, z, h, a = cloud(rng)
     N = x.size
     rho = 1 + 0.01 * rng.standard_normal(N)
@@ -74,13 +75,14 @@ def test_standard_sph_rates_against_oracle(rng):
     c0, rho0, alpha = 1.0, 1.0, 0.3
     nb = build_neighbours(x, z, 2 * h)
     out = SPHRates(*[np.zeros(N) for _ in range(4)])
-    sph_rates(
-        Points(x, z, m / rho),
-        SPHState(rho, vx, vz, m),
-        rows_of(nb),
-        SPHParams(h, c0, rho0, alpha, True),
-        out,
-    )
+    state = SPHState(rho, vx, vz, m)
+    par = SPHParams(h, c0, rho0, alpha, True)
+    if form == "strict":
+        sph_rates(Points(x, z, m / rho), state, rows_of(nb), par, out)
+    else:
+        T = np.empty((N, 8))
+        sph_pack(x, z, state, c0, rho0, T)
+        sph_rates_fast(T, rows_of(nb), par, out)
     p = c0**2 * (rho - rho0)
     R = np.where(p > 0, 0.01, -0.2) * p / rho**2
     assert (p < 0).any() and (p > 0).any()  # both tensile branches are exercised

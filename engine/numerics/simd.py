@@ -628,20 +628,23 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
     """W[(w0 + k) B + c] = src[J[c]].flat[k] for c < n and k < K: the K numbers of each of n
     particles (rows of ``src``, C-contiguous, K numbers each) into K rows of the work array W
     (row length B), column c for particle J[c]; K a literal, 15 (the WENO coefficients,
-    src (n, 3, 5)) or 6 (the MUSCL gradients, (n, 3, 2)).
+    src (n, 3, 5)), 6 (the MUSCL gradients, (n, 3, 2)) or 8 (a packed 64-byte particle table
+    (n, 8): standard SPH's partner data, :func:`engine.schemes.sph.sph_rates_fast`). J is
+    int64 or int32 (a neighbour row's slice of ``Rows.idx`` itself).
 
     The RSPH pass's gather of its partners' reconstructions
     (:func:`engine.schemes.rsph._pair_rows`): the scalar loop did K loads and K stores a
     partner into K rows; this takes eight partners a
     step, loads each one's numbers as one or two vectors (15: elements 0-7 and 7-14, both within
-    the particle's row; 6: a masked load), transposes them (:func:`_transpose8`) and writes K
-    8-wide stores, the last step masked to c < n. A lane past n reads particle 0 (J there may
-    be stale), so ``src`` needs a row. The values are copies: the same bits.
+    the particle's row; 6: a masked load; 8: the whole row), transposes them
+    (:func:`_transpose8`) and writes K 8-wide stores, the last step masked to c < n. A lane
+    past n reads particle 0 (J there may be stale or past the array's end), so ``src`` needs a
+    row. The values are copies: the same bits.
     """
     if not isinstance(K, types.IntegerLiteral):
         return None
     k_ = K.literal_value
-    if k_ not in (6, 15):
+    if k_ not in (6, 8, 15):
         return None
     ok = (
         isinstance(src, types.Array)
@@ -654,7 +657,7 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
         and isinstance(J, types.Array)
         and J.ndim == 1
         and J.layout == "C"
-        and J.dtype == types.int64
+        and J.dtype in (types.int64, types.int32)
     )
     if not ok:
         return None
@@ -684,9 +687,13 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
                 # a lane past n reads row 0 (J there may be stale or unset); its stores are masked
                 safe = builder.select(inrange, c, ir.Constant(i64, 0))
                 j = builder.load(builder.gep(j_a.data, [safe]))
+                if j.type != i64:
+                    j = builder.sext(j, i64)
                 j = builder.select(inrange, j, ir.Constant(i64, 0))
                 base = builder.gep(s_a.data, [builder.mul(j, ir.Constant(i64, k_))])
-                if k_ == 15:
+                if k_ == 8:
+                    lo.append(builder.load(builder.bitcast(base, vd.as_pointer()), align=8))
+                elif k_ == 15:
                     lo.append(builder.load(builder.bitcast(base, vd.as_pointer()), align=8))
                     hi.append(
                         builder.load(

@@ -23,9 +23,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..numerics.containers import SPHParams
-from ..numerics.kernel import dw_dr_over_r, w
-from ..numerics.neighbours import EDGE2, pair_vector
-from ..numerics.pairs import build_pairs, first_owned
+from ..numerics.kernel import alpha_d, dw_dr_over_r, w
+from ..numerics.neighbours import EDGE2, _image, pair_vector
+from ..numerics.simd import gather_cols8, wide_vectors
 from .base import Scheme
 
 #: rho, vx, vz, m (n,) of all particles
@@ -66,8 +66,9 @@ def _pair_terms(a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp,
 def sph_rates(pts, state, rows, par, out):
     """Standard SPH rates (module docstring) of the row particles: the full-list form.
 
-    Every pair is visited from both of its rows (the reference the half-pair form,
-    :func:`sph_pair_terms` and :func:`sph_gather`, which the scheme uses, is tested against).
+    Every pair is visited from both of its rows, in slot order, with the formulas as written:
+    the reference the vectorised form the scheme uses (:func:`sph_rates_fast`) is tested
+    against.
 
     ``pts`` (:class:`~engine.numerics.containers.Points`: positions; volumes unused),
     ``state`` (:class:`SPHState`), ``rows`` (:class:`~engine.numerics.containers.Rows`),
@@ -128,112 +129,172 @@ def sph_rates(pts, state, rows, par, out):
         visc[a] = vm
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def sph_pair_terms(pts, state, rows, par, pairs, F):
-    """First pass of the half-pair rates: F[p] = (v_ab . g_a, P_ab g_a, visc) for owner a.
+#: columns a block of the fast form's work array (a longer row takes several blocks)
+SBLOCK = 64
+#: the packed particle table's columns (:func:`sph_pack`): 64 bytes a particle
+T_X, T_Z, T_VX, T_VZ, T_RHO, T_M, T_P, T_IRHO = range(8)
+#: the work array's rows: 0-7 the partners' packed rows (their positions, velocities, ...), then
+#: the four terms of each pair
+_S_OUT = 8
+_S_ROWS = 12
 
-    Row a's owned pairs are the tail of its sorted inner part, with consecutive ids
-    (:func:`~engine.numerics.pairs.first_owned`): the loop visits those slots only.
-    """
-    x = pts.x
-    z = pts.z
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def sph_pack(x, z, state, c0, rho0, T):
+    """T[k] = (x, z, vx, vz, rho, m, p, 1 / rho) of every particle k, p = c0^2 (rho - rho0): the
+    partner data of :func:`sph_rates_fast`, one 64-byte row a particle."""
     rho = state.rho
     vx = state.vx
     vz = state.vz
-    start = rows.start
-    idx = rows.idx
-    ninner = rows.ninner
-    Lx = rows.Lx
-    Lz = rows.Lz
+    m = state.m
+    for k in prange(x.shape[0]):
+        T[k, T_X] = x[k]
+        T[k, T_Z] = z[k]
+        T[k, T_VX] = vx[k]
+        T[k, T_VZ] = vz[k]
+        T[k, T_RHO] = rho[k]
+        T[k, T_M] = m[k]
+        T[k, T_P] = c0 * c0 * (rho[k] - rho0)
+        T[k, T_IRHO] = 1.0 / rho[k]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2):
+    """Columns 0 .. n-1 of W (partner rows gathered, W's rows 0-7) -> their four terms, W's
+    rows _S_OUT ..: V_b (v_ab . g_a), m_b P_ab g_a (two components) and
+    v_ab . r_ab / (r^2 + eta^2); zeros outside the support or for a coincident partner.
+
+    Reads W alone and writes W's result rows; every branch is a select: LLVM vectorises the
+    loop. ``ti`` is particle a's (x, z, vx, vz, rho, p, 1 / rho, R_a)."""
+    B = SBLOCK
+    xi, zi, vxi, vzi, rhoi, pa, ia, Ra = ti
+    ad = alpha_d(h)
+    A = ad / (h * h)
+    cvis = -2.0 * alpha * c0 * h
+    for c in range(n):
+        dx = W[T_X * B + c] - xi
+        dz = W[T_Z * B + c] - zi
+        if Lx > 0.0:
+            dx = _image(dx, Lx)
+        if Lz > 0.0:
+            dz = _image(dz, Lz)
+        rx = -dx  # r_ab = r_a - r_b
+        rz = -dz
+        r2 = rx * rx + rz * rz
+        r = math.sqrt(r2)
+        q = r * hinv
+        t = 2.0 - q
+        # kernel.dw_dr_over_r with q = r (1 / h)
+        f_in = A * (-3.0 + 2.25 * q)
+        f_out = -0.75 * A * t * t / max(q, 1.0)
+        f1 = f_in if q <= 1.0 else (f_out if q <= 2.0 else 0.0)
+        gx = f1 * rx
+        gz = f1 * rz
+        vabx = vxi - W[T_VX * B + c]
+        vabz = vzi - W[T_VZ * B + c]
+        rhob = W[T_RHO * B + c]
+        mb = W[T_M * B + c]
+        pb = W[T_P * B + c]
+        ib = W[T_IRHO * B + c]
+        vr = vabx * rx + vabz * rz
+        prs = (pa + pb) * (ia * ib)
+        # Pi_ab = -alpha c0 h (v_ab . r_ab) / ((r^2 + eta^2) rhobar_ab): one division for Pi and
+        # for the time-step rule's v_ab . r_ab / (r^2 + eta^2)
+        tv = vr / ((r2 + eta2) * (rhoi + rhob))
+        prs += cvis * tv if vr < 0.0 else 0.0
+        if tensile:
+            Rb = (0.01 if pb > 0.0 else -0.2) * pb * (ib * ib)
+            w_in = ad * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+            w_out = 0.25 * ad * t * t * t
+            fab = (w_in if q <= 1.0 else (w_out if q <= 2.0 else 0.0)) * wdpinv
+            fab *= fab
+            prs += fab * fab * (Ra + Rb)
+        out = (r2 > supp2) | (r2 == 0.0)  # outside the support (Verlet skin) or coincident
+        W[_S_OUT * B + c] = 0.0 if out else mb * ib * (vabx * gx + vabz * gz)
+        W[(_S_OUT + 1) * B + c] = 0.0 if out else mb * prs * gx
+        W[(_S_OUT + 2) * B + c] = 0.0 if out else mb * prs * gz
+        W[(_S_OUT + 3) * B + c] = 0.0 if out else tv * (rhoi + rhob)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _sph_rows(lo, hi, T, start, idx, ninner, Lx, Lz, par, W, drho, dvx, dvz, visc):
+    """:func:`sph_rates_fast` for rows lo .. hi-1 (W the chunk's work array). Compiled without
+    reference counting (it allocates nothing), so that the slices of ``idx`` and the inlined
+    helpers add no calls to the loops."""
+    B = SBLOCK
     h = par.h
     c0 = par.c0
-    rho0 = par.rho0
     alpha = par.alpha
     tensile = par.tensile
-    ioff = pairs.ioff
-    pid = pairs.pid
     eta2 = 0.01 * h * h
-    supp2 = 4.0 * h * h * EDGE2
-    wdp = w(h / 1.5, h)
-    for a in prange(start.shape[0] - 1):
-        pa = c0 * c0 * (rho[a] - rho0)
-        Ra = 0.0
-        if tensile:
-            Ra = (0.01 if pa > 0.0 else -0.2) * pa / (rho[a] * rho[a])
-        s0 = start[a]
-        e = s0 + ninner[a]
-        k0 = first_owned(idx, s0, e, a)
-        if k0 == e:
-            continue  # owns no pair (and pid[ioff[a] + ninner[a]] is the next row's)
-        p = pid[ioff[a] + (k0 - s0)]
-        for s in range(k0, e):
-            b = idx[s]
-            dx, dz = pair_vector(x[a], z[a], x[b], z[b], Lx, Lz)
-            rx = -dx  # r_ab = r_a - r_b
-            rz = -dz
-            r2 = rx * rx + rz * rz
-            if r2 > supp2 or r2 == 0.0:
-                F[p, 0] = 0.0
-                F[p, 1] = 0.0
-                F[p, 2] = 0.0
-                F[p, 3] = 0.0
-            else:
-                u, fx, fz, vm = _pair_terms(
-                    a, b, rx, rz, r2, rho, vx, vz, h, c0, rho0, alpha, tensile, wdp, eta2, Ra
-                )
-                F[p, 0] = u
-                F[p, 1] = fx
-                F[p, 2] = fz
-                F[p, 3] = vm
-            p += 1
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def sph_gather(state, rows, pairs, F, out):
-    """Second pass: with g_b = -g_a and v_ba = -v_ab, particle b gets m_a / rho_a (v_ab . g_a)
-    in its density rate and +m_a P_ab g_a in its acceleration (a gets -m_b P_ab g_a).
-
-    Each row in slot order: first the pairs it does not own (ids looked up), then its owned
-    tail (consecutive ids), so no slot tests ``owner``."""
-    rho = state.rho
-    m = state.m
-    start = rows.start
-    idx = rows.idx
-    ninner = rows.ninner
-    ioff = pairs.ioff
-    pid = pairs.pid
-    drho = out.drho
-    dvx = out.dvx
-    dvz = out.dvz
-    visc = out.visc
-    for a in prange(start.shape[0] - 1):
+    supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
+    wdpinv = 1.0 / w(h / 1.5, h)
+    hinv = 1.0 / h
+    for a in range(lo, hi):
+        rhoi = T[a, T_RHO]
+        pa = T[a, T_P]
+        ia = T[a, T_IRHO]
+        Ra = (0.01 if pa > 0.0 else -0.2) * pa * (ia * ia) if tensile else 0.0
+        ti = (T[a, T_X], T[a, T_Z], T[a, T_VX], T[a, T_VZ], rhoi, pa, ia, Ra)
         ad = 0.0
         axx = 0.0
         azz = 0.0
         vm = 0.0
-        s0 = start[a]
-        e = s0 + ninner[a]
-        k0 = first_owned(idx, s0, e, a)
-        o = ioff[a] - s0
-        for s in range(s0, k0):
-            b = idx[s]
-            p = pid[o + s]
-            ad += m[b] / rho[b] * F[p, 0]
-            axx += m[b] * F[p, 1]
-            azz += m[b] * F[p, 2]
-            vm = max(vm, F[p, 3])
-        p0 = pid[o + k0] - k0 if k0 < e else 0
-        for s in range(k0, e):
-            b = idx[s]
-            p = p0 + s
-            ad += m[b] / rho[b] * F[p, 0]
-            axx -= m[b] * F[p, 1]
-            azz -= m[b] * F[p, 2]
-            vm = max(vm, F[p, 3])
-        drho[a] = rho[a] * ad
+        e = start[a] + ninner[a]
+        for b0 in range(start[a], e, B):
+            n = min(B, e - b0)
+            gather_cols8(T, idx[b0:], n, W, 0, B, 8)
+            _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
+            for c in range(n):  # in slot order, as the reference
+                ad += W[_S_OUT * B + c]
+                axx -= W[(_S_OUT + 1) * B + c]
+                azz -= W[(_S_OUT + 2) * B + c]
+                vm = max(vm, W[(_S_OUT + 3) * B + c])
+        drho[a] = rhoi * ad
         dvx[a] = axx
         dvz[a] = azz
         visc[a] = vm
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def sph_rates_fast(T, rows, par, out):
+    """The rates of :func:`sph_rates` (the same sums, every pair from both of its rows, in slot
+    order), the form the scheme uses: each row's partners gathered from the packed table ``T``
+    (:func:`sph_pack`) eight at a time, SBLOCK a block, their terms computed by a vectorised
+    loop (:func:`_sph_block`, 512-bit vectors), then summed in slot order.
+
+    It differs from :func:`sph_rates` in round-off alone: q = r (1 / h) for r / h; (p_a + p_b)
+    (1 / rho_a)(1 / rho_b) for (p_a + p_b) / (rho_a rho_b); m_b (1 / rho_b) for m_b / rho_b;
+    the viscosity's and the time-step rule's divisions by r^2 + eta^2 and by rhobar as one,
+    tv = v_ab . r_ab / ((r^2 + eta^2)(rho_a + rho_b)), Pi_ab = -2 alpha c0 h tv; the tensile
+    term's R_b = +-p_b (1 / rho_b)^2 and f = W(r) (1 / W(h / 1.5)). Every factor symmetric in
+    a and b is computed by commutative operations alone, so the two rows of a pair compute the
+    same P_ab and opposite gradients, and each row's sum does not depend on the threads. Tested
+    against :func:`sph_rates` (tests/test_pairs.py, tests/test_schemes.py).
+    """
+    start = rows.start
+    nrow = start.shape[0] - 1
+    nchunk = max(1, min(nrow, 256))
+    per = (nrow + nchunk - 1) // nchunk
+    for ch in prange(nchunk):
+        wide_vectors()
+        W = np.zeros(_S_ROWS * SBLOCK)
+        _sph_rows(
+            ch * per,
+            min(nrow, (ch + 1) * per),
+            T,
+            start,
+            rows.idx,
+            rows.ninner,
+            rows.Lx,
+            rows.Lz,
+            par,
+            W,
+            out.drho,
+            out.dvx,
+            out.dvz,
+            out.visc,
+        )
 
 
 @njit(cache=True, error_model="numpy")
@@ -294,9 +355,7 @@ class SPH(Scheme):
         self._out = SPHRates(*self.D, self.visc)
         o = options
         self.par = SPHParams(p.h, self.fluid.c0, self.fluid.rho0, o.alpha, o.tensile)
-        self._pairs_version = -1
-        self.pairs = None
-        self.F = np.zeros((0, 4))
+        self.T = np.empty((p.x.shape[0], 8))  # the packed table (sph_pack)
 
     @property
     def moving(self) -> bool:
@@ -320,14 +379,13 @@ class SPH(Scheme):
 
     def compute_rates(self, t, rows):
         t0 = time.perf_counter()
-        if self._pairs_version != self.lists.version:
-            self.pairs = build_pairs(rows.start, rows.idx, rows.ninner)
-            self.F = np.empty((self.pairs.npairs, 4))
-            self._pairs_version = self.lists.version
+        p = self.particles
+        if self.T.shape[0] != p.x.shape[0]:
+            self.T = np.empty((p.x.shape[0], 8))
         state = SPHState(self.rho, self.vx, self.vz, self.mass)
-        # each pair's terms once, then every particle gathers its own (engine.numerics.pairs)
-        sph_pair_terms(self.particles.points(), state, rows, self.par, self.pairs, self.F)
-        sph_gather(state, rows, self.pairs, self.F, self._out)
+        par = self.par
+        sph_pack(p.x, p.z, state, par.c0, par.rho0, self.T)
+        sph_rates_fast(self.T, rows, par, self._out)
         self.timings.rates += time.perf_counter() - t0
 
     def correct(self, U0, D, dt):
