@@ -15,7 +15,8 @@ import numpy as np
 from numba import njit, prange
 
 from .kernel import dw_dr_over_r
-from .neighbours import pair_vector
+from .neighbours import _image
+from .simd import gather_cols8
 
 LIMITER_MINMOD = 0
 LIMITER_VANLEER = 1
@@ -35,20 +36,36 @@ def limit(a: float, b: float, kind: int) -> float:
 
 #: the gradients are computed a block of GBLOCK slots of a row at a time, in a work array of
 #: rows of GBLOCK numbers: the pair vector (2 rows), V_j, the three differences Q_j - Q_i, and
-#: the kernel factor f = -W'(r)/r V_j
+#: the kernel factor f = -W'(r)/r V_j (row 7 takes the packed rows' unused eighth number)
 GBLOCK = 64
-_G_ROWS = 7
+_G_ROWS = 8
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _pack(x, z, V, Q, T):
+    """T[j] = (x, z, V, Q0, Q1, Q2, 0, 0): W's rows 0-5 in that order, 64 bytes a particle."""
+    for j in prange(x.shape[0]):
+        T[j, 0] = x[j]
+        T[j, 1] = z[j]
+        T[j, 2] = V[j]
+        T[j, 3] = Q[j, 0]
+        T[j, 4] = Q[j, 1]
+        T[j, 5] = Q[j, 2]
+        T[j, 6] = 0.0
+        T[j, 7] = 0.0
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _gradient_rows(lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, h, W, grad):
+def _gradient_rows(lo, hi, T, start, idx, ninner, Lx, Lz, h, W, grad):
     """:func:`sph_gradients` for rows lo..hi-1, a block of a row's slots at a time.
 
-    Three loops a block: the loads through the neighbour index into W (scalar), the kernel
-    factor of every slot (a square root and two divisions: vectorised, since it depends on its
-    own slot alone), then the six sums in slot order (scalar, each term the operations of the
-    one-loop form in the same order, so the gradients are bit-identical to it; 1.24 times faster
-    on one thread, docs/performance.md). Compiled without reference counting (allocates nothing).
+    Three steps a block: the partners' packed rows ``T`` (x, z, V, Q0, Q1, Q2, -, -;
+    :func:`_pack`) into W eight at a time (:func:`engine.numerics.simd.gather_cols8`); the pair
+    vectors, the differences and the kernel factor of every slot (a square root and two
+    divisions: vectorised, since it depends on its own slot alone); then the six sums in slot
+    order (scalar, each term the operations of the one-loop form in the same order, so the
+    gradients are bit-identical to it; docs/performance.md). Compiled without reference counting
+    (allocates nothing).
     """
     B = GBLOCK
     for i in range(lo, hi):
@@ -59,26 +76,28 @@ def _gradient_rows(lo, hi, x, z, V, Q, start, idx, ninner, Lx, Lz, h, W, grad):
         g11 = 0.0
         g20 = 0.0
         g21 = 0.0
-        xi = x[i]
-        zi = z[i]
-        q0 = Q[i, 0]
-        q1 = Q[i, 1]
-        q2 = Q[i, 2]
+        xi = T[i, 0]
+        zi = T[i, 1]
+        q0 = T[i, 3]
+        q1 = T[i, 4]
+        q2 = T[i, 5]
         s0 = start[i]
         for b0 in range(0, ninner[i], B):
             n = min(B, ninner[i] - b0)
+            gather_cols8(T, idx[s0 + b0 :], n, W, 0, B, 8)
             for c in range(n):
-                j = idx[s0 + b0 + c]
-                dx, dz = pair_vector(xi, zi, x[j], z[j], Lx, Lz)
+                # neighbours.pair_vector's operations, and Q_j - Q_i
+                dx = W[c] - xi
+                dz = W[B + c] - zi
+                if Lx > 0.0:
+                    dx = _image(dx, Lx)
+                if Lz > 0.0:
+                    dz = _image(dz, Lz)
                 W[c] = dx
                 W[B + c] = dz
-                W[2 * B + c] = V[j]
-                W[3 * B + c] = Q[j, 0] - q0
-                W[4 * B + c] = Q[j, 1] - q1
-                W[5 * B + c] = Q[j, 2] - q2
-            for c in range(n):
-                dx = W[c]
-                dz = W[B + c]
+                W[3 * B + c] -= q0
+                W[4 * B + c] -= q1
+                W[5 * B + c] -= q2
                 r = math.sqrt(dx * dx + dz * dz)
                 # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
                 W[6 * B + c] = -dw_dr_over_r(r, h) * W[2 * B + c]
@@ -116,6 +135,8 @@ def sph_gradients(pts, Q, rows, h, grad):
     if Q.shape[1] != 3:
         raise ValueError("sph_gradients: Q must have the three conserved components")
     nrow = rows.start.shape[0] - 1
+    T = np.empty((pts.x.shape[0], 8))
+    _pack(pts.x, pts.z, pts.V, Q, T)
     nchunk = max(1, min(nrow, 256))
     per = (nrow + nchunk - 1) // nchunk
     for c in prange(nchunk):
@@ -123,10 +144,7 @@ def sph_gradients(pts, Q, rows, h, grad):
         _gradient_rows(
             c * per,
             min(nrow, (c + 1) * per),
-            pts.x,
-            pts.z,
-            pts.V,
-            Q,
+            T,
             rows.start,
             rows.idx,
             rows.ninner,

@@ -42,7 +42,7 @@ from ..numerics.fit import (
 )
 from ..numerics.kernel import dw_dr_over_r
 from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
-from ..numerics.neighbours import EDGE2, pair_vector
+from ..numerics.neighbours import EDGE2, _image, pair_vector
 from ..numerics.operators import grad_partition_vec
 from ..numerics.pairs import build_pairs, first_owned
 from ..numerics.riemann import SPEED_CODES, physical_tensor, rusanov_dot, rusanov_tensor
@@ -555,6 +555,44 @@ def _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z):
     W[(_W_V0 + 1) * B + n] = v0z[j]
 
 
+@njit(cache=True, parallel=True, error_model="numpy")
+def _pack_partners(x, z, Q, v0x, v0z, phi, TP):
+    """TP[j] = (x, z, Q0, Q1, Q2, v0x, v0z, phi) of every particle j: W's rows _W_DX .. _W_PH
+    in that order, one 64-byte row a particle (:func:`_gather_fluid`)."""
+    for j in prange(x.shape[0]):
+        TP[j, 0] = x[j]
+        TP[j, 1] = z[j]
+        TP[j, 2] = Q[j, 0]
+        TP[j, 3] = Q[j, 1]
+        TP[j, 4] = Q[j, 2]
+        TP[j, 5] = v0x[j]
+        TP[j, 6] = v0z[j]
+        TP[j, 7] = phi[j]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gather_fluid(W, Jb, TP, idx, sl, m, xi, zi, phi_i, Lx, Lz):
+    """Columns 0 .. m-1 of W: the fluid partners idx[sl .. sl + m-1], as :func:`_gather_partner`
+    and the pass's fluid loop write them (pair vector, state, transport velocity, max(phi_i,
+    phi_j), not a face), their numbers in Jb: their packed rows eight at a time
+    (:func:`engine.numerics.simd.gather_cols8`), then the differences, the images and the
+    maxima in a vectorised loop. The same operations on the same numbers: the same bits."""
+    B = PBLOCK
+    gather_cols8(TP, idx[sl:], m, W, _W_DX, B, 8)
+    for c in range(m):
+        dx = W[_W_DX * B + c] - xi
+        dz = W[_W_DZ * B + c] - zi
+        if Lx > 0.0:
+            dx = _image(dx, Lx)
+        if Lz > 0.0:
+            dz = _image(dz, Lz)
+        W[_W_DX * B + c] = dx
+        W[_W_DZ * B + c] = dz
+        W[_W_PH * B + c] = max(phi_i, W[_W_PH * B + c])
+        W[_W_FACE * B + c] = 0.0
+        Jb[c] = idx[sl + c]
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _recon_cols(W, Jb, nj, muscl, C, grad):
     """Columns 0 .. nj-1 of W: the reconstructions (MUSCL gradients or WENO coefficients) of
@@ -601,16 +639,21 @@ def _pair_rows(
     W,
     F,
     Jb,
+    TP,
 ):
     """:func:`rsph_pair_terms` for rows lo..hi-1, conservative forms, MUSCL or degree-2 WENO.
 
-    Each row's owned pairs are gathered, PBLOCK at a time, into the work array W (the scalar
-    part: the loads through the neighbour index; the partners' reconstructions eight at a time,
-    :func:`_recon_cols`, from their numbers kept in Jb), then :func:`_pair_block` computes their
-    terms vectorised. The terms are those of the scalar pass, bit for bit. The owned pairs are the
-    tail of the row's sorted inner part, fluid partners first and boundary particles (faces)
-    last, so the gather is two loops with no per-slot test of ownership or of being a face (the
-    pass 1.2-1.3 times faster: docs/performance.md); a fluid column leaves W's face-state rows
+    Each row's owned pairs are gathered, PBLOCK at a time, into the work array W (the fluid
+    partners' packed rows ``TP``, :func:`_pack_partners`, eight at a time by
+    :func:`_gather_fluid`; the boundary particles by scalar loads; the partners'
+    reconstructions eight at a time, :func:`_recon_cols`, from their numbers kept in Jb), then
+    :func:`_pair_block` computes their terms vectorised. The terms are those of the scalar
+    pass, bit for bit. The owned pairs are the tail of the row's sorted inner part, fluid
+    partners first and boundary particles (faces) last, so the gather is two loops with no
+    per-slot test of ownership or of being a face (the pass 1.2-1.3 times faster:
+    docs/performance.md); the fluid partners start a block at column 0, and their packed rows
+    are gathered a block at a time (1.14-1.17 times faster again); a fluid column leaves W's
+    face-state rows
     as they are (the block reads them only through a select on the face flag). Compiled without
     reference counting, like :func:`engine.numerics.weno._weno_rows_fast` (it allocates nothing
     and returns no array), so that the inlined helpers taking arrays add no calls to the loops.
@@ -635,16 +678,14 @@ def _pair_rows(
         p0 = pid[ioff[i] + (k0 - s0)] if k0 < e else 0
         n = 0
         nj = 0
-        for sl in range(k0, kb):
-            j = idx[sl]
-            _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z)
-            W[_W_PH * B + n] = max(phi_i, phi[j])
-            W[_W_FACE * B + n] = 0.0
-            Jb[n] = j
-            nj = n + 1
+        # the fluid partners, a block at a time from column 0 (they lead the owned tail)
+        for sl in range(k0, kb, B):
+            n = min(B, kb - sl)
+            _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, Lx, Lz)
+            nj = n
             if renorm:
-                _gather_matrix(W, n, j, L)
-            n += 1
+                for c in range(n):
+                    _gather_matrix(W, c, idx[sl + c], L)
             if n == B:
                 _recon_cols(W, Jb, nj, muscl, C, grad)
                 _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
@@ -728,6 +769,8 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     supp2 = 4.0 * h * h * EDGE2
     if not tensor and (recon_code == RECON_MUSCL or (recon_code == RECON_WENO and C.shape[2] == 5)):
         # the vectorised pass (:func:`_pair_rows`), in chunks of rows with their work arrays
+        TP = np.empty((x.shape[0], 8))
+        _pack_partners(x, z, Q, v0x, v0z, phi, TP)
         nchunk = max(1, min(nrow, 256))
         per = (nrow + nchunk - 1) // nchunk
         for c in prange(nchunk):
@@ -758,6 +801,7 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
                 W,
                 F,
                 Jb,
+                TP,
             )
         return
     for i in prange(nrow):
