@@ -326,8 +326,8 @@ def throughput(args) -> str:
             )
     return (
         "pair interactions: ordered pairs within 2h, two stages a step (each stage evaluates "
-        "every pair's flux or force once per side in the gather form; the half pair list "
-        "computes it once):\n\n"
+        "every pair's flux or force once per side; standard SPH computes each pair from both "
+        "of its rows, the RSPH half pair list once):\n\n"
         + table(
             rows,
             ["scheme", "R/dx", "fluid", "s per step", "particle-steps/s", "pair interactions/s"],
