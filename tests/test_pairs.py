@@ -180,6 +180,83 @@ def test_sph_fast_form_equals_the_strict_full_list(case):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
 
 
+@pytest.mark.parametrize("tensile", [True, False])
+@pytest.mark.parametrize("with_boundary", [False, True], ids=["fluid", "boundary"])
+def test_sph_fast_form_over_several_blocks_and_threads(rng, tensile, with_boundary):
+    """Rows longer than two of the fast form's blocks (SBLOCK = 64; h = 3.3 dx gives about 150
+    slots a row), a periodic box, random states, the lattice's last rows as boundary partners
+    (indices past the rows): the fast form equals the strict one to round-off, and 1 and 2
+    threads give the same bits."""
+    from engine.numerics.containers import Points, Rows, SPHParams
+    from engine.schemes.sph import SBLOCK, sph_pack, sph_rates_fast
+
+    n, L = 24, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.25, rng)
+    h = 3.3 * dx
+    nf = x.size - (3 * n if with_boundary else 0)
+    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=(L, L))
+    assert nb.ninner.max() > 2 * SBLOCK
+    rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
+    m = x.size
+    rho = 1.0 + 0.01 * rng.normal(size=m)
+    vx, vz = 0.05 * rng.normal(size=(2, m))
+    mass = rho * dx * dx * rng.uniform(0.9, 1.1, m)
+    state = SPHState(rho, vx, vz, mass)
+    par = SPHParams(h, 10.0, 1.0, 0.3, tensile)
+    ref = SPHRates(*[np.zeros(nf) for _ in range(4)])
+    sph_rates(Points(x, z, mass / rho), state, rows, par, ref)
+    T = np.empty((m, 8))
+    sph_pack(x, z, state, 10.0, 1.0, T)
+    got = []
+    old = numba.get_num_threads()
+    try:
+        for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(k)
+            out = SPHRates(*[np.full(nf, np.nan) for _ in range(4)])
+            sph_rates_fast(T, rows, par, out)
+            got.append(out)
+    finally:
+        numba.set_num_threads(old)
+    for a, b in zip(got[0], ref, strict=True):
+        assert np.abs(b).max() > 0.0
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
+    for a, b in zip(got[0], got[-1], strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_sph_fast_form_pair_halves_exactly_opposite(rng):
+    """Two particles of equal mass, alone in a periodic box, some pairs across its edge: each
+    row computes the same P_ab and the opposite gradient, so the accelerations are exactly
+    opposite and the time-step quantities exactly equal (the claim behind the momentum
+    conservation; a round-off asymmetry would show here, not in a tolerance)."""
+    from engine.numerics.containers import Rows, SPHParams
+    from engine.schemes.sph import sph_pack, sph_rates_fast
+
+    L, h = 1.0, 0.1
+    par = SPHParams(h, 10.0, 1.0, 0.5, True)
+    wrapped = 0
+    for _ in range(200):
+        x = rng.uniform(0, L, 2)
+        z = rng.uniform(0, L, 2)
+        d = rng.uniform(0.05 * h, 1.95 * h) * np.array(
+            [math.cos(t := rng.uniform(0, 2 * math.pi)), math.sin(t)]
+        )
+        x[1] = (x[0] + d[0]) % L
+        z[1] = (z[0] + d[1]) % L
+        wrapped += abs(x[1] - x[0]) > 0.5 * L or abs(z[1] - z[0]) > 0.5 * L
+        rho = 1.0 + 0.01 * rng.normal(size=2)
+        state = SPHState(rho, 0.1 * rng.normal(size=2), 0.1 * rng.normal(size=2), np.full(2, 0.01))
+        nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, box=(L, L))
+        T = np.empty((2, 8))
+        sph_pack(x, z, state, par.c0, par.rho0, T)
+        out = SPHRates(*[np.zeros(2) for _ in range(4)])
+        sph_rates_fast(T, Rows(nb.start, nb.idx, nb.ninner, L, L), par, out)
+        assert out.dvx[0] != 0.0
+        assert out.dvx[0] == -out.dvx[1] and out.dvz[0] == -out.dvz[1]
+        assert out.visc[0] == out.visc[1]
+    assert wrapped > 10  # pairs across the box's edge were among them
+
+
 @numba.njit(cache=True)
 def _scalar_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     # the scalar half-pair pass the vectorised one replaced (engine.schemes.rsph._pair_flux on

@@ -274,3 +274,28 @@ def test_time_integration_is_second_order(spec):
         out[cfl] = sim.scheme.primitive()[0][: sim.scheme.nf].copy()
     d = [np.abs(out[c] - out[0.05]).max() for c in (0.4, 0.2, 0.1)]
     assert 3.0 < d[0] / d[1] < 7.0 and 3.0 < d[1] / d[2] < 7.0, d
+
+
+def test_packed_tables_refuse_short_arrays():
+    """The packed tables read every particle's data (not only the neighbours'), with no bounds
+    check in compiled code: a state array shorter than the positions is refused by name."""
+    import engine
+    from engine.driver import Simulation
+    from engine.schemes.rsph import Recon, RSPHState, rsph_pair_terms
+
+    x = np.linspace(0.0, 1.0, 5)
+    with pytest.raises(ValueError, match="state needs a row for every particle"):
+        sph_pack(x, x, SPHState(np.ones(4), x, x, x), 1.0, 1.0, np.empty((5, 8)))
+    with pytest.raises(ValueError, match=r"T must be \(number of particles, 8\)"):
+        sph_pack(x, x, SPHState(np.ones(5), x, x, x), 1.0, 1.0, np.empty((4, 8)))
+    sim = Simulation.from_case(
+        engine.load_case({"problem": "vortex", "resolution": 14, "reconstruction": "muscl"})
+    )
+    s = sim.scheme
+    s.rates(0.0)
+    pts, rows = s.particles.points(), s.lists.current()
+    with pytest.raises(ValueError, match="Q and V need a row for every particle"):
+        sph_gradients(pts, s.Q[:-1], rows, s.h, s.grad)
+    state = RSPHState(s.Q, s.v0x, s.v0z, s.phi[:-1], s.L)
+    with pytest.raises(ValueError, match="Q, v0 and phi need a row for every particle"):
+        rsph_pair_terms(pts, state, rows, Recon(s.C, s.grad), s.faces, s.par, s.pairs, s.F)

@@ -134,6 +134,9 @@ def sph_gradients(pts, Q, rows, h, grad):
     """
     if Q.shape[1] != 3:
         raise ValueError("sph_gradients: Q must have the three conserved components")
+    if Q.shape[0] != pts.x.shape[0] or pts.V.shape[0] != pts.x.shape[0]:
+        # the packed table reads every particle's Q and V, not only the neighbours'
+        raise ValueError("sph_gradients: Q and V need a row for every particle")
     nrow = rows.start.shape[0] - 1
     T = np.empty((pts.x.shape[0], 8))
     _pack(pts.x, pts.z, pts.V, Q, T)

@@ -769,7 +769,11 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     supp2 = 4.0 * h * h * EDGE2
     if not tensor and (recon_code == RECON_MUSCL or (recon_code == RECON_WENO and C.shape[2] == 5)):
         # the vectorised pass (:func:`_pair_rows`), in chunks of rows with their work arrays
-        TP = np.empty((x.shape[0], 8))
+        n = x.shape[0]
+        if Q.shape[0] != n or v0x.shape[0] != n or v0z.shape[0] != n or phi.shape[0] != n:
+            # the packed table reads every particle's state, not only the neighbours'
+            raise ValueError("rsph_pair_terms: Q, v0 and phi need a row for every particle")
+        TP = np.empty((n, 8))
         _pack_partners(x, z, Q, v0x, v0z, phi, TP)
         nchunk = max(1, min(nrow, 256))
         per = (nrow + nchunk - 1) // nchunk

@@ -147,7 +147,12 @@ def sph_pack(x, z, state, c0, rho0, T):
     vx = state.vx
     vz = state.vz
     m = state.m
-    for k in prange(x.shape[0]):
+    n = x.shape[0]
+    if rho.shape[0] != n or vx.shape[0] != n or vz.shape[0] != n or m.shape[0] != n:
+        raise ValueError("sph_pack: the state needs a row for every particle")
+    if T.shape[0] != n or T.shape[1] != 8:
+        raise ValueError("sph_pack: T must be (number of particles, 8)")
+    for k in prange(n):
         T[k, T_X] = x[k]
         T[k, T_Z] = z[k]
         T[k, T_VX] = vx[k]
