@@ -26,7 +26,8 @@ VARIANTS = [
 ]
 
 
-def periodic_simulation(rng, transport, **kw):
+def periodic_setup(rng):
+    """A perturbed lattice in a periodic box with a perturbed state and unequal volumes."""
     n, L = 20, 1.0
     x, z, dx = perturbed_lattice(n, L, 0.1, rng)
     k = 2 * math.pi / L
@@ -34,10 +35,13 @@ def periodic_simulation(rng, transport, **kw):
     vx = 0.03 * np.sin(k * z) + 0.01
     vz = 0.02 * np.cos(k * x) - 0.005
     V = np.full(x.size, dx * dx) * (1 + 0.05 * np.cos(k * x))
-    setup = Setup(x, z, V, rho, vx, vz, x.size, 2 * dx, Fluid(1.0, 1.0), Periodic(L, L))
+    return Setup(x, z, V, rho, vx, vz, x.size, 2 * dx, Fluid(1.0, 1.0), Periodic(L, L))
+
+
+def periodic_simulation(rng, transport, **kw):
     # a large shifting coefficient, so that the shift is far from round-off in 20 steps
     opts = SchemeOptions(scheme="rsph", transport=transport, shift_coefficient=200.0, **kw)
-    return Simulation(setup, opts)
+    return Simulation(periodic_setup(rng), opts)
 
 
 def _totals(s):
@@ -72,15 +76,7 @@ def test_standard_sph_momentum_conserved_over_20_steps(rng):
     """Standard SPH (the vectorised full-list form, unequal masses, the tensile term and the
     viscosity active): each pair's two rows compute the same P_ab and opposite gradients, so the
     total momentum changes by round-off only; mass is fixed per particle."""
-    n, L = 20, 1.0
-    x, z, dx = perturbed_lattice(n, L, 0.1, rng)
-    k = 2 * math.pi / L
-    rho = 1.0 + 0.005 * np.sin(k * x) * np.cos(k * z)
-    vx = 0.03 * np.sin(k * z) + 0.01
-    vz = 0.02 * np.cos(k * x) - 0.005
-    V = np.full(x.size, dx * dx) * (1 + 0.05 * np.cos(k * x))
-    setup = Setup(x, z, V, rho, vx, vz, x.size, 2 * dx, Fluid(1.0, 1.0), Periodic(L, L))
-    sim = Simulation(setup, SchemeOptions(scheme="sph", alpha=0.5))
+    sim = Simulation(periodic_setup(rng), SchemeOptions(scheme="sph", alpha=0.5))
     s = sim.scheme
     assert np.ptp(s.mass) > 0.05 * s.mass.mean()  # unequal masses: no cancellation by symmetry
     _, px0, pz0 = _totals(sim)

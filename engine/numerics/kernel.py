@@ -40,7 +40,12 @@ def alpha_d(h: float) -> float:
 @njit(cache=True, inline="always", error_model="numpy")
 def w(r: float, h: float) -> float:
     """Kernel value W(r, h)."""
-    q = r / h
+    return w_of_q(r / h, h)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def w_of_q(q: float, h: float) -> float:
+    """W at q = r / h (a caller with 1 / h at hand passes r (1 / h))."""
     t = 2.0 - q
     a = alpha_d(h) * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
     b = 0.25 * alpha_d(h) * t * t * t
@@ -60,7 +65,12 @@ def dw_dr(r: float, h: float) -> float:
 @njit(cache=True, inline="always", error_model="numpy")
 def dw_dr_over_r(r: float, h: float) -> float:
     """(dW/dr) / r, finite at r = 0; the gradient is this times (r_i - r_j)."""
-    q = r / h
+    return dw_dr_over_r_of_q(r / h, h)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def dw_dr_over_r_of_q(q: float, h: float) -> float:
+    """(dW/dr) / r at q = r / h."""
     t = 2.0 - q
     a = alpha_d(h) / (h * h) * (-3.0 + 2.25 * q)
     # max(q, 1): the outer piece is used only for q > 1, and no division by 0 for q = 0

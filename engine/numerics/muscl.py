@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit, prange
 
 from .kernel import dw_dr_over_r
-from .neighbours import _image
+from .neighbours import pair_vector, point_table
 from .simd import gather_cols8
 
 LIMITER_MINMOD = 0
@@ -36,23 +36,10 @@ def limit(a: float, b: float, kind: int) -> float:
 
 #: the gradients are computed a block of GBLOCK slots of a row at a time, in a work array of
 #: rows of GBLOCK numbers: the pair vector (2 rows), V_j, the three differences Q_j - Q_i, and
-#: the kernel factor f = -W'(r)/r V_j (row 7 takes the packed rows' unused eighth number)
+#: the kernel factor f = -W'(r)/r V_j (rows 6 and 7 first take the packed rows' last two
+#: numbers, unused)
 GBLOCK = 64
 _G_ROWS = 8
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def _pack(x, z, V, Q, T):
-    """T[j] = (x, z, V, Q0, Q1, Q2, 0, 0): W's rows 0-5 in that order, 64 bytes a particle."""
-    for j in prange(x.shape[0]):
-        T[j, 0] = x[j]
-        T[j, 1] = z[j]
-        T[j, 2] = V[j]
-        T[j, 3] = Q[j, 0]
-        T[j, 4] = Q[j, 1]
-        T[j, 5] = Q[j, 2]
-        T[j, 6] = 0.0
-        T[j, 7] = 0.0
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -60,12 +47,12 @@ def _gradient_rows(lo, hi, T, start, idx, ninner, Lx, Lz, h, W, grad):
     """:func:`sph_gradients` for rows lo..hi-1, a block of a row's slots at a time.
 
     Three steps a block: the partners' packed rows ``T`` (x, z, V, Q0, Q1, Q2, -, -;
-    :func:`_pack`) into W eight at a time (:func:`engine.numerics.simd.gather_cols8`); the pair
-    vectors, the differences and the kernel factor of every slot (a square root and two
-    divisions: vectorised, since it depends on its own slot alone); then the six sums in slot
-    order (scalar, each term the operations of the one-loop form in the same order, so the
-    gradients are bit-identical to it; docs/performance.md). Compiled without reference counting
-    (allocates nothing).
+    :func:`engine.numerics.neighbours.point_table`) into W eight at a time
+    (:func:`engine.numerics.simd.gather_cols8`); the pair vectors, the differences and the
+    kernel factor of every slot (a square root and two divisions: vectorised, since it depends
+    on its own slot alone); then the six sums in slot order (scalar, each term the operations
+    of the one-loop form in the same order, so the gradients are bit-identical to it;
+    docs/performance.md). Compiled without reference counting (allocates nothing).
     """
     B = GBLOCK
     for i in range(lo, hi):
@@ -86,13 +73,7 @@ def _gradient_rows(lo, hi, T, start, idx, ninner, Lx, Lz, h, W, grad):
             n = min(B, ninner[i] - b0)
             gather_cols8(T, idx[s0 + b0 :], n, W, 0, B, 8)
             for c in range(n):
-                # neighbours.pair_vector's operations, and Q_j - Q_i
-                dx = W[c] - xi
-                dz = W[B + c] - zi
-                if Lx > 0.0:
-                    dx = _image(dx, Lx)
-                if Lz > 0.0:
-                    dz = _image(dz, Lz)
+                dx, dz = pair_vector(xi, zi, W[c], W[B + c], Lx, Lz)
                 W[c] = dx
                 W[B + c] = dz
                 W[3 * B + c] -= q0
@@ -138,9 +119,8 @@ def sph_gradients(pts, Q, rows, h, grad):
         # the packed table reads every particle's Q and V, not only the neighbours'
         raise ValueError("sph_gradients: Q and V need a row for every particle")
     nrow = rows.start.shape[0] - 1
-    T = np.empty((pts.x.shape[0], 8))
-    _pack(pts.x, pts.z, pts.V, Q, T)
     nchunk = max(1, min(nrow, 256))
+    T = point_table(pts.x, pts.z, pts.V, Q, nchunk, True)
     per = (nrow + nchunk - 1) // nchunk
     for c in prange(nchunk):
         W = np.zeros(_G_ROWS * GBLOCK)

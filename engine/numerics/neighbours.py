@@ -115,6 +115,33 @@ def pair_vector(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: float
 
 
 @njit(cache=True, error_model="numpy")
+def pack_points(x, z, V, Q, P, lo, hi):
+    """P[j] = (x_j, z_j, V_j, Q_j0, Q_j1, Q_j2, -, -) for j in lo..hi-1: what the WENO fast
+    paths' and the MUSCL gradients' gathers read of a neighbour, in one 64-byte row instead of
+    four arrays (3-5 % of the exact reconstruction's time, docs/performance.md); the last two
+    numbers are left as they are."""
+    for j in range(lo, hi):
+        P[j, 0] = x[j]
+        P[j, 1] = z[j]
+        P[j, 2] = V[j]
+        P[j, 3] = Q[j, 0]
+        P[j, 4] = Q[j, 1]
+        P[j, 5] = Q[j, 2]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def point_table(x, z, V, Q, nchunk, fast):
+    """The packed point table (:func:`pack_points`) of all particles, or a one-row dummy when
+    ``fast`` is false (the caller's path does not read it)."""
+    n = x.shape[0] if fast else 0
+    P = np.empty((max(n, 1), 8))
+    per = (n + nchunk - 1) // nchunk
+    for c in prange(nchunk):
+        pack_points(x, z, V, Q, P, c * per, min(n, (c + 1) * per))
+    return P
+
+
+@njit(cache=True, error_model="numpy")
 def max_displacement(x, z, xref, zref, Lx, Lz):
     """max_k |r_k - r_k^ref| with the minimum image in periodic directions."""
     m = 0.0

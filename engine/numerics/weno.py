@@ -66,7 +66,7 @@ from .fit import (
     solve_svd,
 )
 from .kernel import hessian_radial
-from .neighbours import EDGE2, build_neighbours, pair_vector
+from .neighbours import EDGE2, build_neighbours, pair_vector, point_table
 from .simd import (
     GJ8_INV,
     GJ8_RC,
@@ -157,35 +157,10 @@ def _fast_case(par, ncomp, nc):
     )
 
 
-@njit(cache=True, error_model="numpy")
-def _pack_points(x, z, V, Q, P, lo, hi):
-    """P[j] = (x_j, z_j, V_j, Q_j0, Q_j1, Q_j2, -, -) for j in lo..hi-1: what the fast paths'
-    gathers read of a neighbour, in one 64-byte row instead of four arrays (3-5 % of the exact
-    reconstruction's time, docs/performance.md)."""
-    for j in range(lo, hi):
-        P[j, 0] = x[j]
-        P[j, 1] = z[j]
-        P[j, 2] = V[j]
-        P[j, 3] = Q[j, 0]
-        P[j, 4] = Q[j, 1]
-        P[j, 5] = Q[j, 2]
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def _packed(x, z, V, Q, nchunk, fast):
-    """The packed point table (:func:`_pack_points`) of all particles, or a dummy."""
-    n = x.shape[0] if fast else 0
-    P = np.empty((max(n, 1), 8))
-    per = (n + nchunk - 1) // nchunk
-    for c in prange(nchunk):
-        _pack_points(x, z, V, Q, P, c * per, min(n, (c + 1) * per))
-    return P
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _gather_row(i, row0, nrow, P, idx, Lx, Lz, D):
     """Particle i's whole row into D, slot r in column r: D[0..6, r] = dx, dz, d2 = |r_ij|^2,
-    V_j, dQ_0..dQ_2 (P is the packed point table of :func:`_pack_points`).
+    V_j, dQ_0..dQ_2 (P is the packed point table of :func:`engine.numerics.neighbours.pack_points`).
 
     Every slot, the few beyond the stencils' radius too (about one in ten of a 4h row, in the
     Verlet skin): they get a table column like the others and no stencil
@@ -760,7 +735,7 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     viol = np.zeros(nchunk, np.int64)
-    P = _packed(x, z, V, Q, nchunk, fast)
+    P = point_table(x, z, V, Q, nchunk, fast)
     for c in prange(nchunk):
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nsys, ncomp, nc)
@@ -1083,7 +1058,7 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     nfail = np.zeros(nchunk, np.int64)
     Icache = np.zeros((1, 1, 1, 1))
     rcache = np.zeros((1, 1))
-    P = _packed(x, z, V, Q, nchunk, fast)
+    P = point_table(x, z, V, Q, nchunk, fast)
     for c in prange(nchunk):
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nsys, ncomp, nc)

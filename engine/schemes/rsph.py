@@ -42,7 +42,7 @@ from ..numerics.fit import (
 )
 from ..numerics.kernel import dw_dr_over_r
 from ..numerics.muscl import LIMITER_CODES, limit, sph_gradients
-from ..numerics.neighbours import EDGE2, _image, pair_vector
+from ..numerics.neighbours import EDGE2, pair_vector
 from ..numerics.operators import grad_partition_vec
 from ..numerics.pairs import build_pairs, first_owned
 from ..numerics.riemann import SPEED_CODES, physical_tensor, rusanov_dot, rusanov_tensor
@@ -580,12 +580,7 @@ def _gather_fluid(W, Jb, TP, idx, sl, m, xi, zi, phi_i, Lx, Lz):
     B = PBLOCK
     gather_cols8(TP, idx[sl:], m, W, _W_DX, B, 8)
     for c in range(m):
-        dx = W[_W_DX * B + c] - xi
-        dz = W[_W_DZ * B + c] - zi
-        if Lx > 0.0:
-            dx = _image(dx, Lx)
-        if Lz > 0.0:
-            dz = _image(dz, Lz)
+        dx, dz = pair_vector(xi, zi, W[_W_DX * B + c], W[_W_DZ * B + c], Lx, Lz)
         W[_W_DX * B + c] = dx
         W[_W_DZ * B + c] = dz
         W[_W_PH * B + c] = max(phi_i, W[_W_PH * B + c])

@@ -23,8 +23,8 @@ import numpy as np
 from numba import njit, prange
 
 from ..numerics.containers import SPHParams
-from ..numerics.kernel import alpha_d, dw_dr_over_r, w
-from ..numerics.neighbours import EDGE2, _image, pair_vector
+from ..numerics.kernel import dw_dr_over_r, dw_dr_over_r_of_q, w, w_of_q
+from ..numerics.neighbours import EDGE2, pair_vector
 from ..numerics.simd import gather_cols8, wide_vectors
 from .base import Scheme
 
@@ -173,26 +173,15 @@ def _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp
     loop. ``ti`` is particle a's (x, z, vx, vz, rho, p, 1 / rho, R_a)."""
     B = SBLOCK
     xi, zi, vxi, vzi, rhoi, pa, ia, Ra = ti
-    ad = alpha_d(h)
-    A = ad / (h * h)
     cvis = -2.0 * alpha * c0 * h
     for c in range(n):
-        dx = W[T_X * B + c] - xi
-        dz = W[T_Z * B + c] - zi
-        if Lx > 0.0:
-            dx = _image(dx, Lx)
-        if Lz > 0.0:
-            dz = _image(dz, Lz)
+        dx, dz = pair_vector(xi, zi, W[T_X * B + c], W[T_Z * B + c], Lx, Lz)
         rx = -dx  # r_ab = r_a - r_b
         rz = -dz
         r2 = rx * rx + rz * rz
         r = math.sqrt(r2)
         q = r * hinv
-        t = 2.0 - q
-        # kernel.dw_dr_over_r with q = r (1 / h)
-        f_in = A * (-3.0 + 2.25 * q)
-        f_out = -0.75 * A * t * t / max(q, 1.0)
-        f1 = f_in if q <= 1.0 else (f_out if q <= 2.0 else 0.0)
+        f1 = dw_dr_over_r_of_q(q, h)
         gx = f1 * rx
         gz = f1 * rz
         vabx = vxi - W[T_VX * B + c]
@@ -209,9 +198,7 @@ def _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp
         prs += cvis * tv if vr < 0.0 else 0.0
         if tensile:
             Rb = (0.01 if pb > 0.0 else -0.2) * pb * (ib * ib)
-            w_in = ad * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-            w_out = 0.25 * ad * t * t * t
-            fab = (w_in if q <= 1.0 else (w_out if q <= 2.0 else 0.0)) * wdpinv
+            fab = w_of_q(q, h) * wdpinv
             fab *= fab
             prs += fab * fab * (Ra + Rb)
         out = (r2 > supp2) | (r2 == 0.0)  # outside the support (Verlet skin) or coincident
