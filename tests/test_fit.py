@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import engine
+from engine.numerics import weno
 from engine.numerics.containers import FitParams, Points, Rows, stencil_scale
 from engine.numerics.fit import (
     FIT_CODES,
@@ -269,11 +270,19 @@ def _bucket8(sec, n, lst, stride, cnt):
     bucket8(sec, n, lst, stride, cnt)
 
 
-def test_compress_bucketing_gives_the_scalar_loops_lists(rng):
-    """simd.bucket8 (eight members a step by vector compress) gives, for sectors 1..8, the
-    lists and counts of the scalar loop ``lst[s stride + cnt[s]] = m; cnt[s] += 1``, entry for
-    entry, for every remainder of n modulo 8; it ignores sectors outside 1..8 and everything
-    from n on, and writes nothing beyond each list's eight entries of slack."""
+@numba.njit(cache=True)
+def _bucket_scalar(sec, n, lst, stride, cnt):
+    weno._bucket_lateral(sec, n, lst, stride, cnt)
+
+
+@pytest.mark.parametrize("form", ["vector", "scalar"])
+def test_compress_bucketing_gives_the_scalar_loops_lists(rng, form):
+    """simd.bucket8 (eight members a step: AVX-512's vector compress, or AVX2's permutes from a
+    table, whichever this CPU has) and the scalar fallback for CPUs with neither give, for
+    sectors 1..8, the lists and counts of the loop ``lst[s stride + cnt[s]] = m; cnt[s] += 1``,
+    entry for entry, for every remainder of n modulo 8; they ignore sectors outside 1..8 and
+    everything from n on, and write nothing beyond each list's eight entries of slack."""
+    bucket = _bucket8 if form == "vector" else _bucket_scalar
     sentinel = -12345
     cases = 0
     for n in (0, 1, 5, 7, 8, 9, 15, 16, 17, 63, 64, 65, 212, 213):
@@ -287,7 +296,7 @@ def test_compress_bucketing_gives_the_scalar_loops_lists(rng):
         sec = sec.astype(np.int64)
         lst = np.full(9 * stride, sentinel, np.int64)
         cnt = np.full(10, sentinel, np.int64)
-        _bucket8(sec, n, lst, stride, cnt)
+        bucket(sec, n, lst, stride, cnt)
         for s in range(1, 9):
             want = np.flatnonzero(sec[:n] == s)
             assert cnt[s] == want.size, (n, s)
@@ -309,8 +318,10 @@ def _gather_row8(P, idx, row0, n, D, xi, zi, q0, q1, q2):
 def test_vector_row_gather_gives_the_scalar_loops_bits(rng):
     """simd.gather_row8 (eight 64-byte rows loaded and transposed in registers) gives the
     differences, the squared distance and the volume of the scalar loop bit for bit, for every
-    remainder of n modulo 8, from any place in the index; it writes no column from n on, and
-    the two padding columns of the packed table (NaN here) reach nothing."""
+    remainder of n modulo 8, from any place in the index; it writes nothing past the last
+    block of eight columns (scratch from n to there when D has the room, nothing past n in a D
+    of exactly n columns, whose last block is masked), and the two padding columns of the
+    packed table (NaN here) reach nothing."""
     npt = 300
     P = np.full((npt, 8), np.nan)
     P[:, :6] = rng.normal(size=(npt, 6)) * [3.0, 3.0, 1e-3, 1.0, 0.1, 0.1]
@@ -326,7 +337,14 @@ def test_vector_row_gather_gives_the_scalar_loops_bits(rng):
         want = [dx, dz, dx * dx + dz * dz, P[j, 2], P[j, 3] - q0, P[j, 4] - q1, P[j, 5] - q2]
         for k in range(7):
             assert np.array_equal(D[k, :n].view(np.int64), want[k].view(np.int64)), (n, k)
-        assert (D[:, n:] == -7.0).all(), n
+        assert (D[:, -(-n // 8) * 8 :] == -7.0).all(), n
+        # no room past n: a D of exactly n columns in a longer buffer, the rest untouched
+        buf = np.full(7 * n + 16, -7.0)
+        D = buf[: 7 * n].reshape(7, n)
+        _gather_row8(P, idx, row0, n, D, xi, zi, q0, q1, q2)
+        for k in range(7):
+            assert np.array_equal(D[k].view(np.int64), want[k].view(np.int64)), (n, k)
+        assert (buf[7 * n :] == -7.0).all(), n
     # the periodic caller's form: the origin 0.0 leaves the positions exactly as stored
     D = np.empty((7, 20))
     _gather_row8(P, idx, 5, 20, D, 0.0, 0.0, q0, q1, q2)
@@ -353,15 +371,27 @@ def test_vector_column_gather_copies_each_partners_numbers(rng):
     packed rows loaded as vectors and transposed) puts particle J[c]'s numbers in column c of
     the work array's rows, for every remainder of n modulo 8, the last particle of the array
     among them (its 6 gradients are read under a mask, nothing past the array), with int64 and
-    int32 particle numbers; nothing from column n on and no other row is written, whatever J
-    holds past n."""
+    int32 particle numbers; no other row is written and nothing past a row's last block of
+    eight columns (nothing past n where the row has no room: B = n), whatever J holds past
+    n."""
     npt = 90
     C = rng.normal(size=(npt, 3, 5))
     G = rng.normal(size=(npt, 3, 2))
     T = rng.normal(size=(npt, 8))
-    B, w0 = 64, 12
-    for n in (0, 1, 6, 8, 9, 15, 63, 64):
-        J = rng.integers(0, npt, B).astype(np.int64)
+    w0 = 12
+    for n, B in (
+        (0, 64),
+        (1, 64),
+        (6, 64),
+        (8, 64),
+        (9, 64),
+        (15, 64),
+        (63, 64),
+        (64, 64),
+        (13, 13),
+        (7, 7),
+    ):
+        J = rng.integers(0, npt, max(B, 8)).astype(np.int64)
         J[n:] = 10**9  # stale entries past n must not be read as particle numbers
         J[: min(n, 2)] = npt - 1
         cases = ((C, 15, _cols15, J), (G, 6, _cols6, J), (T, 8, _cols8, J.astype(np.int32)))
@@ -373,7 +403,7 @@ def test_vector_column_gather_copies_each_partners_numbers(rng):
                 got = W[(w0 + r) * B : (w0 + r) * B + n]
                 assert np.array_equal(got.view(np.int64), flat[J[:n], r].view(np.int64)), (n, r)
             block = W.reshape(35, B)
-            assert (block[w0 : w0 + k, n:] == -3.0).all(), n
+            assert (block[w0 : w0 + k, -(-n // 8) * 8 :] == -3.0).all(), n
             assert (block[:w0] == -3.0).all() and (block[w0 + k :] == -3.0).all(), n
 
 

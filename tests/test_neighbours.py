@@ -159,10 +159,11 @@ def test_wrap_into_the_box_is_numpys_mod_bit_for_bit(rng):
 
 
 def _same_rows(x, z, radius, vector=True, **kw):
-    """build_neighbours with the vector fill and with the scalar loop: the same arrays (and the
-    vector fill did run when ``vector``)."""
+    """build_neighbours with the vector fill (asked for: the default takes it on AVX-512 CPUs
+    only) and with the scalar loop: the same arrays (and the vector fill did run when
+    ``vector``)."""
     assert vector_fill_exact(x, z, kw.get("box", (0.0, 0.0))) == vector
-    a = build_neighbours(x, z, radius, **kw)
+    a = build_neighbours(x, z, radius, vector_fill=True, **kw)
     b = build_neighbours(x, z, radius, vector_fill=False, **kw)
     assert np.array_equal(a.start, b.start)
     assert np.array_equal(a.ninner, b.ninner)

@@ -20,19 +20,29 @@ members into lists by vector compress, :func:`gather_row8` gathers a neighbour r
 vector loads and an 8 x 8 transpose, :func:`fill_cell` fills the neighbour search's rows eight
 candidates at a time by compress and masked stores, and :func:`solve_gj5x8` solves eight 5 x 5
 systems, one a vector lane. ``llvm.experimental.vector.compress`` needs LLVM 19 or later
-(llvmlite 0.45 brings LLVM 20; pyproject.toml asks for it). Numba's cache does not see a change
+(llvmlite 0.45 brings LLVM 20; pyproject.toml asks for it). Where an instruction these rely on
+is AVX-512's (the compress, fast masked stores), the code takes another form on CPUs without it
+(``HAS_AVX512``: an AMD EPYC of the Zen 3 generation here, docs/performance.md); the results
+are the same bits on every CPU. Numba's cache does not see a change
 to this file in the functions that inline these intrinsics: clear ``__pycache__`` after editing
 it.
 """
 
 from __future__ import annotations
 
+from llvmlite import binding as _llvm
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
 LANES = 8
+
+#: whether this host's CPU has AVX-512 (LLVM's view of it, which is what the kernels are
+#: compiled for; Numba's cache keys its entries by the CPU and its features)
+_FEATURES = _llvm.get_host_cpu_features()
+HAS_AVX512 = bool(_FEATURES.get("avx512f", False))
+HAS_AVX2 = bool(_FEATURES.get("avx2", False))
 
 #: the LLVM function attribute :func:`wide_vectors` sets
 WIDE_ATTRIBUTE = '"prefer-vector-width"="512"'
@@ -188,6 +198,59 @@ def _compress(builder, v, mask, passthru):
     return _llvm_call(builder, name, v.type, [v, mask, passthru])
 
 
+def _pack4_table(module):
+    """The permutations of :func:`_pack_halves`: entry k (a 4-bit mask) moves the selected
+    64-bit lanes of a 4-lane vector, as pairs of 32-bit lanes, to the front in order."""
+    name = "wenosph.simd.pack4"
+    vt = ir.VectorType(ir.IntType(32), 8)
+    ty = ir.ArrayType(vt, 16)
+    if name in module.globals:
+        return module.globals[name]
+    entries = []
+    for k in range(16):
+        lanes = [j for j in range(4) if k >> j & 1]
+        lanes += [0] * (4 - len(lanes))
+        entries.append(ir.Constant(vt, [x for j in lanes for x in (2 * j, 2 * j + 1)]))
+    gv = ir.GlobalVariable(module, ty, name)
+    gv.linkage = "internal"
+    gv.global_constant = True
+    gv.initializer = ir.Constant(ty, entries)
+    return gv
+
+
+def _pack_halves(builder, ids, mask, dst, c):
+    """AVX2's stand-in for an 8-lane compress store: each 4-lane half of the i64 vector ``ids``
+    packed to the front by a permutation from a 16-entry table (``vpermd``, one instruction)
+    and stored whole at ``dst`` (the first half) and after the first half's selected lanes
+    (the second); returns c advanced by the selected lanes. LLVM expands
+    ``llvm.experimental.vector.compress`` without AVX-512 into a store and a select a lane
+    (bucket8 2.15 microseconds a WENO particle on an AMD EPYC, 0.3 with this)."""
+    ity = ir.IntType(64)
+    i32 = ir.IntType(32)
+    v8i32 = ir.VectorType(i32, 8)
+    v4i64 = ir.VectorType(ity, 4)
+    table = _pack4_table(builder.module)
+    bits = builder.zext(builder.bitcast(mask, ir.IntType(8)), i32)
+    out = dst
+    for half in range(2):
+        part = builder.shuffle_vector(
+            ids, ids, ir.Constant(ir.VectorType(i32, 4), [4 * half + j for j in range(4)])
+        )
+        k = builder.and_(builder.lshr(bits, ir.Constant(i32, 4 * half)), ir.Constant(i32, 15))
+        perm = builder.load(builder.gep(table, [ir.Constant(i32, 0), k]), align=32)
+        packed = _llvm_call(
+            builder, "llvm.x86.avx2.permd", v8i32, [builder.bitcast(part, v8i32), perm]
+        )
+        builder.store(
+            builder.bitcast(packed, v4i64), builder.bitcast(out, v4i64.as_pointer()), align=8
+        )
+        if half == 0:  # the second half goes after the first's selected lanes
+            out = builder.gep(
+                dst, [builder.zext(_llvm_call(builder, "llvm.ctpop.i32", i32, [k]), ity)]
+            )
+    return builder.add(c, builder.zext(_llvm_call(builder, "llvm.ctpop.i32", i32, [bits]), ity))
+
+
 def _popcount8(builder, mask):
     """The number of set lanes of an 8-lane mask, as an i64."""
     i8 = ir.IntType(8)
@@ -205,8 +268,10 @@ def bucket8(typingctx, sec, n, lst, stride, cnt):
     store of the one before it to the same count (about 8 cycles a member here); this takes
     eight members a step: their sectors in a vector, then for each s the compare, the
     compress of the members' numbers (``llvm.experimental.vector.compress``, one instruction
-    on AVX-512, expanded by LLVM elsewhere), one 8-wide store and the count advanced by the
-    mask's population count; the eight counts stay in registers. The lists are the scalar
+    on AVX-512; on a CPU with AVX2 only, two permutes from a table, :func:`_pack_halves`,
+    because LLVM's expansion of the compress there is slower than the scalar loop), one
+    8-wide store and the count advanced by the mask's population count; the eight counts stay
+    in registers. The lists are the scalar
     loop's, entry for entry. Each store writes eight entries, those past the list's end are
     scratch: ``lst`` needs stride >= n + 7 (the list of s = 8 included: ``lst`` at least
     9 stride long). Members with another sector (0 or above 8) are in no list. ``sec`` is read
@@ -246,12 +311,16 @@ def bucket8(typingctx, sec, n, lst, stride, cnt):
                 dst = builder.gep(
                     lst_arr.data, [builder.add(builder.mul(ir.Constant(ity, s), stride_v), c)]
                 )
-                builder.store(
-                    _compress(builder, ids, mask, undef),
-                    builder.bitcast(dst, vty.as_pointer()),
-                    align=8,
-                )
-                builder.store(builder.add(c, _popcount8(builder, mask)), counts[s - 1])
+                if HAS_AVX512:
+                    builder.store(
+                        _compress(builder, ids, mask, undef),
+                        builder.bitcast(dst, vty.as_pointer()),
+                        align=8,
+                    )
+                    c = builder.add(c, _popcount8(builder, mask))
+                else:
+                    c = _pack_halves(builder, ids, mask, dst, c)
+                builder.store(c, counts[s - 1])
         for s in range(1, 9):
             builder.store(
                 builder.load(counts[s - 1]), builder.gep(cnt_arr.data, [ir.Constant(ity, s)])
@@ -369,11 +438,21 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
                 builder.fsub(col[4], origin[3]),
                 builder.fsub(col[5], origin[4]),
             ]
-            for k, v in enumerate(out):
-                dst = builder.gep(
-                    d_arr.data, [builder.add(builder.mul(ir.Constant(ity, k), nrow), r0)]
-                )
-                _masked_store(builder, v, dst, valid, 8)
+            # whole 8-wide stores where D has the room (its columns beyond n are scratch),
+            # masked ones only at its end: a masked store is slow on some CPUs (AMD's Zen)
+            room = builder.icmp_signed("<=", builder.add(r0, ir.Constant(ity, LANES)), nrow)
+            with builder.if_else(room) as (whole, masked):
+                for unmasked in (True, False):
+                    with whole if unmasked else masked:
+                        for k, v in enumerate(out):
+                            dst = builder.gep(
+                                d_arr.data,
+                                [builder.add(builder.mul(ir.Constant(ity, k), nrow), r0)],
+                            )
+                            if unmasked:
+                                builder.store(v, builder.bitcast(dst, vty.as_pointer()), align=8)
+                            else:
+                                _masked_store(builder, v, dst, valid, 8)
         return context.get_dummy_value()
 
     return sig, codegen
@@ -708,12 +787,19 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
             cols = _transpose8(builder, lo, min(k_, 8))
             if k_ == 15:
                 cols += _transpose8(builder, hi, 8)[1:]
-            for k, v in enumerate(cols):
-                dst = builder.gep(
-                    w_a.data,
-                    [builder.add(builder.mul(builder.add(w0_v, ir.Constant(i64, k)), b_v), c0)],
-                )
-                _masked_store(builder, v, dst, valid, 8)
+            # whole 8-wide stores where the block's rows have the room (entries from n on are
+            # scratch), masked ones only at a row's end (slow on AMD's Zen: see gather_row8)
+            room = builder.icmp_signed("<=", builder.add(c0, ir.Constant(i64, LANES)), b_v)
+            with builder.if_else(room) as (whole, masked):
+                for unmasked in (True, False):
+                    with whole if unmasked else masked:
+                        for k, v in enumerate(cols):
+                            row = builder.mul(builder.add(w0_v, ir.Constant(i64, k)), b_v)
+                            dst = builder.gep(w_a.data, [builder.add(row, c0)])
+                            if unmasked:
+                                builder.store(v, builder.bitcast(dst, vd.as_pointer()), align=8)
+                            else:
+                                _masked_store(builder, v, dst, valid, 8)
         return context.get_dummy_value()
 
     return sig, codegen

@@ -72,6 +72,8 @@ from .simd import (
     GJ8_RC,
     GJ8_ROWS,
     GJ8_X,
+    HAS_AVX2,
+    HAS_AVX512,
     LANES,
     bucket8,
     gather_row8,
@@ -85,6 +87,8 @@ REUSE_NONE = 0
 REUSE_STORE = 1
 REUSE_READ = 2
 SNAP = 1e-9
+#: bucket8 where it has a vector form (AVX-512's compress, AVX2's permute), else the scalar loop
+VECTOR_BUCKET = HAS_AVX512 or HAS_AVX2
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -228,8 +232,6 @@ def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral, l2):
     for m in range(nc):
         dx = D[0, m]
         dz = D[1, m]
-        # d2 recomputed (the same operations as the gather's): sqrt of a number LLVM can see
-        # is not negative needs no errno, so it vectorises; one loaded from memory would not
         rr = math.sqrt(dx * dx + dz * dz)
         inv_r = 1.0 / rr
         t = _terms(D[3, m], dx * inv_h, dz * inv_h, rr * inv_h, dx * inv_r, dz * inv_r)
@@ -262,8 +264,25 @@ def _bucket(n, nc, D, SEC, c2, L, stride, cnt):
     (:func:`engine.numerics.simd.bucket8`; L's lists have 8 entries of slack for it), the
     central one's, those within c2 (squared), all before nc, with the count in a register.
     Members beyond 4h (SEC = NSTENCIL) are in no list. Without branches."""
-    bucket8(SEC, n, L, stride, cnt)
+    if VECTOR_BUCKET:
+        bucket8(SEC, n, L, stride, cnt)
+    else:
+        _bucket_lateral(SEC, n, L, stride, cnt)
     cnt[0] = _central_list(nc, D, c2, L)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bucket_lateral(SEC, n, L, stride, cnt):
+    """:func:`engine.numerics.simd.bucket8`'s lists by the scalar loop, for CPUs without a
+    vector form of it (VECTOR_BUCKET false: neither AVX-512 nor AVX2)."""
+    for s in range(1, NSTENCIL):
+        cnt[s] = 0
+    for m in range(n):
+        s = SEC[m]
+        if 1 <= s <= 8:
+            c = cnt[s]
+            L[s * stride + c] = m
+            cnt[s] = c + 1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -675,7 +694,7 @@ def _scratch(maxrow, nsys, ncomp, nc):
     rhs = np.empty((max(maxrow, 1), ncomp))
     sect = np.empty(max(maxrow, 1), np.int64)
     # the fast path's gathered members, member tables and stencil lists (:func:`_weno_rows`)
-    D = np.empty((7, max(maxrow, 1)))
+    D = np.empty((7, max(maxrow, 1) + 8))  # 8 columns of slack: simd.gather_row8
     TC = np.empty((10, max(maxrow, 1)))
     TL = np.empty((10, max(maxrow, 1)))
     # eight entries of slack a list: simd.bucket8 stores eight at a time
