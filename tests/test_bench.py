@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from bench import __main__ as bench
@@ -113,3 +114,16 @@ def test_machine_scaling_rows_are_the_references_speed_ups():
     for r in rows:
         assert r["1 thread s"] > 0 and r["2 threads s"] > 0
         assert r["efficiency"] == pytest.approx(r["1 thread s"] / (2 * r["2 threads s"]))
+
+
+@pytest.mark.slow
+def test_weno_stages_prints_every_stage(capsys):
+    """bench.weno_stages runs the fast path cut after each stage and prints one row a stage and
+    the total (compiles its own copy of the particle loop: in the slow suite)."""
+    from bench import weno_stages
+
+    weno_stages.main(["--resolution", "10", "--rounds", "1"])
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "stage |" not in line]
+    assert [r.split(" | ")[0][2:] for r in rows] == [*weno_stages.STAGES, "total"]
+    assert all(np.isfinite(float(r.split(" | ")[1].rstrip(" |"))) for r in rows)
