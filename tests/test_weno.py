@@ -14,6 +14,7 @@ from engine.numerics.weno import (
     REUSE_NONE,
     adaptive_coefficients,
     central_coefficients,
+    column_range,
     sectors_py,
     weno_coefficients,
 )
@@ -392,3 +393,18 @@ def test_adaptive_weno_changes_the_vortex_error_by_less_than_1e3(n):
         ada = engine.run(engine.load_case({**spec, "weno_stencils": "adaptive"})).summary
         assert abs(ada["p_l2_rms"] / full["p_l2_rms"] - 1) < 1e-3, (tr, ada, full)
         assert 0 < ada["weno_flagged_fraction"] < 0.5
+
+
+def test_column_range_is_numpys_max_minus_min(rng):
+    """The adaptive sensor's floor: weno.column_range gives NumPy's q.max(axis=0) -
+    q.min(axis=0) bit for bit, a NaN in a column included, for one row and for many."""
+    for n, m in ((1, 3), (2, 1), (20081, 3), (17, 4)):
+        q = rng.normal(size=(n, m)) * rng.uniform(1e-6, 1e3, m)
+        want = q.max(axis=0) - q.min(axis=0)
+        assert np.array_equal(column_range(q).view(np.int64), want.view(np.int64)), (n, m)
+        if n > 1:
+            q[n // 2, m - 1] = np.nan
+            with np.errstate(invalid="ignore"):
+                want = q.max(axis=0) - q.min(axis=0)
+            got = column_range(q)
+            assert np.isnan(got[m - 1]) and np.array_equal(got[:-1], want[:-1]), (n, m)

@@ -1143,6 +1143,27 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     return nfail.sum()
 
 
+@njit(cache=True, error_model="numpy")
+def column_range(q):
+    """max - min of each column of q (n >= 1 rows), NaN where a column holds a NaN: NumPy's
+    ``q.max(axis=0) - q.min(axis=0)``, whose reduction across the rows of a narrow C-ordered
+    array took 1.36 ms for the vortex's 20,081 x 3 at R/dx 80 (an AMD EPYC), twice a stage of
+    the adaptive WENO and in one thread; this takes one pass."""
+    n, m = q.shape
+    out = np.empty(m)
+    for c in range(m):
+        lo = q[0, c]
+        hi = q[0, c]
+        nan = False
+        for r in range(n):
+            v = q[r, c]
+            nan |= v != v
+            lo = min(lo, v)
+            hi = max(hi, v)
+        out[c] = np.nan if nan else hi - lo
+    return out
+
+
 def adaptive_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, origin=(0.0, 0.0)):
     """Adaptive WENO: the central fit everywhere, the nine stencils where the sensor says so.
 
@@ -1152,7 +1173,7 @@ def adaptive_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, or
     """
     nrow = rows.start.shape[0] - 1
     q = Q[:nrow]
-    floor = SENSOR_RANGE * (q.max(axis=0) - q.min(axis=0)) if nrow else np.zeros(Q.shape[1])
+    floor = SENSOR_RANGE * column_range(q) if nrow else np.zeros(Q.shape[1])
     nfail = central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor)
     flagged = np.flatnonzero(sensor > par.sensor).astype(np.int64)
     if flagged.size:
