@@ -42,6 +42,26 @@ GBLOCK = 64
 _G_ROWS = 8
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _columns(W, n, xi, zi, q0, q1, q2, Lx, Lz, h):
+    """Columns 0 .. n-1 of the gathered block W: the pair vector (minimum image where L > 0),
+    the data differences and the kernel gradient's factor, in a loop LLVM vectorises. Called
+    with literal zeros for a box with no periodic direction, so that the copy LLVM vectorises
+    there has no image selects: it would otherwise compute their division and rounding in
+    every lane (docs/performance.md, "A second machine")."""
+    B = GBLOCK
+    for c in range(n):
+        dx, dz = pair_vector(xi, zi, W[c], W[B + c], Lx, Lz)
+        W[c] = dx
+        W[B + c] = dz
+        W[3 * B + c] -= q0
+        W[4 * B + c] -= q1
+        W[5 * B + c] -= q2
+        r = math.sqrt(dx * dx + dz * dz)
+        # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
+        W[6 * B + c] = -dw_dr_over_r(r, h) * W[2 * B + c]
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _gradient_rows(lo, hi, T, start, idx, ninner, Lx, Lz, h, W, grad):
     """:func:`sph_gradients` for rows lo..hi-1, a block of a row's slots at a time.
@@ -72,16 +92,10 @@ def _gradient_rows(lo, hi, T, start, idx, ninner, Lx, Lz, h, W, grad):
         for b0 in range(0, ninner[i], B):
             n = min(B, ninner[i] - b0)
             gather_cols8(T, idx[s0 + b0 :], n, W, 0, B, 8)
-            for c in range(n):
-                dx, dz = pair_vector(xi, zi, W[c], W[B + c], Lx, Lz)
-                W[c] = dx
-                W[B + c] = dz
-                W[3 * B + c] -= q0
-                W[4 * B + c] -= q1
-                W[5 * B + c] -= q2
-                r = math.sqrt(dx * dx + dz * dz)
-                # grad_i W_ij = W'(r)/r (r_i - r_j) = -W'(r)/r (dx, dz)
-                W[6 * B + c] = -dw_dr_over_r(r, h) * W[2 * B + c]
+            if Lx == 0.0 and Lz == 0.0:  # a copy without the image code (L = 0 a constant)
+                _columns(W, n, xi, zi, q0, q1, q2, 0.0, 0.0, h)
+            else:
+                _columns(W, n, xi, zi, q0, q1, q2, Lx, Lz, h)
             for c in range(n):
                 f = W[6 * B + c]
                 dx = W[c]

@@ -71,7 +71,10 @@ def _image(d: float, L: float) -> float:
     if abs(d) < 1.25 * L:
         d = d - L if d > 0.5 * L else d
         return d + L if d < -0.5 * L else d
-    return d - L * math.floor(d / L + 0.5)
+    # np.floor, a float: math.floor returns an int, whose conversions back and forth LLVM
+    # cannot vectorise on AVX2 (one scalar convert a lane in every vectorised pair loop, where
+    # the selects compute this branch too)
+    return d - L * np.floor(d / L + 0.5)
 
 
 @njit(cache=True, error_model="numpy")

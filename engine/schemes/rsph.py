@@ -660,6 +660,9 @@ def _pair_rows(
     h = par.h
     supp2 = 4.0 * h * h * EDGE2
     B = PBLOCK
+    # no periodic direction: _gather_fluid's vectorised loop in a copy without the minimum
+    # image, whose selects LLVM otherwise computes in every lane (docs/performance.md)
+    open_box = Lx == 0.0 and Lz == 0.0
     for i in range(lo, hi):
         xi = x[i]
         zi = z[i]
@@ -676,7 +679,10 @@ def _pair_rows(
         # the fluid partners, a block at a time from column 0 (they lead the owned tail)
         for sl in range(k0, kb, B):
             n = min(B, kb - sl)
-            _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, Lx, Lz)
+            if open_box:  # a copy without the image code (L = 0 a constant in it)
+                _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, 0.0, 0.0)
+            else:
+                _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, Lx, Lz)
             nj = n
             if renorm:
                 for c in range(n):

@@ -222,6 +222,9 @@ def _sph_rows(lo, hi, T, start, idx, ninner, Lx, Lz, par, W, drho, dvx, dvz, vis
     supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
     wdpinv = 1.0 / w(h / 1.5, h)
     hinv = 1.0 / h
+    # no periodic direction: the block loop's copy without the minimum image, whose selects
+    # LLVM otherwise computes in every lane (a division and a rounding a slot)
+    open_box = Lx == 0.0 and Lz == 0.0
     for a in range(lo, hi):
         rhoi = T[a, T_RHO]
         pa = T[a, T_P]
@@ -236,7 +239,10 @@ def _sph_rows(lo, hi, T, start, idx, ninner, Lx, Lz, par, W, drho, dvx, dvz, vis
         for b0 in range(start[a], e, B):
             n = min(B, e - b0)
             gather_cols8(T, idx[b0:], n, W, 0, B, 8)
-            _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
+            if open_box:  # a copy without the image code: L = 0 is a constant in it
+                _sph_block(W, n, ti, 0.0, 0.0, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
+            else:
+                _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
             for c in range(n):  # in slot order, as the reference
                 ad += W[_S_OUT * B + c]
                 axx -= W[(_S_OUT + 1) * B + c]
