@@ -7,7 +7,10 @@ import pytest
 from engine.numerics.neighbours import (
     brute_force_neighbours,
     build_neighbours,
+    pair_vector,
+    pair_vector_near,
     vector_fill_exact,
+    within_images,
 )
 from engine.numerics.simd import fill_cell
 
@@ -276,3 +279,42 @@ def test_cell_fill_writes_only_its_slots(rng):
         seen["full front"] += f_ref == m
         seen["self"] += p < 1000
     assert all(v > 0 for v in seen.values()), seen
+
+
+@numba.njit(cache=True)
+def _vectors(xi, zi, xj, zj, Lx, Lz, near):
+    out = np.empty((xj.size, 2))
+    for k in range(xj.size):
+        if near:
+            out[k] = pair_vector_near(xi, zi, xj[k], zj[k], Lx, Lz)
+        else:
+            out[k] = pair_vector(xi, zi, xj[k], zj[k], Lx, Lz)
+    return out
+
+
+def test_near_pair_vector_is_the_pair_vector_within_images(rng):
+    """pair_vector_near (the image's selects alone, for positions within 1.25 periods of each
+    other) gives pair_vector's numbers bit for bit for differences below 1.2 periods, those at
+    and next to +-L/2 and +-L among them; within_images is vector_fill_exact's test (a spread
+    below 1.25 periods in each periodic direction)."""
+    for Lx, Lz in ((1.0, 0.7), (0.0, 2.5), (3.0, 0.0), (0.0, 0.0)):
+        ex = Lx if Lx > 0 else 1.0
+        ez = Lz if Lz > 0 else 1.0
+        xi, zi = 0.1 * ex, 0.3 * ez
+        xj = xi + ex * np.concatenate([rng.uniform(-1.2, 1.2, 3000), [0.5, -0.5, 1.0, -1.0]])
+        zj = zi + ez * np.concatenate([rng.uniform(-1.2, 1.2, 3000), [0.5, -0.5, 1.0, -1.0]])
+        xj = np.concatenate([xj, np.nextafter(xj[-4:], np.inf), np.nextafter(xj[-4:], -np.inf)])
+        zj = np.concatenate([zj, np.nextafter(zj[-4:], np.inf), np.nextafter(zj[-4:], -np.inf)])
+        # positions in a box of 1.2 periods: within images, as vector_fill_exact says too
+        x = rng.uniform(0.0, 1.2 * ex, 500)
+        z = rng.uniform(0.0, 1.2 * ez, 500)
+        assert within_images(x, z, Lx, Lz) and vector_fill_exact(x, z, (Lx, Lz)), (Lx, Lz)
+        a = _vectors(xi, zi, xj, zj, Lx, Lz, True)
+        b = _vectors(xi, zi, xj, zj, Lx, Lz, False)
+        assert np.array_equal(a.view(np.int64), b.view(np.int64)), (Lx, Lz)
+    # spread over 1.25 periods in a periodic direction: not within images
+    x = np.array([0.0, 1.3])
+    assert not within_images(x, np.zeros(2), 1.0, 0.0)
+    assert within_images(x, np.zeros(2), 0.0, 1.0)
+    assert not within_images(np.array([0.0, np.nan]), np.zeros(2), 1.0, 0.0)
+    assert within_images(np.zeros(0), np.zeros(0), 1.0, 1.0)

@@ -77,6 +77,47 @@ def _image(d: float, L: float) -> float:
     return d - L * np.floor(d / L + 0.5)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def pair_vector_near(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: float):
+    """:func:`pair_vector` for a caller that knows |x_j - x_i| < 1.25 Lx and |z_j - z_i| <
+    1.25 Lz in the periodic directions (:func:`within_images`): ``_image``'s selects alone,
+    the same numbers, without its far branch, which a vectorised loop would compute in every
+    lane (a division and a rounding)."""
+    dx = xj - xi
+    dz = zj - zi
+    if Lx > 0.0:
+        dx = dx - Lx if dx > 0.5 * Lx else dx
+        dx = dx + Lx if dx < -0.5 * Lx else dx
+    if Lz > 0.0:
+        dz = dz - Lz if dz > 0.5 * Lz else dz
+        dz = dz + Lz if dz < -0.5 * Lz else dz
+    return dx, dz
+
+
+@njit(cache=True, error_model="numpy")
+def within_images(x, z, Lx, Lz):
+    """Whether every pair of these positions is within 1.25 periods of each other in each
+    periodic direction (the spread of the positions below 1.25 L), so that
+    :func:`pair_vector_near` gives :func:`pair_vector`'s numbers for all of them; open
+    directions impose nothing. One pass; :func:`vector_fill_exact` is the same test."""
+    n = x.shape[0]
+    if n == 0:
+        return True
+    for p, L in ((x, Lx), (z, Lz)):
+        if L > 0.0:
+            lo = p[0]
+            hi = p[0]
+            nan = False
+            for k in range(n):
+                v = p[k]
+                nan |= v != v
+                lo = min(lo, v)
+                hi = max(hi, v)
+            if nan or not hi - lo < 1.25 * L:
+                return False
+    return True
+
+
 @njit(cache=True, error_model="numpy")
 def wrap_into(a, L, o):
     """a <- o + ((a - o) mod L) in place (L > 0), as NumPy's np.mod computes it: in [o, o + L]

@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from ..numerics.containers import SPHParams
 from ..numerics.kernel import dw_dr_over_r, dw_dr_over_r_of_q, w, w_of_q
-from ..numerics.neighbours import EDGE2, pair_vector
+from ..numerics.neighbours import EDGE2, pair_vector, pair_vector_near, within_images
 from ..numerics.simd import gather_cols8, wide_vectors
 from .base import Scheme
 
@@ -164,7 +164,7 @@ def sph_pack(x, z, state, c0, rho0, T):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2):
+def _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2, near):
     """Columns 0 .. n-1 of W (partner rows gathered, W's rows 0-7) -> their four terms, W's
     rows _S_OUT ..: V_b (v_ab . g_a), m_b P_ab g_a (two components) and
     v_ab . r_ab / (r^2 + eta^2); zeros outside the support or for a coincident partner.
@@ -175,7 +175,10 @@ def _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp
     xi, zi, vxi, vzi, rhoi, pa, ia, Ra = ti
     cvis = -2.0 * alpha * c0 * h
     for c in range(n):
-        dx, dz = pair_vector(xi, zi, W[T_X * B + c], W[T_Z * B + c], Lx, Lz)
+        if near:  # a literal at each call: no image's far branch in the vector lanes
+            dx, dz = pair_vector_near(xi, zi, W[T_X * B + c], W[T_Z * B + c], Lx, Lz)
+        else:
+            dx, dz = pair_vector(xi, zi, W[T_X * B + c], W[T_Z * B + c], Lx, Lz)
         rx = -dx  # r_ab = r_a - r_b
         rz = -dz
         r2 = rx * rx + rz * rz
@@ -209,7 +212,7 @@ def _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _sph_rows(lo, hi, T, start, idx, ninner, Lx, Lz, par, W, drho, dvx, dvz, visc):
+def _sph_rows(lo, hi, T, start, idx, ninner, Lx, Lz, near, par, W, drho, dvx, dvz, visc):
     """:func:`sph_rates_fast` for rows lo .. hi-1 (W the chunk's work array). Compiled without
     reference counting (it allocates nothing), so that the slices of ``idx`` and the inlined
     helpers add no calls to the loops."""
@@ -239,10 +242,19 @@ def _sph_rows(lo, hi, T, start, idx, ninner, Lx, Lz, par, W, drho, dvx, dvz, vis
         for b0 in range(start[a], e, B):
             n = min(B, e - b0)
             gather_cols8(T, idx[b0:], n, W, 0, B, 8)
-            if open_box:  # a copy without the image code: L = 0 is a constant in it
-                _sph_block(W, n, ti, 0.0, 0.0, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
+            # three copies of the block loop, each with constants LLVM folds: no periodic
+            # direction (no image code), positions within 1.25 periods (the image's selects
+            # alone), and the general image
+            if open_box:
+                _sph_block(
+                    W, n, ti, 0.0, 0.0, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2, False
+                )
+            elif near:
+                _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2, True)
             else:
-                _sph_block(W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
+                _sph_block(
+                    W, n, ti, Lx, Lz, h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2, False
+                )
             for c in range(n):  # in slot order, as the reference
                 ad += W[_S_OUT * B + c]
                 axx -= W[(_S_OUT + 1) * B + c]
@@ -268,12 +280,16 @@ def sph_rates_fast(T, rows, par, out):
     term's R_b = +-p_b (1 / rho_b)^2 and f = W(r) (1 / W(h / 1.5)). Every factor symmetric in
     a and b is computed by commutative operations alone, so the two rows of a pair compute the
     same P_ab and opposite gradients, and each row's sum does not depend on the threads. Tested
-    against :func:`sph_rates` (tests/test_pairs.py, tests/test_schemes.py).
+    against :func:`sph_rates` (tests/test_pairs.py, tests/test_schemes.py). Where every
+    position lies within 1.25 periods of every other (:func:`within_images`, one pass a call)
+    the pair vectors come from :func:`pair_vector_near`, the same numbers without the far
+    branch's division in every lane.
     """
     start = rows.start
     nrow = start.shape[0] - 1
     nchunk = max(1, min(nrow, 256))
     per = (nrow + nchunk - 1) // nchunk
+    near = within_images(T[:, T_X], T[:, T_Z], rows.Lx, rows.Lz)
     for ch in prange(nchunk):
         wide_vectors()
         W = np.zeros(_S_ROWS * SBLOCK)
@@ -286,6 +302,7 @@ def sph_rates_fast(T, rows, par, out):
             rows.ninner,
             rows.Lx,
             rows.Lz,
+            near,
             par,
             W,
             out.drho,
