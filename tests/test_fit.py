@@ -282,6 +282,8 @@ def test_compress_bucketing_gives_the_scalar_loops_lists(rng, form):
     sectors 1..8, the lists and counts of the loop ``lst[s stride + cnt[s]] = m; cnt[s] += 1``,
     entry for entry, for every remainder of n modulo 8; they ignore sectors outside 1..8 and
     everything from n on, and write nothing beyond each list's eight entries of slack."""
+    if form == "vector" and not weno.VECTOR_BUCKET:
+        pytest.skip("no vector form of bucket8 on this CPU (neither AVX-512 nor AVX2)")
     bucket = _bucket8 if form == "vector" else _bucket_scalar
     sentinel = -12345
     cases = 0

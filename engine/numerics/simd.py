@@ -224,7 +224,8 @@ def _pack_halves(builder, ids, mask, dst, c):
     and stored whole at ``dst`` (the first half) and after the first half's selected lanes
     (the second); returns c advanced by the selected lanes. LLVM expands
     ``llvm.experimental.vector.compress`` without AVX-512 into a store and a select a lane
-    (bucket8 2.15 microseconds a WENO particle on an AMD EPYC, 0.3 with this)."""
+    (bucket8 2.15 microseconds a WENO particle on an AMD EPYC, 0.57-0.63 with this). x86 with
+    AVX2 only: elsewhere the callers take the scalar loop (weno.VECTOR_BUCKET)."""
     ity = ir.IntType(64)
     i32 = ir.IntType(32)
     v8i32 = ir.VectorType(i32, 8)
