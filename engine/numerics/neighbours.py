@@ -344,10 +344,7 @@ def vector_fill_exact(x: np.ndarray, z: np.ndarray, box: tuple[float, float]) ->
     rows exactly: its minimum image, ``_image``'s selects, holds for |d| < 1.25 L, so in each
     periodic direction the positions must spread over less than 1.25 periods (positions kept
     in the box always do). Open directions impose nothing."""
-    for L, p in ((float(box[0]), x), (float(box[1]), z)):
-        if L > 0.0 and p.size and not float(p.max() - p.min()) < 1.25 * L:
-            return False
-    return True
+    return bool(within_images(x, z, float(box[0]), float(box[1])))
 
 
 def build_neighbours(

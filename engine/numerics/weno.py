@@ -242,6 +242,8 @@ def _member_table(n, nc, D, TC, TL, SEC, inv_h, lateral, l2):
     for m in range(n):
         dx = D[0, m]
         dz = D[1, m]
+        # d2 recomputed (the same operations as the gather's): sqrt of a number LLVM can see
+        # is not negative needs no errno, so it vectorises; one loaded from memory would not
         rr = math.sqrt(dx * dx + dz * dz)
         inv_r = 1.0 / rr
         SEC[m] = 1 + sector(dx, dz) if dx * dx + dz * dz <= l2 else NSTENCIL
