@@ -356,7 +356,7 @@ def _weno_rows_fast(
     above; docs/performance.md), and calls in a loop keep LLVM from vectorising it. This
     function allocates nothing and returns no array: its arrays belong to the caller, which
     keeps them alive for the call, so there is nothing to count. Not inlined into the
-    ``prange`` body of :func:`weno_coefficients`: that doubles the cold compilation of a WENO
+    ``prange`` body of :func:`_weno_fast_pass`: that doubled the cold compilation of a WENO
     run (62 to 131 s measured).
     """
     wide_vectors()  # 512-bit vectors in this function (engine.numerics.simd)
@@ -470,7 +470,7 @@ def _weno_rows(
     default case).
 
     fallback[i] = 1 where particle i's central stencil failed (constant reconstruction, C = 0);
-    returns their number. One call per chunk of :func:`weno_coefficients`, with the particle loop
+    returns their number. One call per chunk of :func:`_weno_generic_pass`, with the particle loop
     inside, the arrays one by one (see :func:`_weno_rows_fast`). ``gen`` = (A, inv, psi, B, M,
     rhs, ...) holds the work arrays of this path, taken out where they are used. (reuse, Icache,
     rcache) is the ``cache`` of :func:`weno_coefficients`, indexed by row.
@@ -708,7 +708,6 @@ def _scratch(maxrow, nsys, ncomp, nc):
     return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
 def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
     """WENO polynomial coefficients of the particles ``targets`` (nine stencils each).
 
@@ -733,103 +732,128 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     nchunk : number of work chunks (each allocates its scratch once per call).
     Returns the number of fallbacks.
     """
-    # unpacked once, outside the particle loop (see :func:`_weno_rows`)
-    x = pts.x
-    z = pts.z
-    V = pts.V
-    start = rows.start
-    idx = rows.idx
-    ninner = rows.ninner
-    Lx = rows.Lx
-    Lz = rows.Lz
-    reuse = cache[0]
-    Icache = cache[1]
-    rcache = cache[2]
-    nquery = start.shape[0] - 1
-    ncomp = Q.shape[1]
+    # the fast path and the generic one are two compiled kernels, chosen here, so that a run
+    # compiles only the one it takes (docs/performance.md, "Cold compilation")
     nc = C_out.shape[2]
-    nsys = nc + 1 if par.form == FORM_FULL else nc
-    fast = _fast_case(par, ncomp, nc)
-    maxrow = 0
-    for k in range(nquery):
-        maxrow = max(maxrow, start[k + 1] - start[k])
-    per = (nquery + nchunk - 1) // nchunk
-    nfail = np.zeros(nchunk, np.int64)
-    viol = np.zeros(nchunk, np.int64)
-    P = point_table(x, z, V, Q, nchunk, fast)
-    for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
-            _scratch(maxrow, nsys, ncomp, nc)
-        )
-        if fast:
-            nfail[c] = _weno_rows_fast(
-                c * per,
-                min(nquery, (c + 1) * per),
-                targets,
-                fallback,
-                P,
-                start,
-                idx,
-                ninner,
-                Lx,
-                Lz,
-                par,
-                G8,
-                sol,
-                cnt,
-                Cs,
-                ok,
-                sig,
-                wts,
-                sect,
-                D,
-                TC,
-                TL,
-                L,
-                ACC,
-                I5,
-                reuse,
-                Icache,
-                rcache,
-                C_out,
-                viol[c : c + 1],
-            )
-        else:
-            gen = (A, inv, psi, B, M, rhs)
-            nfail[c] = _weno_rows(
-                c * per,
-                min(nquery, (c + 1) * per),
-                targets,
-                fallback,
-                x,
-                z,
-                V,
-                Q,
-                start,
-                idx,
-                Lx,
-                Lz,
-                par,
-                b,
-                sol,
-                cnt,
-                Cs,
-                ok,
-                sig,
-                wts,
-                sect,
-                gen,
-                reuse,
-                Icache,
-                rcache,
-                C_out,
-            )
-    if viol.sum() > 0:
+    if _fast_case.py_func(par, Q.shape[1], nc):
+        nfail, viol = _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
+    else:
+        nfail, viol = _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
+    if viol > 0:
         raise ValueError(
             "weno_coefficients: a pair within 2h lies beyond its row's inner part "
             "(rows must hold every pair within 2h in their first ninner slots)"
         )
-    return nfail.sum()
+    return nfail
+
+
+@njit(cache=True, error_model="numpy")
+def _max_row(start):
+    """The longest row's length."""
+    maxrow = 0
+    for k in range(start.shape[0] - 1):
+        maxrow = max(maxrow, start[k + 1] - start[k])
+    return maxrow
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
+    """:func:`weno_coefficients` by the fast path (:func:`_weno_rows_fast`), chunk by chunk;
+    returns (fallbacks, pairs within 2h found beyond a row's inner part)."""
+    start = rows.start
+    nquery = start.shape[0] - 1
+    ncomp = Q.shape[1]
+    nc = C_out.shape[2]
+    maxrow = _max_row(start)
+    per = (nquery + nchunk - 1) // nchunk
+    nfail = np.zeros(nchunk, np.int64)
+    viol = np.zeros(nchunk, np.int64)
+    P = point_table(pts.x, pts.z, pts.V, Q, nchunk, True)
+    for c in prange(nchunk):
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
+            _scratch(maxrow, nc, ncomp, nc)
+        )
+        nfail[c] = _weno_rows_fast(
+            c * per,
+            min(nquery, (c + 1) * per),
+            targets,
+            fallback,
+            P,
+            start,
+            rows.idx,
+            rows.ninner,
+            rows.Lx,
+            rows.Lz,
+            par,
+            G8,
+            sol,
+            cnt,
+            Cs,
+            ok,
+            sig,
+            wts,
+            sect,
+            D,
+            TC,
+            TL,
+            L,
+            ACC,
+            I5,
+            cache[0],
+            cache[1],
+            cache[2],
+            C_out,
+            viol[c : c + 1],
+        )
+    return nfail.sum(), viol.sum()
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
+    """:func:`weno_coefficients` by the generic path (:func:`_weno_rows`: any fit, form,
+    degree and number of components), chunk by chunk; returns (fallbacks, 0)."""
+    start = rows.start
+    nquery = start.shape[0] - 1
+    ncomp = Q.shape[1]
+    nc = C_out.shape[2]
+    nsys = nc + 1 if par.form == FORM_FULL else nc
+    maxrow = _max_row(start)
+    per = (nquery + nchunk - 1) // nchunk
+    nfail = np.zeros(nchunk, np.int64)
+    for c in prange(nchunk):
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
+            _scratch(maxrow, nsys, ncomp, nc)
+        )
+        gen = (A, inv, psi, B, M, rhs)
+        nfail[c] = _weno_rows(
+            c * per,
+            min(nquery, (c + 1) * per),
+            targets,
+            fallback,
+            pts.x,
+            pts.z,
+            pts.V,
+            Q,
+            start,
+            rows.idx,
+            rows.Lx,
+            rows.Lz,
+            par,
+            b,
+            sol,
+            cnt,
+            Cs,
+            ok,
+            sig,
+            wts,
+            sect,
+            gen,
+            cache[0],
+            cache[1],
+            cache[2],
+            C_out,
+        )
+    return nfail.sum(), 0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1049,7 +1073,6 @@ def _central_rows_fast(
     return nfail
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
 def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
     """The central stencil's fit of every row particle (``stencils`` central or adaptive).
 
@@ -1058,7 +1081,87 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     residual of :func:`_central_one` with the floors ``floor`` (ncomp,). Returns the number of
     failed fits.
     """
-    # unpacked once, outside the particle loop (see :func:`_weno_rows`)
+    # two compiled kernels, chosen here (as :func:`weno_coefficients`)
+    if _fast_case.py_func(par, Q.shape[1], C_out.shape[2]):
+        return _central_fast_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor)
+    return _central_generic_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _central_fast_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
+    """:func:`central_coefficients` by the fast path (:func:`_central_rows_fast`)."""
+    start = rows.start
+    nquery = start.shape[0] - 1
+    ncomp = Q.shape[1]
+    nc = C_out.shape[2]
+    maxrow = _max_row(start)
+    per = (nquery + nchunk - 1) // nchunk
+    nfail = np.zeros(nchunk, np.int64)
+    P = point_table(pts.x, pts.z, pts.V, Q, nchunk, True)
+    for c in prange(nchunk):
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
+            _scratch(maxrow, nc, ncomp, nc)
+        )
+        nfail[c] = _central_rows_fast(
+            c * per,
+            min(nquery, (c + 1) * per),
+            P,
+            start,
+            rows.idx,
+            rows.ninner,
+            rows.Lx,
+            rows.Lz,
+            par,
+            sol,
+            sect,
+            D,
+            TC,
+            L,
+            ACC,
+            I5,
+            C_out,
+            fallback,
+            sensor,
+            floor,
+        )
+    return nfail.sum()
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _central_generic_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
+    """:func:`central_coefficients` by the generic path (:func:`_central_rows`)."""
+    start = rows.start
+    nquery = start.shape[0] - 1
+    ncomp = Q.shape[1]
+    nc = C_out.shape[2]
+    nsys = nc + 1 if par.form == FORM_FULL else nc
+    maxrow = _max_row(start)
+    per = (nquery + nchunk - 1) // nchunk
+    nfail = np.zeros(nchunk, np.int64)
+    for c in prange(nchunk):
+        nfail[c] = _central_rows(
+            c * per,
+            min(nquery, (c + 1) * per),
+            pts,
+            Q,
+            rows,
+            par,
+            C_out,
+            fallback,
+            sensor,
+            floor,
+            _scratch(maxrow, nsys, ncomp, nc),
+        )
+    return nfail.sum()
+
+
+@njit(cache=True, error_model="numpy")
+def _central_rows(lo, hi, pts, Q, rows, par, C_out, fallback, sensor, floor, scratch):
+    """The generic central fits of rows lo..hi-1 (:func:`_central_one`), with one chunk's
+    scratch (:func:`_scratch`); returns the number of failed fits. A function of its own, not
+    a ``prange`` body: the parfor passes re-type and re-lower what is inlined into a loop body
+    (docs/performance.md, "Cold compilation")."""
+    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = scratch
     x = pts.x
     z = pts.z
     V = pts.V
@@ -1067,82 +1170,42 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     ninner = rows.ninner
     Lx = rows.Lx
     Lz = rows.Lz
-    nquery = start.shape[0] - 1
-    ncomp = Q.shape[1]
-    nc = C_out.shape[2]
-    nsys = nc + 1 if par.form == FORM_FULL else nc
-    fast = _fast_case(par, ncomp, nc)
-    maxrow = 0
-    for k in range(nquery):
-        maxrow = max(maxrow, start[k + 1] - start[k])
-    per = (nquery + nchunk - 1) // nchunk
-    nfail = np.zeros(nchunk, np.int64)
     Icache = np.zeros((1, 1, 1, 1))
     rcache = np.zeros((1, 1))
-    P = point_table(x, z, V, Q, nchunk, fast)
-    for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
-            _scratch(maxrow, nsys, ncomp, nc)
+    nfail = 0
+    gen = (A, inv, psi, B, M, rhs)
+    for i in range(lo, hi):
+        f, s = _central_one(
+            i,
+            x,
+            z,
+            V,
+            Q,
+            start,
+            idx,
+            ninner,
+            Lx,
+            Lz,
+            par,
+            b,
+            sol,
+            cnt,
+            Cs,
+            ok,
+            sig,
+            wts,
+            sect,
+            gen,
+            REUSE_NONE,
+            Icache,
+            rcache,
+            C_out,
+            floor,
         )
-        lo = c * per
-        hi = min(nquery, (c + 1) * per)
-        if fast:
-            nfail[c] = _central_rows_fast(
-                lo,
-                hi,
-                P,
-                start,
-                idx,
-                ninner,
-                Lx,
-                Lz,
-                par,
-                sol,
-                sect,
-                D,
-                TC,
-                L,
-                ACC,
-                I5,
-                C_out,
-                fallback,
-                sensor,
-                floor,
-            )
-            continue
-        gen = (A, inv, psi, B, M, rhs)
-        for i in range(lo, hi):
-            f, s = _central_one(
-                i,
-                x,
-                z,
-                V,
-                Q,
-                start,
-                idx,
-                ninner,
-                Lx,
-                Lz,
-                par,
-                b,
-                sol,
-                cnt,
-                Cs,
-                ok,
-                sig,
-                wts,
-                sect,
-                gen,
-                REUSE_NONE,
-                Icache,
-                rcache,
-                C_out,
-                floor,
-            )
-            fallback[i] = f
-            sensor[i] = s
-            nfail[c] += f
-    return nfail.sum()
+        fallback[i] = f
+        sensor[i] = s
+        nfail += f
+    return nfail
 
 
 @njit(cache=True, error_model="numpy")

@@ -676,81 +676,87 @@ def _pair_rows(
         p0 = pid[ioff[i] + (k0 - s0)] if k0 < e else 0
         n = 0
         nj = 0
-        # the fluid partners, a block at a time from column 0 (they lead the owned tail)
-        for sl in range(k0, kb, B):
-            n = min(B, kb - sl)
-            if open_box:  # a copy without the image code (L = 0 a constant in it)
-                _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, 0.0, 0.0)
-            else:
-                _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, Lx, Lz)
-            nj = n
-            if renorm:
-                for c in range(n):
-                    _gather_matrix(W, c, idx[sl + c], L)
-            if n == B:
-                _recon_cols(W, Jb, nj, muscl, C, grad)
-                _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
-                p0 += n
-                n = 0
-                nj = 0
         # faces are numbered in slot order over the inner part, and all of them are owned
         kf = fstart[i] if use_faces else 0
-        for sl in range(kb, e):
-            j = idx[sl]
-            _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z)
-            W[_W_PH * B + n] = phi_i
-            if use_faces:
-                # the face's state is Q_R; the partner's reconstruction is not used
-                W[_W_FACE * B + n] = 1.0
-                for k in range(3):
-                    W[(_W_QF + k) * B + n] = Qf[kf, k]
-                kf += 1
-                for k in range(15 if not muscl else 6):
-                    W[(_W_REC + k) * B + n] = 0.0
-            else:
-                W[_W_FACE * B + n] = 0.0
-                Jb[n] = j
-                nj = n + 1
-            if renorm:
-                # a boundary particle has no matrix: its fluid partner's
-                _gather_matrix(W, n, i, L)
-            n += 1
-            if n == B:
-                _recon_cols(W, Jb, nj, muscl, C, grad)
-                _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
-                p0 += n
-                n = 0
-                nj = 0
-        if n > 0:
+        # blocks of up to B owned pairs in slot order: the fluid partners from column 0 (they
+        # lead the owned tail), the boundary particles after them; one call site of the
+        # reconstructions' gather and of the block's terms, so that they are inlined once
+        # (their copies were half the pass's cold compilation: docs/performance.md)
+        sl = k0
+        while sl < e:
+            n = 0
+            nj = 0
+            if sl < kb:
+                n = min(B, kb - sl)
+                if open_box:  # a copy without the image code (L = 0 a constant in it)
+                    _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, 0.0, 0.0)
+                else:
+                    _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, Lx, Lz)
+                nj = n
+                if renorm:
+                    for c in range(n):
+                        _gather_matrix(W, c, idx[sl + c], L)
+                sl += n
+            while n < B and kb <= sl < e:
+                j = idx[sl]
+                _gather_partner(W, n, j, xi, zi, x, z, Lx, Lz, Q, v0x, v0z)
+                W[_W_PH * B + n] = phi_i
+                if use_faces:
+                    # the face's state is Q_R; the partner's reconstruction is not used
+                    W[_W_FACE * B + n] = 1.0
+                    for k in range(3):
+                        W[(_W_QF + k) * B + n] = Qf[kf, k]
+                    kf += 1
+                    for k in range(15 if not muscl else 6):
+                        W[(_W_REC + k) * B + n] = 0.0
+                else:
+                    W[_W_FACE * B + n] = 0.0
+                    Jb[n] = j
+                    nj = n + 1
+                if renorm:
+                    # a boundary particle has no matrix: its fluid partner's
+                    _gather_matrix(W, n, i, L)
+                n += 1
+                sl += 1
             _recon_cols(W, Jb, nj, muscl, C, grad)
             _pair_block(i, n, p0, W, F, Q, v0x, v0z, L, C, grad, par, supp2)
+            p0 += n
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
-    """First pass of the half-pair rates: each pair's terms once, by the row that owns it.
+@njit(cache=True, error_model="numpy")
+def _pair_rows_scalar(
+    lo,
+    hi,
+    x,
+    z,
+    Q,
+    v0x,
+    v0z,
+    phi,
+    L,
+    C,
+    grad,
+    start,
+    idx,
+    ninner,
+    Lx,
+    Lz,
+    fstart,
+    Qf,
+    ioff,
+    pid,
+    owner,
+    par,
+    F,
+):
+    """:func:`rsph_pair_terms` for rows lo..hi-1 by the scalar loop: the corrected (tensor)
+    forms and the reconstructions the vectorised :func:`_pair_rows` does not cover.
 
-    Conservative forms: F (npairs, 4) written: (F_ij . G_ij, the same for the momentum
-    components, (v0_j - v0_i) . G_ij) for the owner i of pair (i, j)
-    (:mod:`engine.numerics.pairs`). Corrected forms: F (npairs, 8): the Rusanov flux tensor
-    (:func:`engine.numerics.riemann.rusanov_tensor`, six components) and the pair's transport
-    velocity (v0_i + v0_j) / 2. Zeros outside the kernel support. Arguments as for
-    :func:`rsph_rates`.
+    A function of its own, called from the chunk loop, rather than the body of a ``prange``:
+    Numba's parfor passes and the gufunc built from a loop body re-type and re-lower all the
+    code inlined into it, which made this loop the largest part of the pass's cold
+    compilation (docs/performance.md, "Compilation").
     """
-    x = pts.x
-    z = pts.z
-    Q = state.Q
-    v0x = state.v0x
-    v0z = state.v0z
-    phi = state.phi
-    L = state.L
-    C = recon.C
-    grad = recon.grad
-    start = rows.start
-    idx = rows.idx
-    ninner = rows.ninner
-    Lx = rows.Lx
-    Lz = rows.Lz
     h = par.h
     c0 = par.c0
     rho0 = par.rho0
@@ -758,58 +764,12 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     recon_code = par.recon
     limiter = par.limiter
     divergence = par.divergence
-    fstart = faces.start
-    Qf = faces.Q
-    ioff = pairs.ioff
-    pid = pairs.pid
-    owner = pairs.owner
     nrow = start.shape[0] - 1
     use_faces = fstart.shape[0] == nrow + 1
     tensor = divergence == DIV_CORRECTED1 or divergence == DIV_CORRECTED3
     width = F.shape[1]
     supp2 = 4.0 * h * h * EDGE2
-    if not tensor and (recon_code == RECON_MUSCL or (recon_code == RECON_WENO and C.shape[2] == 5)):
-        # the vectorised pass (:func:`_pair_rows`), in chunks of rows with their work arrays
-        n = x.shape[0]
-        if Q.shape[0] != n or v0x.shape[0] != n or v0z.shape[0] != n or phi.shape[0] != n:
-            # the packed table reads every particle's state, not only the neighbours'
-            raise ValueError("rsph_pair_terms: Q, v0 and phi need a row for every particle")
-        TP = np.empty((n, 8))
-        _pack_partners(x, z, Q, v0x, v0z, phi, TP)
-        nchunk = max(1, min(nrow, 256))
-        per = (nrow + nchunk - 1) // nchunk
-        for c in prange(nchunk):
-            W = np.zeros(_W_ROWS * PBLOCK)
-            Jb = np.zeros(PBLOCK, np.int64)
-            _pair_rows(
-                c * per,
-                min(nrow, (c + 1) * per),
-                x,
-                z,
-                Q,
-                v0x,
-                v0z,
-                phi,
-                L,
-                C,
-                grad,
-                start,
-                idx,
-                ninner,
-                Lx,
-                Lz,
-                fstart,
-                Qf,
-                ioff,
-                pid,
-                par,
-                W,
-                F,
-                Jb,
-                TP,
-            )
-        return
-    for i in prange(nrow):
+    for i in range(lo, hi):
         kf = fstart[i] if use_faces else 0
         for r in range(ninner[i]):
             j = idx[start[i] + r]
@@ -874,6 +834,110 @@ def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
                 F[p, 1] = fx
                 F[p, 2] = fz
                 F[p, 3] = fv
+
+
+def rsph_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
+    """First pass of the half-pair rates: each pair's terms once, by the row that owns it.
+
+    Conservative forms: F (npairs, 4) written: (F_ij . G_ij, the same for the momentum
+    components, (v0_j - v0_i) . G_ij) for the owner i of pair (i, j)
+    (:mod:`engine.numerics.pairs`). Corrected forms: F (npairs, 8): the Rusanov flux tensor
+    (:func:`engine.numerics.riemann.rusanov_tensor`, six components) and the pair's transport
+    velocity (v0_i + v0_j) / 2. Zeros outside the kernel support. Arguments as for
+    :func:`rsph_rates`.
+    """
+    # two compiled kernels, chosen here, so that a run compiles only the one it takes
+    # (docs/performance.md, "Cold compilation")
+    tensor = par.divergence in (DIV_CORRECTED1, DIV_CORRECTED3)
+    if not tensor and (
+        par.recon == RECON_MUSCL or (par.recon == RECON_WENO and recon.C.shape[2] == 5)
+    ):
+        n = pts.x.shape[0]
+        if any(a.shape[0] != n for a in (state.Q, state.v0x, state.v0z, state.phi)):
+            # the packed table reads every particle's state, not only the neighbours'
+            raise ValueError("rsph_pair_terms: Q, v0 and phi need a row for every particle")
+        _pair_terms_vector(pts, state, rows, recon, faces, par, pairs, F)
+    else:
+        _pair_terms_scalar(pts, state, rows, recon, faces, par, pairs, F)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _pair_terms_vector(pts, state, rows, recon, faces, par, pairs, F):
+    """:func:`rsph_pair_terms` by the vectorised pass (:func:`_pair_rows`), in chunks of rows
+    with their work arrays."""
+    x = pts.x
+    z = pts.z
+    Q = state.Q
+    TP = np.empty((x.shape[0], 8))
+    _pack_partners(x, z, Q, state.v0x, state.v0z, state.phi, TP)
+    nrow = rows.start.shape[0] - 1
+    nchunk = max(1, min(nrow, 256))
+    per = (nrow + nchunk - 1) // nchunk
+    for c in prange(nchunk):
+        W = np.zeros(_W_ROWS * PBLOCK)
+        Jb = np.zeros(PBLOCK, np.int64)
+        _pair_rows(
+            c * per,
+            min(nrow, (c + 1) * per),
+            x,
+            z,
+            Q,
+            state.v0x,
+            state.v0z,
+            state.phi,
+            state.L,
+            recon.C,
+            recon.grad,
+            rows.start,
+            rows.idx,
+            rows.ninner,
+            rows.Lx,
+            rows.Lz,
+            faces.start,
+            faces.Q,
+            pairs.ioff,
+            pairs.pid,
+            par,
+            W,
+            F,
+            Jb,
+            TP,
+        )
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _pair_terms_scalar(pts, state, rows, recon, faces, par, pairs, F):
+    """:func:`rsph_pair_terms` by the scalar loop (:func:`_pair_rows_scalar`), in chunks of
+    rows."""
+    nrow = rows.start.shape[0] - 1
+    nchunk = max(1, min(nrow, 256))
+    per = (nrow + nchunk - 1) // nchunk
+    for c in prange(nchunk):
+        _pair_rows_scalar(
+            c * per,
+            min(nrow, (c + 1) * per),
+            pts.x,
+            pts.z,
+            state.Q,
+            state.v0x,
+            state.v0z,
+            state.phi,
+            state.L,
+            recon.C,
+            recon.grad,
+            rows.start,
+            rows.idx,
+            rows.ninner,
+            rows.Lx,
+            rows.Lz,
+            faces.start,
+            faces.Q,
+            pairs.ioff,
+            pairs.pid,
+            pairs.owner,
+            par,
+            F,
+        )
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
