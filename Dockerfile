@@ -55,7 +55,9 @@ WORKDIR /home/wenosph
 # Compile the Numba kernels once at build time into NUMBA_CACHE_DIR, from the installed package
 # (Numba keys its cache by the source file's path: the workers import exactly these files, so
 # their first job loads the kernels instead of compiling them for about a minute). Every problem
-# and both scheme families; the choices inside the kernels are integer codes, compiled once.
+# and both scheme families. The choices inside a kernel are integer codes, compiled once; the
+# path (the fast or the generic fit, the vectorised or the scalar pair pass, the central fit of
+# the adaptive WENO) is chosen in Python and has kernels of its own, so each path runs once here.
 RUN python -c "import engine; \
 [engine.run(engine.load_case(c)) for c in ( \
  {'problem': 'reconstruction', 'n': 16}, \
@@ -63,6 +65,10 @@ RUN python -c "import engine; \
  {'problem': 'vortex', 'resolution': 8, 'outputs': [0.05]}, \
  {'problem': 'vortex', 'resolution': 8, 'fit': 'mls', 'outputs': [0.05]}, \
  {'problem': 'vortex', 'resolution': 8, 'scheme': 'sph', 'outputs': [0.05]}, \
+ {'problem': 'vortex', 'resolution': 8, 'reconstruction': 'constant', 'outputs': [0.05]}, \
+ {'problem': 'vortex', 'resolution': 8, 'weno_stencils': 'adaptive', 'outputs': [0.05]}, \
+ {'problem': 'vortex', 'resolution': 8, 'weno_stencils': 'adaptive', 'fit': 'mls', 'outputs': [0.05]}, \
+ {'problem': 'vortex', 'resolution': 8, 'divergence': 'corrected1', 'outputs': [0.05]}, \
  {'problem': 'acoustic_pulse', 'resolution': 16, 'outputs': [0.1]})]" \
     && python -c "import engine, pathlib; print('numba cache:', len(list(pathlib.Path('/home/wenosph/.cache/numba').rglob('*.nbi'))), 'kernels for', pathlib.Path(engine.__file__).parent)"
 

@@ -681,7 +681,7 @@ def _pair_rows(
         # blocks of up to B owned pairs in slot order: the fluid partners from column 0 (they
         # lead the owned tail), the boundary particles after them; one call site of the
         # reconstructions' gather and of the block's terms, so that they are inlined once
-        # (their copies were half the pass's cold compilation: docs/performance.md)
+        # (this function compiled in 28.8 s with three sites, 8.9 s with one: docs/performance.md)
         sl = k0
         while sl < e:
             n = 0
@@ -755,7 +755,7 @@ def _pair_rows_scalar(
     A function of its own, called from the chunk loop, rather than the body of a ``prange``:
     Numba's parfor passes and the gufunc built from a loop body re-type and re-lower all the
     code inlined into it, which made this loop the largest part of the pass's cold
-    compilation (docs/performance.md, "Compilation").
+    compilation (docs/performance.md, "Cold compilation").
     """
     h = par.h
     c0 = par.c0
