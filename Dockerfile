@@ -66,10 +66,12 @@ RUN python -c "import engine; \
  {'problem': 'vortex', 'resolution': 8, 'fit': 'mls', 'outputs': [0.05]}, \
  {'problem': 'vortex', 'resolution': 8, 'scheme': 'sph', 'outputs': [0.05]}, \
  {'problem': 'vortex', 'resolution': 8, 'reconstruction': 'constant', 'outputs': [0.05]}, \
+ {'problem': 'vortex', 'resolution': 8, 'reconstruction': 'muscl', 'divergence': 'renormalised', 'outputs': [0.05]}, \
  {'problem': 'vortex', 'resolution': 8, 'weno_stencils': 'adaptive', 'outputs': [0.05]}, \
  {'problem': 'vortex', 'resolution': 8, 'weno_stencils': 'adaptive', 'fit': 'mls', 'outputs': [0.05]}, \
  {'problem': 'vortex', 'resolution': 8, 'divergence': 'corrected1', 'outputs': [0.05]}, \
- {'problem': 'acoustic_pulse', 'resolution': 16, 'outputs': [0.1]})]" \
+ {'problem': 'acoustic_pulse', 'resolution': 16, 'outputs': [0.1]}, \
+ {'problem': 'blast_wave', 'resolution': 16, 'outputs': [0.1]})]" \
     && python -c "import engine, pathlib; print('numba cache:', len(list(pathlib.Path('/home/wenosph/.cache/numba').rglob('*.nbi'))), 'kernels for', pathlib.Path(engine.__file__).parent)"
 
 VOLUME ["/data"]

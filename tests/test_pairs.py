@@ -10,7 +10,7 @@ import pytest
 
 import engine
 from engine.driver import Simulation
-from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector
+from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector, within_images
 from engine.numerics.pairs import INSERTION_MAX, build_pairs, first_owned, sort_inner
 from engine.schemes.rsph import Recon, RSPHRates, RSPHState, _pair_flux, rsph_rates
 from engine.schemes.sph import SPHRates, SPHState, sph_rates
@@ -288,6 +288,7 @@ def _scalar_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
             )  # fmt: skip
 
 
+@pytest.mark.parametrize("unwrapped", [False, True])
 @pytest.mark.parametrize("with_faces", [False, True])
 @pytest.mark.parametrize(
     "recon, limiter, speed, divergence",
@@ -299,12 +300,14 @@ def _scalar_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
     ],
 )
 def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
-    rng, recon, limiter, speed, divergence, with_faces
+    rng, recon, limiter, speed, divergence, with_faces, unwrapped
 ):
     # rows with more owned pairs than two blocks of the vectorised pass (PBLOCK = 64; h = 3.3 dx:
     # up to about 165 a row), a periodic box, a perturbed lattice, random states; with faces,
     # the lattice's last 3 rows are boundary particles with random face states, so the rows
-    # near them end in faces, some of them after a full block of fluid partners
+    # near them end in faces, some of them after a full block of fluid partners. The positions
+    # in the box, or ``unwrapped``: every seventh moved by one period after the rows are built,
+    # so that some pair vectors take the minimum image's far branch (|d| >= 1.25 L)
     from engine.numerics.containers import Faces, Points, Rows, RSPHParams, no_faces
     from engine.numerics.muscl import LIMITER_CODES
     from engine.numerics.riemann import SPEED_CODES
@@ -339,8 +342,14 @@ def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
         h, 10.0, 1.0, RECON_CODES[recon], LIMITER_CODES[limiter], SPEED_CODES[speed],
         DIVERGENCE_CODES[divergence],
     )  # fmt: skip
-    pts = Points(x, z, np.full(m, dx * dx))
     rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
+    if unwrapped:
+        x = x.copy()
+        x[::7] += L
+        owner = np.repeat(np.arange(rows.start.size - 1), np.diff(rows.start))
+        assert (np.abs(x[rows.idx] - x[owner]) >= 1.25 * L).any()  # the far branch is taken
+    assert within_images(x, z, L, L) != unwrapped
+    pts = Points(x, z, np.full(m, dx * dx))
     faces = no_faces()
     if with_faces:
         fstart = face_offsets(rows)

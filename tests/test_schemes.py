@@ -19,7 +19,7 @@ from engine.numerics.muscl import (
     limit,
     sph_gradients,
 )
-from engine.numerics.neighbours import build_neighbours, pair_vector
+from engine.numerics.neighbours import build_neighbours, pair_vector, within_images
 from engine.numerics.riemann import SPEED_C0, SPEED_MAX
 from engine.problems import get
 from engine.problems.vortex import time_scale
@@ -122,13 +122,16 @@ def _one_loop_gradients(x, z, V, Q, start, idx, ninner, Lx, Lz, h, grad):
             grad[i, q, 1] = g[2 * q + 1]
 
 
-@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("box", ["open", "periodic", "periodic, unwrapped"])
 @pytest.mark.parametrize("hdx", [2.0, 3.3])
-def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, periodic, hdx):
+def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, box, hdx):
     # h = 3.3 dx: about 140 slots a row, over two blocks of GBLOCK = 64; h = 2 dx: one block.
-    # In the open set one particle stands apart (a row with no slot)
+    # In the open set one particle stands apart (a row with no slot). Periodic: the positions
+    # in the box, or every fifth moved by one period after the rows are built, so that some
+    # pair vectors take the minimum image's far branch (|d| >= 1.25 L)
     n, dx = 24, 1.0 / 24
     x, z, _, _ = cloud(rng, n, dx)
+    periodic = box != "open"
     if periodic:
         x, z = x % 1.0, z % 1.0
     else:
@@ -138,6 +141,12 @@ def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, periodic, hdx)
         build_neighbours(x, z, 2 * h, box=(1.0, 1.0)) if periodic else build_neighbours(x, z, 2 * h)
     )
     rows = rows_of(nb) if not periodic else Rows(nb.start, nb.idx, nb.ninner, 1.0, 1.0)
+    if box == "periodic, unwrapped":
+        x = x.copy()
+        x[::5] += 1.0
+        owner = np.repeat(np.arange(rows.start.size - 1), np.diff(rows.start))
+        assert (np.abs(x[rows.idx] - x[owner]) >= 1.25).any()  # the far branch is taken
+    assert within_images(x, z, rows.Lx, rows.Lz) == (box != "periodic, unwrapped")
     if hdx > 3:
         assert rows.ninner.max() > 2 * GBLOCK
     else:
