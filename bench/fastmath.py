@@ -4,7 +4,8 @@ kernels recompiled from their Python source with ``fastmath=True``, side by side
     python -m bench.fastmath [--resolution 80] [--rounds 7]
 
 Prints the largest coefficient difference (relative to each coefficient's largest magnitude over
-the particles) and the minimum time of interleaved calls of ``weno_coefficients``.
+the particles) and the minimum time of interleaved calls of ``weno_coefficients`` and of its
+fast-path kernel ``_weno_fast_pass`` recompiled.
 docs/performance.md, "What was tried".
 """
 
@@ -48,7 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolution", type=int, default=80)
     ap.add_argument("--rounds", type=int, default=7)
     args = ap.parse_args(argv)
-    fast = recompiled(weno.weno_coefficients, True)
+    # the vortex takes the fast path: its kernel and everything it calls, recompiled
+    fast_pass = recompiled(weno._weno_fast_pass, True)
+
+    def fast(*a):
+        return fast_pass(*a)[0]
+
     sim = Simulation.from_case(vortex(args.resolution, 0.1, reconstruction="weno"))
     for _ in range(3):  # a few steps: a disordered set, not the initial lattice
         sim.step(1.0)
