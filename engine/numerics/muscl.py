@@ -134,7 +134,7 @@ def sph_gradients(pts, Q, rows, h, grad):
         raise ValueError("sph_gradients: Q and V need a row for every particle")
     nrow = rows.start.shape[0] - 1
     nchunk = max(1, min(nrow, 256))
-    T = point_table(pts.x, pts.z, pts.V, Q, nchunk, True)
+    T = point_table(pts.x, pts.z, pts.V, Q, nchunk)
     per = (nrow + nchunk - 1) // nchunk
     for c in prange(nchunk):
         W = np.zeros(_G_ROWS * GBLOCK)

@@ -95,27 +95,33 @@ def pair_vector_near(xi: float, zi: float, xj: float, zj: float, Lx: float, Lz: 
 
 
 @njit(cache=True, error_model="numpy")
+def spread(p):
+    """max(p) - min(p) of a non-empty 1-D array in one pass, NaN if p holds a NaN: NumPy's
+    ``p.max() - p.min()`` bit for bit (:func:`within_images`; the adaptive WENO's sensor floor,
+    :func:`engine.numerics.weno.column_range`)."""
+    lo = p[0]
+    hi = p[0]
+    nan = False
+    for k in range(p.shape[0]):
+        v = p[k]
+        nan |= v != v
+        lo = min(lo, v)
+        hi = max(hi, v)
+    return np.nan if nan else hi - lo
+
+
+@njit(cache=True, error_model="numpy")
 def within_images(x, z, Lx, Lz):
     """Whether every pair of these positions is within 1.25 periods of each other in each
     periodic direction (the spread of the positions below 1.25 L), so that
     :func:`pair_vector_near` gives :func:`pair_vector`'s numbers for all of them; open
-    directions impose nothing. One pass; :func:`vector_fill_exact` is the same test."""
-    n = x.shape[0]
-    if n == 0:
+    directions impose nothing, a NaN position fails. One pass a direction;
+    :func:`vector_fill_exact` is the same test."""
+    if x.shape[0] == 0:
         return True
-    for p, L in ((x, Lx), (z, Lz)):
-        if L > 0.0:
-            lo = p[0]
-            hi = p[0]
-            nan = False
-            for k in range(n):
-                v = p[k]
-                nan |= v != v
-                lo = min(lo, v)
-                hi = max(hi, v)
-            if nan or not hi - lo < 1.25 * L:
-                return False
-    return True
+    if Lx > 0.0 and not spread(x) < 1.25 * Lx:
+        return False
+    return not (Lz > 0.0 and not spread(z) < 1.25 * Lz)
 
 
 @njit(cache=True, error_model="numpy")
@@ -174,10 +180,10 @@ def pack_points(x, z, V, Q, P, lo, hi):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def point_table(x, z, V, Q, nchunk, fast):
-    """The packed point table (:func:`pack_points`) of all particles, or a one-row dummy when
-    ``fast`` is false (the caller's path does not read it)."""
-    n = x.shape[0] if fast else 0
+def point_table(x, z, V, Q, nchunk):
+    """The packed point table (:func:`pack_points`) of all particles (one row, unused, for no
+    particle)."""
+    n = x.shape[0]
     P = np.empty((max(n, 1), 8))
     per = (n + nchunk - 1) // nchunk
     for c in prange(nchunk):

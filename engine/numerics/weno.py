@@ -66,7 +66,7 @@ from .fit import (
     solve_svd,
 )
 from .kernel import hessian_radial
-from .neighbours import EDGE2, build_neighbours, pair_vector, point_table
+from .neighbours import EDGE2, build_neighbours, pair_vector, point_table, spread
 from .simd import (
     GJ8_INV,
     GJ8_RC,
@@ -735,10 +735,9 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     # the fast path and the generic one are two compiled kernels, chosen here, so that a run
     # compiles only the one it takes (docs/performance.md, "Cold compilation")
     nc = C_out.shape[2]
-    if _fast_case.py_func(par, Q.shape[1], nc):
-        nfail, viol = _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
-    else:
-        nfail, viol = _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
+    if not _fast_case.py_func(par, Q.shape[1], nc):
+        return _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
+    nfail, viol = _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
     if viol > 0:
         raise ValueError(
             "weno_coefficients: a pair within 2h lies beyond its row's inner part "
@@ -768,7 +767,7 @@ def _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     viol = np.zeros(nchunk, np.int64)
-    P = point_table(pts.x, pts.z, pts.V, Q, nchunk, True)
+    P = point_table(pts.x, pts.z, pts.V, Q, nchunk)
     for c in prange(nchunk):
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nc, ncomp, nc)
@@ -811,7 +810,7 @@ def _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
 @njit(cache=True, parallel=True, error_model="numpy")
 def _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
     """:func:`weno_coefficients` by the generic path (:func:`_weno_rows`: any fit, form,
-    degree and number of components), chunk by chunk; returns (fallbacks, 0)."""
+    degree and number of components), chunk by chunk; returns the fallbacks."""
     start = rows.start
     nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
@@ -853,7 +852,7 @@ def _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchun
             cache[2],
             C_out,
         )
-    return nfail.sum(), 0
+    return nfail.sum()
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1097,7 +1096,7 @@ def _central_fast_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor
     maxrow = _max_row(start)
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
-    P = point_table(pts.x, pts.z, pts.V, Q, nchunk, True)
+    P = point_table(pts.x, pts.z, pts.V, Q, nchunk)
     for c in prange(nchunk):
         A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
             _scratch(maxrow, nc, ncomp, nc)
@@ -1214,18 +1213,10 @@ def column_range(q):
     ``q.max(axis=0) - q.min(axis=0)``, whose reduction across the rows of a narrow C-ordered
     array took 1.36 ms for the vortex's 20,081 x 3 at R/dx 80 (an AMD EPYC), twice a stage of
     the adaptive WENO and in one thread; this takes one pass."""
-    n, m = q.shape
+    m = q.shape[1]
     out = np.empty(m)
     for c in range(m):
-        lo = q[0, c]
-        hi = q[0, c]
-        nan = False
-        for r in range(n):
-            v = q[r, c]
-            nan |= v != v
-            lo = min(lo, v)
-            hi = max(hi, v)
-        out[c] = np.nan if nan else hi - lo
+        out[c] = spread(q[:, c])
     return out
 
 

@@ -724,31 +724,7 @@ def _pair_rows(
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_rows_scalar(
-    lo,
-    hi,
-    x,
-    z,
-    Q,
-    v0x,
-    v0z,
-    phi,
-    L,
-    C,
-    grad,
-    start,
-    idx,
-    ninner,
-    Lx,
-    Lz,
-    fstart,
-    Qf,
-    ioff,
-    pid,
-    owner,
-    par,
-    F,
-):
+def _pair_rows_scalar(lo, hi, pts, state, rows, recon, faces, par, pairs, F):
     """:func:`rsph_pair_terms` for rows lo..hi-1 by the scalar loop: the corrected (tensor)
     forms and the reconstructions the vectorised :func:`_pair_rows` does not cover.
 
@@ -757,6 +733,25 @@ def _pair_rows_scalar(
     code inlined into it, which made this loop the largest part of the pass's cold
     compilation (docs/performance.md, "Cold compilation").
     """
+    x = pts.x
+    z = pts.z
+    Q = state.Q
+    v0x = state.v0x
+    v0z = state.v0z
+    phi = state.phi
+    L = state.L
+    C = recon.C
+    grad = recon.grad
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.Lx
+    Lz = rows.Lz
+    fstart = faces.start
+    Qf = faces.Q
+    ioff = pairs.ioff
+    pid = pairs.pid
+    owner = pairs.owner
     h = par.h
     c0 = par.c0
     rho0 = par.rho0
@@ -914,29 +909,7 @@ def _pair_terms_scalar(pts, state, rows, recon, faces, par, pairs, F):
     per = (nrow + nchunk - 1) // nchunk
     for c in prange(nchunk):
         _pair_rows_scalar(
-            c * per,
-            min(nrow, (c + 1) * per),
-            pts.x,
-            pts.z,
-            state.Q,
-            state.v0x,
-            state.v0z,
-            state.phi,
-            state.L,
-            recon.C,
-            recon.grad,
-            rows.start,
-            rows.idx,
-            rows.ninner,
-            rows.Lx,
-            rows.Lz,
-            faces.start,
-            faces.Q,
-            pairs.ioff,
-            pairs.pid,
-            pairs.owner,
-            par,
-            F,
+            c * per, min(nrow, (c + 1) * per), pts, state, rows, recon, faces, par, pairs, F
         )
 
 
