@@ -38,6 +38,7 @@ import math
 from typing import Literal
 
 import numpy as np
+from numba import njit, prange
 from pydantic import Field
 
 from ..boundary import FixedDummies, MovingDummies
@@ -112,17 +113,72 @@ def pressure(r, case: VortexCase) -> np.ndarray:
 
 
 def state(x, z, case: VortexCase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exact (rho, vx, vz) at (x, z)."""
+    """Exact (rho, vx, vz) at (x, z).
+
+    The boundary asks for it at every stage, at the dummies and at every fluid-boundary face
+    (about 30,000 points a stage at R/dx 80), so equal-shaped arrays of at least
+    ``_FUSED_MIN`` points take :func:`_state_fused`: the same operations in the same order,
+    exp(-s) once a point and by NumPy (Numba's exp differs from NumPy's in the last bit for a
+    few per cent of arguments, and these values reach the fluid's rates), the rest in two
+    compiled parallel passes. The same bits as the NumPy expressions (tested).
+    """
     x = np.asarray(x, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
+    if x.shape == z.shape and x.size >= _FUSED_MIN:
+        return _state_fused(x, z, case)
     r = np.sqrt(x * x + z * z)
     om = omega(r, case)
     return density(r, case), -om * z, om * x
 
 
-def rotate(x0, z0, t: float, case: VortexCase) -> tuple[np.ndarray, np.ndarray]:
-    """Positions at time t of points that started at (x0, z0) on exact circles."""
-    a = omega(np.sqrt(x0 * x0 + z0 * z0), case) * t
+#: the smallest point count :func:`state` compiles for (below, NumPy's dispatch is cheaper)
+_FUSED_MIN = 512
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _minus_s(x, z, r0, ms):
+    """ms = -(2 r / r0) with r = sqrt(x^2 + z^2), as :func:`density` forms s."""
+    for k in prange(x.shape[0]):
+        r = np.sqrt(x[k] * x[k] + z[k] * z[k])
+        ms[k] = -(2.0 * r / r0)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _state_from_exp(x, z, ms, e, rho0, rho_max, c0, r0, rho, vx, vz):
+    """rho, vx, vz of :func:`state` from s = -ms and e = exp(-s), the operations of
+    :func:`density` and :func:`omega` in their order."""
+    dr = rho_max - rho0
+    a = 2.0 * c0 / r0
+    for k in prange(x.shape[0]):
+        s = -ms[k]
+        rk = rho0 + dr * (1.0 - (1.0 + s) * e[k])
+        om = a * np.sqrt(dr * e[k] / rk)
+        rho[k] = rk
+        vx[k] = -om * z[k]
+        vz[k] = om * x[k]
+
+
+def _state_fused(x, z, case: VortexCase):
+    shape = x.shape
+    x = np.ascontiguousarray(x).reshape(-1)
+    z = np.ascontiguousarray(z).reshape(-1)
+    ms = np.empty(x.size)
+    _minus_s(x, z, case.r0, ms)
+    e = np.exp(ms)
+    rho, vx, vz = np.empty(x.size), np.empty(x.size), np.empty(x.size)
+    _state_from_exp(x, z, ms, e, case.rho0, case.rho_max, case.c0, case.r0, rho, vx, vz)
+    return rho.reshape(shape), vx.reshape(shape), vz.reshape(shape)
+
+
+def rotate(x0, z0, t: float, case: VortexCase, om0=None) -> tuple[np.ndarray, np.ndarray]:
+    """Positions at time t of points that started at (x0, z0) on exact circles.
+
+    ``om0``, if given, is ``omega(sqrt(x0^2 + z0^2), case)``: the moving dummies' start
+    positions never change, so their boundary computes it once.
+    """
+    if om0 is None:
+        om0 = omega(np.sqrt(x0 * x0 + z0 * z0), case)
+    a = om0 * t
     ca = np.cos(a)
     sa = np.sin(a)
     return ca * x0 - sa * z0, sa * x0 + ca * z0
@@ -195,6 +251,17 @@ class Vortex(FlowProblem):
             boundary = MovingDummies(
                 xb, zb, Vb, exact_state, lambda x0, z0, t: rotate(x0, z0, t, case)
             )
+            # the angular speeds at the dummies' start positions (the boundary's own copies,
+            # which never change) once, not at every stage
+            bx, bz = boundary.x0, boundary.z0
+            om0 = omega(np.sqrt(bx * bx + bz * bz), case)
+
+            def trajectory(x0, z0, t):
+                if x0 is bx and z0 is bz:
+                    return rotate(x0, z0, t, case, om0)
+                return rotate(x0, z0, t, case)
+
+            boundary.trajectory = trajectory
         else:
             boundary = FixedDummies(xb, zb, Vb, exact_state)
         return Setup(x, z, V, rho, vx, vz, nf, 2.0 * dx, Fluid(case.c0, case.rho0), boundary)
