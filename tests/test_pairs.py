@@ -118,6 +118,73 @@ def test_pair_ids_are_the_serial_numbering_whatever_the_threads(rng):
     assert all(np.array_equal(got[0], g) for g in got[1:])
 
 
+def _reference_ids(start, idx, ninner):
+    """Every inner slot's pair id by a plain Python numbering: the owner slots (j > i) in
+    row-major slot order, the others the id of the owner's slot; -1 where there is none."""
+    nrow = start.size - 1
+    ids, where = [], {}
+    n = 0
+    for i in range(nrow):
+        for r in range(ninner[i]):
+            j = int(idx[start[i] + r])
+            if j > i:
+                where[(i, j)] = n
+                ids.append(n)
+                n += 1
+            else:
+                ids.append(None)
+    k = 0
+    for i in range(nrow):
+        for r in range(ninner[i]):
+            if ids[k] is None:
+                ids[k] = where.get((int(idx[start[i] + r]), i), -1)
+            k += 1
+    return np.array(ids, np.int64), n
+
+
+@pytest.mark.parametrize("nchunk", [1, 2, 7, 64, 10**6])
+def test_reverse_slots_by_cursor_whatever_the_chunks(rng, nchunk):
+    # the reverse-slot pass keeps a cursor a partner and chunk; the ids must be the plain
+    # numbering's for one chunk, for chunks cutting through every neighbourhood, and for more
+    # chunks than rows, on a periodic set with boundary particles and on rows whose inner part
+    # lost a slot (that pair's other side must be reported missing, and the cursor must not
+    # carry the loss into the slots after it)
+    from engine.numerics.pairs import _build
+
+    x, z, dx = perturbed_lattice(22, 1.0, 0.3, rng)
+    nf = x.size - 41
+    nb = build_neighbours(x, z, 4.2 * dx, inner=2.2 * dx, nquery=nf, box=(1.0, 1.0))
+    idx = nb.idx.copy()
+    sort_inner(nb.start, idx, nb.ninner)
+    want, npairs = _reference_ids(nb.start, idx, nb.ninner)
+    ioff, pid, owner, n, miss = _build(nb.start, idx, nb.ninner, nchunk)
+    assert n == npairs and miss == 0
+    assert np.array_equal(pid, want)
+    # drop one fluid partner j > i from the middle of a few rows' owned tails: row j's slot
+    # of i then has no owner, and every other slot keeps its id
+    start = nb.start.copy()
+    ninner = nb.ninner.copy()
+    cut = idx.copy()
+    lost = 0
+    for i in range(3, nf, max(1, nf // 9)):
+        s0, e = start[i], start[i] + ninner[i]
+        tail = [s for s in range(s0, e) if i < cut[s] < nf]
+        if len(tail) < 3:
+            continue
+        s = tail[len(tail) // 2]
+        cut[s:e - 1] = cut[s + 1:e].copy()  # the row's inner part closes up; its end slot is
+        cut[e - 1] = cut[s]  # left outer (rows keep their length)
+        ninner[i] -= 1
+        lost += 1
+    assert lost >= 5
+    want, npairs = _reference_ids(start, cut, ninner)
+    ioff, pid, owner, n, miss = _build(start, cut, ninner, nchunk)
+    assert miss == lost == np.count_nonzero(want < 0)
+    assert np.array_equal(pid, want)
+    with pytest.raises(RuntimeError, match="not symmetric"):
+        build_pairs(start, cut.copy(), ninner)
+
+
 @pytest.mark.parametrize(
     "spec",
     [

@@ -33,6 +33,7 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
+import numba
 from numba import njit, prange
 
 #: ioff (nrow + 1,) int64: row i's inner slots are ioff[i]:ioff[i+1] in ``pid``; pid
@@ -106,60 +107,82 @@ def first_owned(idx, lo, hi, i):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _build(start, idx, ninner):
+def _build(start, idx, ninner, nchunk):
     """Pair ids: the owner slots numbered in row-major slot order, the others looked up.
 
-    Three parallel passes (owner counts per row; the owners' ids from their prefix sum; the
-    reverse slots by binary search), each row writing only its own slots: the ids are those of
-    a serial numbering, whatever the threads.
+    Three parallel passes, each row writing only its own slots, so the ids are those of a
+    serial numbering whatever the threads: the owner counts per row (the sorted inner part's
+    tail, found by binary search); the owners' ids from their prefix sum; the reverse slots.
     """
     nrow = start.shape[0] - 1
     ioff = np.zeros(nrow + 1, np.int64)
     for i in range(nrow):
         ioff[i + 1] = ioff[i] + ninner[i]
     total = ioff[nrow]
-    pid = np.full(total, -1, np.int32)
-    owner = np.zeros(total, np.bool_)
+    pid = np.empty(total, np.int32)
+    owner = np.empty(total, np.bool_)
     nown = np.zeros(nrow + 1, np.int64)
+    head = np.empty(nrow, np.int64)
     for i in prange(nrow):
+        # owned: j > i (a boundary particle's index is >= nrow > i), the sorted part's tail
         s0 = start[i]
-        c = 0
-        for r in range(ninner[i]):
-            j = idx[s0 + r]
-            if j > i or j >= nrow:
-                c += 1
-        nown[i + 1] = c
+        e = s0 + ninner[i]
+        k0 = first_owned(idx, s0, e, i)
+        head[i] = k0 - s0
+        nown[i + 1] = e - k0
     for i in range(nrow):
         nown[i + 1] += nown[i]
     for i in prange(nrow):
-        s0 = start[i]
-        n = nown[i]
-        for r in range(ninner[i]):
-            j = idx[s0 + r]
-            if j > i or j >= nrow:
-                pid[ioff[i] + r] = n
-                owner[ioff[i] + r] = True
-                n += 1
-    miss = np.zeros(nrow, np.int64)
-    for i in prange(nrow):
-        s0 = start[i]
+        o = ioff[i]
+        hd = head[i]
+        for r in range(hd):
+            pid[o + r] = -1
+            owner[o + r] = False
+        n = nown[i] - hd
+        for r in range(hd, ninner[i]):
+            pid[o + r] = n + r
+            owner[o + r] = True
+    # The reverse slots. Row i's other slots are its sorted inner part's head (j < i), and
+    # i sits in row j's owned tail; rows visited in increasing order meet j in the order of
+    # that tail, so after the first meeting the next one is the slot after. Each chunk of rows
+    # keeps a cursor per partner j (found by binary search at its first meeting in the chunk,
+    # then advanced by one, and checked against i): one search a partner and chunk instead of
+    # one a slot. The ids are the same, whatever the chunks and threads.
+    nchunk = max(1, min(nrow, nchunk))
+    miss = np.zeros(nchunk, np.int64)
+    for c in prange(nchunk):
+        lo = c * nrow // nchunk
+        hi = (c + 1) * nrow // nchunk
+        jmin = lo
+        for i in range(lo, hi):
+            if head[i] > 0:
+                jmin = min(jmin, np.int64(idx[start[i]]))
+        cur = np.full(hi - jmin, -1, np.int64)
         m = 0
-        for r in range(ninner[i]):
-            j = idx[s0 + r]
-            if j < i:
-                t = _find(idx, start[j], start[j] + ninner[j], i)
+        for i in range(lo, hi):
+            s0 = start[i]
+            o = ioff[i]
+            for r in range(head[i]):
+                j = np.int64(idx[s0 + r])
+                sj = start[j]
+                ej = sj + ninner[j]
+                t = cur[j - jmin]
+                if t < 0 or t >= ej or idx[t] != i:
+                    t = _find(idx, sj, ej, i)
                 if t < 0:
                     m += 1
                 else:
-                    pid[ioff[i] + r] = pid[ioff[j] + (t - start[j])]
-        miss[i] = m
+                    pid[o + r] = pid[ioff[j] + (t - sj)]
+                    cur[j - jmin] = t + 1
+        miss[c] = m
     return ioff, pid, owner, nown[nrow], miss.sum()
 
 
 def build_pairs(start: np.ndarray, idx: np.ndarray, ninner: np.ndarray) -> Pairs:
     """Sort the rows' inner parts (in place) and number their pairs; see the module docstring."""
     sort_inner(start, idx, ninner)
-    ioff, pid, owner, n, missing = _build(start, idx, ninner)
+    # chunks of the reverse-slot pass: a few a thread (the ids do not depend on them)
+    ioff, pid, owner, n, missing = _build(start, idx, ninner, 16 * numba.get_num_threads())
     if missing:
         raise RuntimeError(f"{missing} pair slots without a reverse: inner parts not symmetric")
     return Pairs(ioff, pid, owner, int(n))
