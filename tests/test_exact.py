@@ -65,9 +65,10 @@ def _state_numpy(x, z, case):
     """The exact state by the NumPy expressions of density() and omega() alone."""
     from engine.problems.vortex import omega
 
-    r = np.sqrt(x * x + z * z)
-    om = omega(r, case)
-    return density(r, case), -om * z, om * x
+    with np.errstate(over="ignore", invalid="ignore"):  # the non-finite inputs' NaNs
+        r = np.sqrt(x * x + z * z)
+        om = omega(r, case)
+        return density(r, case), -om * z, om * x
 
 
 def test_compiled_state_gives_numpy_bits():
