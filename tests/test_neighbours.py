@@ -207,6 +207,11 @@ def test_vector_fill_gives_the_scalar_fill_slot_for_slot(rng):
     _same_rows(c[0], c[1], 0.05, inner=0.02)
     q = np.array([5, 0, 77, 299], dtype=np.int64)
     _same_rows(c[0], c[1], 0.05, inner=0.02, queries=q)
+    # rows of 30-60 slots, like the vortex's at 2h: on AVX2 CPUs the fill stores whole vectors
+    # while 16 free slots remain between a row's front and back, masked ones after
+    xd = rng.uniform(0, 1, (2, 3000))
+    nb = _same_rows(xd[0], xd[1], 0.06, inner=0.04)
+    assert np.diff(nb.start).max() >= 40
 
 
 def test_positions_spread_beyond_the_period_take_the_scalar_fill(rng):
@@ -248,7 +253,9 @@ def test_cell_fill_writes_only_its_slots(rng):
     sides: eight inner ones in a step, eight outer ones in a step, the query itself among the
     candidates, a row whose back is below 8 (the backward store's base is then before the
     buffer) and one whose front ends at the buffer's last slot; nothing outside the row's
-    slots is written."""
+    slots is written. The slots left between the returned front and back are free: the AVX2
+    form's whole-vector stores may have written them (the search's rows are sized to their
+    candidates, so that every free slot is taken by the end)."""
     sentinel = -99
     seen = {"inner8": 0, "outer8": 0, "short back": 0, "full front": 0, "self": 0}
     for case in range(40):
@@ -271,7 +278,8 @@ def test_cell_fill_writes_only_its_slots(rng):
         row = buf[pad : pad + m]  # a view: the sentinels lie just outside it
         got = _fill(xs, zs, order, 0, m, 0.0, 0.0, p, 0.0, 0.0, r2, in2, row, 0, m)
         assert got == (f_ref, b_ref)
-        assert np.array_equal(row, want)
+        assert np.array_equal(row[:f_ref], want[:f_ref])
+        assert np.array_equal(row[b_ref:], want[b_ref:])
         assert (buf[:pad] == sentinel).all() and (buf[pad + m :] == sentinel).all()
         seen["inner8"] += f_ref >= 8 and case % 4 == 0
         seen["outer8"] += m - b_ref >= 8 and case % 4 == 1

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from .simd import HAS_AVX512, fill_cell
+from .simd import HAS_AVX2, HAS_AVX512, fill_cell
 
 _CELL_MARGIN = 1.0 + 1e-9
 #: pairs at |r_ij| <= radius (1 + 1e-9) count as inside: on a lattice, nodes exactly on a
@@ -381,9 +381,8 @@ def build_neighbours(
     vector_fill : fill the rows eight candidates a step (:func:`engine.numerics.simd.fill_cell`)
         or by the scalar loop (False: the reference the tests compare it with); True takes the
         vector fill wherever its minimum image is exact (:func:`vector_fill_exact`) and the
-        scalar loop elsewhere; None (the default) does the same on a CPU with AVX-512 and takes
-        the scalar loop on others, where the vector fill is the slower. Same rows either way,
-        slot for slot.
+        scalar loop elsewhere; None (the default) does the same on a CPU with AVX-512 or AVX2
+        and takes the scalar loop on others. Same rows either way, slot for slot.
     """
     x = np.ascontiguousarray(x, dtype=np.float64)
     z = np.ascontiguousarray(z, dtype=np.float64)
@@ -432,10 +431,10 @@ def build_neighbours(
     xs = x[order]  # the positions in cell order: each cell's are contiguous
     zs = z[order]
     exact = vector_fill_exact(x, z, (Lx, Lz))
-    # by default the vector fill only where the CPU has AVX-512: elsewhere LLVM expands its
-    # compress lane by lane and the masked stores are slow (an AMD EPYC: 44.6 against 32.2 ms
-    # for the vortex's 4h rows at R/dx 80, docs/performance.md)
-    vec = (exact and HAS_AVX512) if vector_fill is None else bool(vector_fill) and exact
+    # by default the vector fill where the CPU has AVX-512 or AVX2 (its AVX2 form packs by a
+    # permutation table and stores whole vectors: LLVM's own expansion of the compress and the
+    # masked stores were slower than the scalar loop on an AMD EPYC, docs/performance.md)
+    vec = (exact and (HAS_AVX512 or HAS_AVX2)) if vector_fill is None else bool(vector_fill) and exact
     dummy_i64 = np.zeros(1, np.int64)
     dummy_i32 = np.zeros(1, np.int32)
     counts = _search(

@@ -252,6 +252,37 @@ def _pack_halves(builder, ids, mask, dst, c):
     return builder.add(c, builder.zext(_llvm_call(builder, "llvm.ctpop.i32", i32, [bits]), ity))
 
 
+def _pack8_table(module):
+    """The permutations of :func:`_pack8`: entry k (an 8-bit mask) moves the selected 32-bit
+    lanes of an 8-lane vector to the front in order (8 KB)."""
+    name = "wenosph.simd.pack8"
+    vt = ir.VectorType(ir.IntType(32), 8)
+    ty = ir.ArrayType(vt, 256)
+    if name in module.globals:
+        return module.globals[name]
+    entries = []
+    for k in range(256):
+        lanes = [j for j in range(8) if k >> j & 1]
+        entries.append(ir.Constant(vt, lanes + [0] * (8 - len(lanes))))
+    gv = ir.GlobalVariable(module, ty, name)
+    gv.linkage = "internal"
+    gv.global_constant = True
+    gv.initializer = ir.Constant(ty, entries)
+    return gv
+
+
+def _pack8(builder, v, mask):
+    """AVX2's stand-in for ``llvm.experimental.vector.compress`` of an 8 x i32 vector (the
+    selected lanes first, in order; the other lanes' values unspecified): one ``vpermd`` by a
+    permutation from a 256-entry table. x86 with AVX2 only."""
+    i32 = ir.IntType(32)
+    v8i32 = ir.VectorType(i32, 8)
+    table = _pack8_table(builder.module)
+    k = builder.zext(builder.bitcast(mask, ir.IntType(8)), i32)
+    perm = builder.load(builder.gep(table, [ir.Constant(i32, 0), k]), align=32)
+    return _llvm_call(builder, "llvm.x86.avx2.permd", v8i32, [v, perm])
+
+
 def _popcount8(builder, mask):
     """The number of set lanes of an 8-lane mask, as an i64."""
     i8 = ir.IntType(8)
@@ -475,6 +506,14 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
     ones reversed. The rows are the scalar loop's slot for slot (tested). The selects are
     ``_image``'s formula only for |d| < 1.25 L: the caller must hold every position within
     1.25 L of every other in a periodic direction (positions wrapped into the box are).
+
+    On a CPU with AVX2 and no AVX-512, LLVM's expansion of the compress (a store and a select
+    a lane) and the masked stores (microcoded on Zen 3) made this slower than the scalar loop.
+    There the compress is one ``vpermd`` from a 256-entry table (:func:`_pack8`) and, while at
+    least 16 free slots remain between front and back, both stores are whole vectors: they
+    write free slots only, lanes past the selected ones included. The slots between the
+    returned front and back are therefore free but not untouched: the caller's row must have
+    as many slots as the candidates it takes (the search's count pass sizes it so).
     xs, zs float64, order int64, idx int32; C-contiguous, no bounds check.
     """
     ok = all(
@@ -487,6 +526,9 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
     f8 = types.float64
     ip = types.intp
     sig = types.UniTuple(ip, 2)(xs, zs, order, ip, ip, f8, f8, ip, f8, f8, f8, f8, idx, ip, ip)
+
+    # the compress and the stores: AVX-512's, or AVX2's permutation table and whole stores
+    avx512 = HAS_AVX512 or not HAS_AVX2
 
     def codegen(context, builder, signature, args):
         xs_v, zs_v, o_v, s0_v, s1_v, xp_v, zp_v, p_v, lx_v, lz_v, r2_v, in2_v, idx_v, f_v, b_v = (
@@ -550,17 +592,36 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
             kin = _popcount8(builder, inm)
             kout = _popcount8(builder, outm)
             f = builder.load(front)
-            ci = _compress(builder, j32, inm, zeros)
-            pm = builder.icmp_signed("<", lanes32, _splat(builder, builder.trunc(kin, i32), vi32))
-            _masked_store(builder, ci, builder.gep(idx_a.data, [f]), pm, 4)
-            builder.store(builder.add(f, kin), front)
             b = builder.load(back)
-            co = builder.shuffle_vector(_compress(builder, j32, outm, zeros), zeros, rev)
-            # lanes 8 - k .. 7 hold the k outer ones, last first: addresses back - k .. back - 1
+            if avx512:
+                ci = _compress(builder, j32, inm, zeros)
+                co = builder.shuffle_vector(_compress(builder, j32, outm, zeros), zeros, rev)
+            else:
+                ci = _pack8(builder, j32, inm)
+                co = builder.shuffle_vector(_pack8(builder, j32, outm), zeros, rev)
+            # co's lanes 8 - k .. 7 hold the k outer ones, last first: addresses back - k ..
+            # back - 1
             lo = builder.sub(ir.Constant(i32, LANES), builder.trunc(kout, i32))
-            sm = builder.icmp_signed(">=", lanes32, _splat(builder, lo, vi32))
             dst = builder.gep(idx_a.data, [builder.sub(b, ir.Constant(i64, LANES))])
-            _masked_store(builder, co, dst, sm, 4)
+            pm = builder.icmp_signed("<", lanes32, _splat(builder, builder.trunc(kin, i32), vi32))
+            sm = builder.icmp_signed(">=", lanes32, _splat(builder, lo, vi32))
+            if avx512:
+                _masked_store(builder, ci, builder.gep(idx_a.data, [f]), pm, 4)
+                _masked_store(builder, co, dst, sm, 4)
+            else:
+                # whole stores while at least 16 free slots lie between the row's front and
+                # back: each writes only free slots (the lanes past the selected ones are
+                # overwritten later, since the row's free slots are exactly its remaining
+                # candidates); masked ones near the end (a masked store is microcoded on Zen 3)
+                room = builder.icmp_signed(">=", builder.sub(b, f), ir.Constant(i64, 2 * LANES))
+                with builder.if_else(room) as (whole, tail):
+                    with whole:
+                        builder.store(ci, builder.bitcast(builder.gep(idx_a.data, [f]), vi32.as_pointer()), align=4)
+                        builder.store(co, builder.bitcast(dst, vi32.as_pointer()), align=4)
+                    with tail:
+                        _masked_store(builder, ci, builder.gep(idx_a.data, [f]), pm, 4)
+                        _masked_store(builder, co, dst, sm, 4)
+            builder.store(builder.add(f, kin), front)
             builder.store(builder.sub(b, kout), back)
         return context.make_tuple(
             builder, signature.return_type, [builder.load(front), builder.load(back)]
