@@ -1,0 +1,87 @@
+"""Numba's cache of the engine's kernels is invalidated by a change anywhere in the engine's
+code (engine/_jitcache.py), not only in the kernel's own file."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import engine
+from engine._jitcache import code_digest, in_engine
+
+ENGINE = Path(engine.__file__).resolve().parent
+
+HELPER = '''"""A helper another file's kernel inlines."""
+from numba import njit
+
+
+@njit(inline="always")
+def value():
+    """Its docstring."""
+    return {v}  # a comment
+'''
+KERNEL = '''from numba import njit
+
+from ._probe_helper import value
+
+
+@njit(cache=True)
+def probe():
+    return value()
+'''
+RUN = (
+    "import engine.numerics._probe_kernel as k; s = k.probe.stats; "
+    "print(k.probe(), sum(s.cache_hits.values()), sum(s.cache_misses.values()))"
+)
+
+
+def _copy_engine(tmp: Path) -> Path:
+    dst = tmp / "engine"
+    shutil.copytree(ENGINE, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
+
+
+def test_digest_follows_code_not_prose(tmp_path):
+    root = _copy_engine(tmp_path)
+    d0 = code_digest(root)
+    f = root / "numerics" / "kernel.py"
+    text = f.read_text()
+    # docstrings and comments: the same digest
+    f.write_text(text.replace('"""', '"""Edited prose. ', 1) + "\n# a new comment\n")
+    code_digest.cache_clear()
+    assert code_digest(root) == d0
+    # one constant in the code: another digest
+    f.write_text(text + "\nEDITED = 1\n")
+    code_digest.cache_clear()
+    assert code_digest(root) != d0
+    code_digest.cache_clear()
+    assert in_engine(engine.__file__) and not in_engine(__file__)
+
+
+def test_a_change_in_an_inlined_helper_recompiles_the_kernel(tmp_path):
+    # Numba alone would load the kernel from its cache after the helper's file changed (its
+    # stamp is the kernel's own file) and print 1.0 again
+    root = _copy_engine(tmp_path)
+    helper = root / "numerics" / "_probe_helper.py"
+    helper.write_text(HELPER.format(v="1.0"))
+    (root / "numerics" / "_probe_kernel.py").write_text(KERNEL)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    env.pop("NUMBA_CACHE_DIR", None)  # the copy's own __pycache__
+
+    def run():
+        out = subprocess.run(
+            [sys.executable, "-c", RUN], env=env, cwd=tmp_path, capture_output=True, text=True
+        )
+        assert out.returncode == 0, out.stderr
+        value, hits, misses = out.stdout.split()
+        return float(value), int(hits), int(misses)
+
+    assert run() == (1.0, 0, 1)  # compiled and cached
+    assert run() == (1.0, 1, 0)  # loaded from the cache
+    helper.write_text(HELPER.format(v="2.0"))
+    assert run() == (2.0, 0, 1)  # the helper changed: recompiled
+    helper.write_text(HELPER.format(v="2.0").replace("Its docstring.", "Other prose."))
+    assert run() == (2.0, 1, 0)  # prose only: the cache still serves
