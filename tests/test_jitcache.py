@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import engine
-from engine._jitcache import code_digest, in_engine
+from engine._jitcache import code_digest, covered, in_engine
 
 ENGINE = Path(engine.__file__).resolve().parent
 
@@ -44,21 +44,25 @@ def _copy_engine(tmp: Path) -> Path:
     return dst
 
 
-def test_digest_follows_code_not_prose(tmp_path):
+def test_digest_follows_every_change_to_the_package(tmp_path):
+    # any byte of any engine file, prose included (a '#' or a triple quote inside a string
+    # literal cannot be told from prose by a pattern, so nothing is left out); nothing else
     root = _copy_engine(tmp_path)
     d0 = code_digest(root)
     f = root / "numerics" / "kernel.py"
     text = f.read_text()
-    # docstrings and comments: the same digest
-    f.write_text(text.replace('"""', '"""Edited prose. ', 1) + "\n# a new comment\n")
+    for edited in (text.replace('"""', '"""Edited prose. ', 1), text + "\n# a comment\n", text + "\nC = '#'\n"):
+        f.write_text(edited)
+        code_digest.cache_clear()
+        assert code_digest(root) != d0
+    f.write_text(text)
+    (tmp_path / "elsewhere.py").write_text("X = 1\n")  # outside the package: not in it
     code_digest.cache_clear()
     assert code_digest(root) == d0
-    # one constant in the code: another digest
-    f.write_text(text + "\nEDITED = 1\n")
-    code_digest.cache_clear()
-    assert code_digest(root) != d0
     code_digest.cache_clear()
     assert in_engine(engine.__file__) and not in_engine(__file__)
+    assert covered(engine.__file__) and covered(__file__)  # this checkout's tests
+    assert not covered(str(tmp_path / "elsewhere.py"))
 
 
 def test_a_change_in_an_inlined_helper_recompiles_the_kernel(tmp_path):
@@ -83,5 +87,4 @@ def test_a_change_in_an_inlined_helper_recompiles_the_kernel(tmp_path):
     assert run() == (1.0, 1, 0)  # loaded from the cache
     helper.write_text(HELPER.format(v="2.0"))
     assert run() == (2.0, 0, 1)  # the helper changed: recompiled
-    helper.write_text(HELPER.format(v="2.0").replace("Its docstring.", "Other prose."))
-    assert run() == (2.0, 1, 0)  # prose only: the cache still serves
+    assert run() == (2.0, 1, 0)  # and cached again

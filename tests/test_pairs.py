@@ -160,6 +160,23 @@ def test_reverse_slots_by_cursor_whatever_the_chunks(rng, nchunk):
     ioff, pid, owner, n, miss = _build(nb.start, idx, nb.ninner, nchunk)
     assert n == npairs and miss == 0
     assert np.array_equal(pid, want)
+    # the particles numbered at random (no spatial order left): the chunks' partners reach far
+    # below them, and the pass takes a search a slot; the same numbering still
+    perm = rng.permutation(nf)
+    inv = np.empty(nf, np.int64)
+    inv[perm] = np.arange(nf)
+    ridx = idx.copy()
+    fluid = ridx < nf
+    ridx[fluid] = inv[ridx[fluid]].astype(np.int32)
+    rstart = np.zeros(nf + 1, np.int64)
+    lens = np.diff(nb.start)[perm]
+    np.cumsum(lens, out=rstart[1:])
+    rrow = np.concatenate([ridx[nb.start[p] : nb.start[p + 1]] for p in perm])
+    rinner = nb.ninner[perm].copy()
+    sort_inner(rstart, rrow, rinner)
+    want_r, np_r = _reference_ids(rstart, rrow, rinner)
+    _, pid_r, _, n_r, miss_r = _build(rstart, rrow, rinner, nchunk)
+    assert n_r == np_r and miss_r == 0 and np.array_equal(pid_r, want_r)
     # drop one fluid partner j > i from the middle of a few rows' owned tails: row j's slot
     # of i then has no owner, and every other slot keeps its id
     start = nb.start.copy()

@@ -464,7 +464,7 @@ def build_neighbours(
     np.cumsum(counts, out=start[1:])
     idx = np.empty(int(start[-1]), np.int32)
     ninner = np.zeros(nquery, np.int64)
-    _search(
+    filled = _search(
         x,
         z,
         xs,
@@ -487,6 +487,13 @@ def build_neighbours(
         ninner,
         vec,
     )
+    # every slot taken: the vector fill's whole stores leave free slots written (simd.fill_cell)
+    if not np.array_equal(filled, counts):
+        bad = int(np.flatnonzero(filled != counts)[0])
+        raise RuntimeError(
+            f"neighbour search: row {bad} filled {int(filled[bad])} of its {int(counts[bad])} "
+            "slots (the count and fill passes disagree: non-finite positions?)"
+        )
     return Neighbours(start, idx, ninner, float(radius), inner, (Lx, Lz))
 
 

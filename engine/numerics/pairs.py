@@ -160,7 +160,10 @@ def _build(start, idx, ninner, nchunk):
         for i in range(lo, hi):
             if head[i] > 0:
                 jmin = min(jmin, np.int64(idx[start[i]]))
-        cur = np.full(hi - jmin, -1, np.int64)
+        # partners far below the chunk (indices that lost their spatial order): no cursors,
+        # a search a slot, so that the cursors never take more than a few chunks' room
+        wide = hi - jmin > 8 * (hi - lo) + 64
+        cur = np.full(1 if wide else hi - jmin, -1, np.int64)
         m = 0
         for i in range(lo, hi):
             s0 = start[i]
@@ -169,14 +172,15 @@ def _build(start, idx, ninner, nchunk):
                 j = np.int64(idx[s0 + r])
                 sj = start[j]
                 ej = sj + ninner[j]
-                t = cur[j - jmin]
+                t = -1 if wide else cur[j - jmin]
                 if t < 0 or t >= ej or idx[t] != i:
                     t = _find(idx, sj, ej, i)
                 if t < 0:
                     m += 1
                 else:
                     pid[o + r] = pid[ioff[j] + (t - sj)]
-                    cur[j - jmin] = t + 1
+                    if not wide:
+                        cur[j - jmin] = t + 1
         miss[c] = m
     return ioff, pid, owner, nown[nrow], miss.sum()
 
