@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -348,14 +349,20 @@ def _madd_loop(a, reps, out):
         out[c] = s
 
 
-def _scaling_row(label: str, t: dict[int, float]) -> dict:
-    """A row of the threads table from the 1- and 2-thread times t[1], t[2]."""
+def _scaling_row(label: str, t: dict[int, list[float]]) -> dict:
+    """A row of the threads table from the rounds' 1- and 2-thread times t[1], t[2] (measured
+    one after the other in each round): the minima's speed-up and efficiency, and the median of
+    the rounds' own efficiencies (a slow episode of one core in one round moves the first, not
+    the second: the two agreeing is the sign of a steady reading)."""
+    t1, t2 = min(t[1]), min(t[2])
+    per_round = [a / (2 * b) for a, b in zip(t[1], t[2], strict=True)]
     return {
         "scheme": label,
-        "1 thread s": t[1],
-        "2 threads s": t[2],
-        "speed-up": t[1] / t[2],
-        "efficiency": t[1] / (2 * t[2]),
+        "1 thread s": t1,
+        "2 threads s": t2,
+        "speed-up": t1 / t2,
+        "efficiency": t1 / (2 * t2),
+        "efficiency, median of rounds": statistics.median(per_round),
     }
 
 
@@ -374,12 +381,12 @@ def _machine_scaling(quick: bool) -> list[dict]:
     rows = []
     old = numba.get_num_threads()
     for label, f in work.items():
-        t = {1: float("inf"), 2: float("inf")}
+        t: dict[int, list[float]] = {1: [], 2: []}
         try:
             for _ in range(3 if quick else 7):
                 for k in (1, 2):
                     numba.set_num_threads(k)
-                    t[k] = min(t[k], _timed(f))
+                    t[k].append(_timed(f))
         finally:
             numba.set_num_threads(old)
         rows.append(_scaling_row(label, t))
@@ -396,19 +403,22 @@ def threads(args) -> str:
         rows += _machine_scaling(args.quick)
         for label in ("standard SPH", "MUSCL", "WENO", "WENO adaptive"):
             case = vortex(n, 0.05, **SCHEMES[label])
-            t = {1: float("inf"), 2: float("inf")}
+            t: dict[int, list[float]] = {1: [], 2: []}
             for k in (1, 2):  # compile both thread counts' dispatch once
                 numba.set_num_threads(k)
                 per_step(case.model_copy(update={"outputs": (0.005,)}), 1)
-            for _ in range(1 if args.quick else 3):  # interleaved: noise hits both alike
-                for k in (1, 2):
+            for r in range(1 if args.quick else 4):  # interleaved: noise hits both alike
+                for k in (1, 2) if r % 2 == 0 else (2, 1):
                     numba.set_num_threads(k)
-                    t[k] = min(t[k], per_step(case, 1)[0])
+                    t[k].append(per_step(case, 1)[0])
             rows.append(_scaling_row(label, t))
     finally:
         numba.set_num_threads(old)
-    return f"R/dx = {n}, per step (the two reference rows: per call of their kernel):\n\n" + table(
-        rows, ["scheme", "1 thread s", "2 threads s", "speed-up", "efficiency"]
+    cols = ["scheme", "1 thread s", "2 threads s", "speed-up", "efficiency"]
+    return (
+        f"R/dx = {n}, per step (the two reference rows: per call of their kernel), the minima of "
+        "interleaved rounds, and the median of the rounds' own efficiencies:\n\n"
+        + table(rows, cols + ["efficiency, median of rounds"])
     )
 
 

@@ -1,11 +1,13 @@
 """This checkout's engine against another checkout's, per step, alternating fresh processes.
 
-    python -m bench.versus /path/to/other/checkout [--resolution 80] [--rounds 2]
+    python -m bench.versus /path/to/other/checkout [--resolution 80] [--rounds 4]
 
 For each scheme (standard SPH, MUSCL, WENO, and adaptive WENO when the other checkout has it)
 each round runs the vortex to t_hat 0.05 in a fresh
-process with each checkout on PYTHONPATH in turn (both engines take the same case keys for these
-schemes); the minimum per-step time of the rounds is printed with the ratio. The other checkout
+process with each checkout on PYTHONPATH in turn, the order alternating from round to round
+(ABBA; both engines take the same case keys for these schemes); the minimum per-step time of the
+rounds is printed with the ratio of the minima and that of the medians (a noisy machine moves
+single steps by tens of per cent: the two ratios agreeing is the sign of a real difference). The other checkout
 must be installed enough to import (its dependencies are this environment's). docs/performance.md
 compares the engine before the plug-in redesign (commit c4db671) this way.
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -54,23 +57,33 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.versus", description=__doc__)
     ap.add_argument("other", type=Path, help="the other checkout's root folder")
     ap.add_argument("--resolution", type=int, default=80)
-    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=4)
     args = ap.parse_args(argv)
+    if args.rounds < 1 or args.resolution < 4:
+        ap.error("--rounds must be >= 1 and --resolution >= 4")
     if not (args.other / "engine" / "__init__.py").is_file():
         ap.error(f"other: {args.other} has no engine/ package")
-    print("| scheme | other s per step | this s per step | other / this |")
-    print("|---|---|---|---|")
+    print(
+        "| scheme | other s per step | this s per step | other / this (minima) "
+        "| other / this (medians) |"
+    )
+    print("|---|---|---|---|---|")
     schemes = dict(SCHEMES)
     if (args.other / "engine" / "numerics" / "weno.py").is_file():
         schemes.update(OPTIONAL)  # the other checkout has the plug-in layout and its options
     for label, spec in schemes.items():
-        best = {"other": float("inf"), "this": float("inf")}
-        for _ in range(args.rounds):
-            for key, path in (("other", args.other), ("this", ROOT)):
-                best[key] = min(best[key], per_step(path, spec, args.resolution))
+        times: dict[str, list[float]] = {"other": [], "this": []}
+        for k in range(args.rounds):
+            # ABBA: the order alternates, so that a drift of the machine within a round (the
+            # second process of a pair often ran in another state than the first) hits both
+            order = [("other", args.other), ("this", ROOT)]
+            for key, path in order if k % 2 == 0 else order[::-1]:
+                times[key].append(per_step(path, spec, args.resolution))
+        lo = {k: min(v) for k, v in times.items()}
+        med = {k: statistics.median(v) for k, v in times.items()}
         print(
-            f"| {label} | {best['other']:.4g} | {best['this']:.4g} | "
-            f"{best['other'] / best['this']:.2f} |"
+            f"| {label} | {lo['other']:.4g} | {lo['this']:.4g} | "
+            f"{lo['other'] / lo['this']:.2f} | {med['other'] / med['this']:.2f} |"
         )
     return 0
 
