@@ -127,3 +127,22 @@ def test_weno_stages_prints_every_stage(capsys):
     rows = [line for line in out.splitlines() if line.startswith("| ") and "stage |" not in line]
     assert [r.split(" | ")[0][2:] for r in rows] == [*weno_stages.STAGES, "total"]
     assert all(np.isfinite(float(r.split(" | ")[1].rstrip(" |"))) for r in rows)
+
+
+def test_profile_step_lists_the_kernels_with_their_speed_up(capsys):
+    # bench.profile_step: each function's self time on 1 and 2 threads over the window; at
+    # R/dx 10 the MUSCL pair pass and the gradients are among the rows, with finite numbers
+    from bench import profile_step
+
+    assert profile_step.main(["--scheme", "muscl", "--resolution", "10", "--rounds", "1"]) == 0
+    out = capsys.readouterr().out
+    head = re.search(r"(\d+) steps, (\d+) neighbour rebuilds", out)
+    assert head and int(head.group(1)) > 0
+    rows = dict(
+        (m.group(1), (float(m.group(2)), float(m.group(3))))
+        for m in re.finditer(r"^\| (\S+) \| ([\d.]+) \| ([\d.]+) \| ", out, re.M)
+    )
+    assert "rsph.py:_pair_terms_vector" in rows and "muscl.py:sph_gradients" in rows
+    assert all(a >= 0 and b >= 0 for a, b in rows.values())
+    with pytest.raises(SystemExit):
+        profile_step.main(["--rounds", "0"])
