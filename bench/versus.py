@@ -7,9 +7,10 @@ each round runs the vortex to t_hat 0.05 in a fresh
 process with each checkout on PYTHONPATH in turn, the order alternating from round to round
 (ABBA; both engines take the same case keys for these schemes); the minimum per-step time of the
 rounds is printed with the ratio of the minima and that of the medians (a noisy machine moves
-single steps by tens of per cent: the two ratios agreeing is the sign of a real difference). The other checkout
-must be installed enough to import (its dependencies are this environment's). docs/performance.md
-compares the engine before the plug-in redesign (commit c4db671) this way.
+single steps by tens of per cent: the two ratios agreeing is the sign of a real difference).
+The other checkout must be installed enough to import (its dependencies are this
+environment's). docs/performance.md compares the engine before the plug-in redesign (commit
+c4db671) this way.
 """
 
 from __future__ import annotations

@@ -16,8 +16,10 @@ behind one interface), :mod:`engine.integrator` (the predictor-corrector), :mod:
 __version__ = "0.2.0"
 
 # before any kernel is defined: Numba's cache invalidated by a change anywhere in the engine
-from . import _jitcache  # noqa: E402, F401
-from . import problems  # noqa: E402
+from . import (
+    _jitcache,  # noqa: E402, F401
+    problems,  # noqa: E402
+)
 from .case import (  # noqa: E402
     CaseError,
     Series,

@@ -84,7 +84,8 @@ def _install() -> bool:
             return getattr(caching, name, None) or getattr(caching, "_" + name)
 
         stock = tuple(
-            named(n) for n in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")
+            named(n)
+            for n in ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")
         )
         classes = named("CacheImpl")._locator_classes
     except (ImportError, AttributeError):

@@ -86,8 +86,14 @@ def test_compiled_state_gives_numpy_bits():
     x[1], z[1] = -0.0, 0.0
     x = np.append(x, [np.nan, np.inf, 0.3])
     z = np.append(z, [0.1, 0.0, -np.inf])
-    for case in (CASE, load_case({"problem": "vortex", "resolution": 20, "rho_max": 3.0, "r0": 0.37})):
-        for xs, zs in ((x, z), (x[: 2 * _FUSED_MIN].reshape(-1, 32), z[: 2 * _FUSED_MIN].reshape(-1, 32))):
+    for case in (
+        CASE,
+        load_case({"problem": "vortex", "resolution": 20, "rho_max": 3.0, "r0": 0.37}),
+    ):
+        for xs, zs in (
+            (x, z),
+            (x[: 2 * _FUSED_MIN].reshape(-1, 32), z[: 2 * _FUSED_MIN].reshape(-1, 32)),
+        ):
             got = state(xs, zs, case)
             want = _state_numpy(xs, zs, case)
             for g, w in zip(got, want, strict=True):

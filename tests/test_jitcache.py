@@ -23,7 +23,7 @@ def value():
     """Its docstring."""
     return {v}  # a comment
 '''
-KERNEL = '''from numba import njit
+KERNEL = """from numba import njit
 
 from ._probe_helper import value
 
@@ -31,7 +31,7 @@ from ._probe_helper import value
 @njit(cache=True)
 def probe():
     return value()
-'''
+"""
 RUN = (
     "import engine.numerics._probe_kernel as k; s = k.probe.stats; "
     "print(k.probe(), sum(s.cache_hits.values()), sum(s.cache_misses.values()))"
@@ -51,7 +51,11 @@ def test_digest_follows_every_change_to_the_package(tmp_path):
     d0 = code_digest(root)
     f = root / "numerics" / "kernel.py"
     text = f.read_text()
-    for edited in (text.replace('"""', '"""Edited prose. ', 1), text + "\n# a comment\n", text + "\nC = '#'\n"):
+    for edited in (
+        text.replace('"""', '"""Edited prose. ', 1),
+        text + "\n# a comment\n",
+        text + "\nC = '#'\n",
+    ):
         f.write_text(edited)
         code_digest.cache_clear()
         assert code_digest(root) != d0

@@ -189,7 +189,7 @@ def test_reverse_slots_by_cursor_whatever_the_chunks(rng, nchunk):
         if len(tail) < 3:
             continue
         s = tail[len(tail) // 2]
-        cut[s:e - 1] = cut[s + 1:e].copy()  # the row's inner part closes up; its end slot is
+        cut[s : e - 1] = cut[s + 1 : e].copy()  # the row's inner part closes up; its end slot is
         cut[e - 1] = cut[s]  # left outer (rows keep their length)
         ninner[i] -= 1
         lost += 1

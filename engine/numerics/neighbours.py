@@ -434,7 +434,9 @@ def build_neighbours(
     # by default the vector fill where the CPU has AVX-512 or AVX2 (its AVX2 form packs by a
     # permutation table and stores whole vectors: LLVM's own expansion of the compress and the
     # masked stores were slower than the scalar loop on an AMD EPYC, docs/performance.md)
-    vec = (exact and (HAS_AVX512 or HAS_AVX2)) if vector_fill is None else bool(vector_fill) and exact
+    vec = (
+        (exact and (HAS_AVX512 or HAS_AVX2)) if vector_fill is None else bool(vector_fill) and exact
+    )
     dummy_i64 = np.zeros(1, np.int64)
     dummy_i32 = np.zeros(1, np.int32)
     counts = _search(

@@ -27,16 +27,17 @@ pairs are built; inner membership is symmetric (the same |r_ij| from both sides)
 non-owner slot has its owner, i in row j's owned tail. Rows taken in increasing order meet a
 partner j in the order of that tail, so a cursor per partner, found by a binary search at its
 first meeting in a chunk of rows and then advanced by one slot (and checked), finds the others
-without a search (:func:`_build`; 2.1 times faster than a search a slot). Pair ids are stored per inner
-slot in the compact numbering ``ioff[i] + r`` (r < ninner[i]): 4 bytes per pair and side.
+without a search (:func:`_build`; 2.1 times faster than a search a slot). Pair ids are stored
+per inner slot in the compact numbering ``ioff[i] + r`` (r < ninner[i]): 4 bytes per pair and
+side.
 """
 
 from __future__ import annotations
 
 from collections import namedtuple
 
-import numpy as np
 import numba
+import numpy as np
 from numba import njit, prange
 
 #: ioff (nrow + 1,) int64: row i's inner slots are ioff[i]:ioff[i+1] in ``pid``; pid
