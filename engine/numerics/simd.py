@@ -198,24 +198,32 @@ def _compress(builder, v, mask, passthru):
     return _llvm_call(builder, name, v.type, [v, mask, passthru])
 
 
-def _pack4_table(module):
-    """The permutations of :func:`_pack_halves`: entry k (a 4-bit mask) moves the selected
-    64-bit lanes of a 4-lane vector, as pairs of 32-bit lanes, to the front in order."""
-    name = "wenosph.simd.pack4"
-    vt = ir.VectorType(ir.IntType(32), 8)
-    ty = ir.ArrayType(vt, 16)
+def _perm_table(module, name, nbits, lanes_of):
+    """A constant global of 2**nbits <8 x i32> permutations (for ``vpermd``), entry k
+    ``lanes_of(selected)`` for the bit positions set in k, in order; made once a module."""
     if name in module.globals:
         return module.globals[name]
+    vt = ir.VectorType(ir.IntType(32), 8)
+    ty = ir.ArrayType(vt, 1 << nbits)
     entries = []
-    for k in range(16):
-        lanes = [j for j in range(4) if k >> j & 1]
-        lanes += [0] * (4 - len(lanes))
-        entries.append(ir.Constant(vt, [x for j in lanes for x in (2 * j, 2 * j + 1)]))
+    for k in range(1 << nbits):
+        lanes = lanes_of([j for j in range(nbits) if k >> j & 1])
+        entries.append(ir.Constant(vt, lanes + [0] * (8 - len(lanes))))
     gv = ir.GlobalVariable(module, ty, name)
     gv.linkage = "internal"
     gv.global_constant = True
     gv.initializer = ir.Constant(ty, entries)
     return gv
+
+
+def _pack4_table(module):
+    """The permutations of :func:`_pack_halves`: entry k (a 4-bit mask) moves the selected
+    64-bit lanes of a 4-lane vector, as pairs of 32-bit lanes, to the front in order."""
+
+    def lanes(sel):  # the unselected 64-bit lanes take lane 0, as pairs of 32-bit lanes too
+        return [x for j in sel + [0] * (4 - len(sel)) for x in (2 * j, 2 * j + 1)]
+
+    return _perm_table(module, "wenosph.simd.pack4", 4, lanes)
 
 
 def _pack_halves(builder, ids, mask, dst, c):
@@ -255,20 +263,7 @@ def _pack_halves(builder, ids, mask, dst, c):
 def _pack8_table(module):
     """The permutations of :func:`_pack8`: entry k (an 8-bit mask) moves the selected 32-bit
     lanes of an 8-lane vector to the front in order (8 KB)."""
-    name = "wenosph.simd.pack8"
-    vt = ir.VectorType(ir.IntType(32), 8)
-    ty = ir.ArrayType(vt, 256)
-    if name in module.globals:
-        return module.globals[name]
-    entries = []
-    for k in range(256):
-        lanes = [j for j in range(8) if k >> j & 1]
-        entries.append(ir.Constant(vt, lanes + [0] * (8 - len(lanes))))
-    gv = ir.GlobalVariable(module, ty, name)
-    gv.linkage = "internal"
-    gv.global_constant = True
-    gv.initializer = ir.Constant(ty, entries)
-    return gv
+    return _perm_table(module, "wenosph.simd.pack8", 8, list)
 
 
 def _pack8(builder, v, mask):
@@ -616,7 +611,11 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
                 room = builder.icmp_signed(">=", builder.sub(b, f), ir.Constant(i64, 2 * LANES))
                 with builder.if_else(room) as (whole, tail):
                     with whole:
-                        builder.store(ci, builder.bitcast(builder.gep(idx_a.data, [f]), vi32.as_pointer()), align=4)
+                        builder.store(
+                            ci,
+                            builder.bitcast(builder.gep(idx_a.data, [f]), vi32.as_pointer()),
+                            align=4,
+                        )
                         builder.store(co, builder.bitcast(dst, vi32.as_pointer()), align=4)
                     with tail:
                         _masked_store(builder, ci, builder.gep(idx_a.data, [f]), pm, 4)
