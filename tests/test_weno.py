@@ -12,6 +12,7 @@ from engine.numerics.containers import Points, Rows, WenoParams
 from engine.numerics.neighbours import build_neighbours
 from engine.numerics.weno import (
     REUSE_NONE,
+    _sensor_sums,
     adaptive_coefficients,
     central_coefficients,
     column_range,
@@ -340,6 +341,64 @@ def test_central_option_is_the_central_fit_exactly(rng):
         want[i] = (np.sqrt(res) / den).max()
     assert np.allclose(sensor, want, rtol=1e-9, atol=0), np.abs(sensor / want - 1).max()
     assert want.max() > 1e-3 and want.min() < 1e-6  # the jump and the smooth parts are there
+
+
+@njit(cache=True)
+def _sensor_sums_by_list(nrow, c2, D, TC, sol):
+    """The sensor's sums as the fast path took them before 2026-12-22: through the member list,
+    in member order."""
+    L = np.empty(nrow, np.int64)
+    n = 0
+    for m in range(nrow):
+        if D[2, m] <= c2:
+            L[n] = m
+            n += 1
+    out = np.zeros(6)
+    for c in range(n):
+        m = L[c]
+        for q in range(3):
+            p = (
+                sol[0, q] * TC[5, m]
+                + sol[1, q] * TC[6, m]
+                + sol[2, q] * TC[7, m]
+                + sol[3, q] * TC[8, m]
+                + sol[4, q] * TC[9, m]
+            )
+            e = D[4 + q, m] - p
+            out[q] += e * e
+            out[3 + q] += D[4 + q, m] * D[4 + q, m]
+    return out
+
+
+@njit(cache=True)
+def _sensor_sums_now(nrow, c2, D, TC, sol, E):
+    return np.array(_sensor_sums(nrow, c2, D, TC, sol, E))
+
+
+def test_sensor_sums_over_every_slot_are_those_over_the_member_list(rng):
+    # the fast central fit sums the sensor's squares over every inner slot, zero for those
+    # beyond 2h: bit for bit the sums over its member list, even when a slot that is no member
+    # holds huge or non-finite numbers (the pair terms of a far slot never reach the sum)
+    c2 = 1.0
+    for trial in range(200):
+        nrow = int(rng.integers(1, 80))
+        D = rng.normal(size=(7, nrow + 8))
+        D[2] = rng.uniform(0.0, 2.0, nrow + 8)
+        D[2, :nrow:7] = c2  # on the radius: a member
+        TC = rng.normal(size=(10, nrow)) * rng.uniform(0.01, 100.0)
+        sol = rng.normal(size=(5, 3))
+        if trial % 3 == 0:  # data the fit reproduces: residuals at round-off
+            D[4:7, :nrow] = (sol.T @ TC[5:10]).astype(float)
+        far = np.flatnonzero(D[2, :nrow] > c2)
+        if far.size and trial % 2:
+            TC[5, far[0]] = np.inf
+            D[5, far[-1]] = np.nan
+            D[4, far[len(far) // 2]] = 1e300
+        E = np.full((6, nrow), np.nan)
+        want = _sensor_sums_by_list(nrow, c2, D, TC, sol)
+        got = _sensor_sums_now(nrow, c2, D, TC, sol, E)
+        assert np.array_equal(got, want), (trial, got - want)
+        assert np.isfinite(got).all()
 
 
 def test_adaptive_weno_at_a_jump_is_the_full_weno_where_it_matters(rng):

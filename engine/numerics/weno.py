@@ -978,6 +978,66 @@ def _central_one(
     return 0, worst
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _sensor_sums(nrow, c2, D, TC, sol, E):
+    """The central fit's squared residuals and squared data differences, summed per component
+    over its members (the slots m < nrow with D[2, m] <= c2, as :func:`_central_list` lists
+    them): (res_0, res_1, res_2, var_0, var_1, var_2).
+
+    Two loops over the contiguous slots instead of one through the member list: the first makes
+    the six squares of every slot, zero for a slot that is no member, in a loop LLVM vectorises
+    (E, 6 rows, is work space); the second adds them in slot order, six independent chains.
+    The members' squares are added in the same order as over the list, and adding +0.0 leaves
+    a sum of squares unchanged (it is never -0.0), so the sums are bit-identical to the list's:
+    0.09 microseconds a particle less than the loop through the list (one thread, R/dx 80,
+    about 9 % of the central fit; docs/performance.md).
+    """
+    s00 = sol[0, 0]
+    s10 = sol[1, 0]
+    s20 = sol[2, 0]
+    s30 = sol[3, 0]
+    s40 = sol[4, 0]
+    s01 = sol[0, 1]
+    s11 = sol[1, 1]
+    s21 = sol[2, 1]
+    s31 = sol[3, 1]
+    s41 = sol[4, 1]
+    s02 = sol[0, 2]
+    s12 = sol[1, 2]
+    s22 = sol[2, 2]
+    s32 = sol[3, 2]
+    s42 = sol[4, 2]
+    for m in range(nrow):
+        b5 = TC[5, m]
+        b6 = TC[6, m]
+        b7 = TC[7, m]
+        b8 = TC[8, m]
+        b9 = TC[9, m]
+        d0 = D[4, m]
+        d1 = D[5, m]
+        d2 = D[6, m]
+        e0 = d0 - (s00 * b5 + s10 * b6 + s20 * b7 + s30 * b8 + s40 * b9)
+        e1 = d1 - (s01 * b5 + s11 * b6 + s21 * b7 + s31 * b8 + s41 * b9)
+        e2 = d2 - (s02 * b5 + s12 * b6 + s22 * b7 + s32 * b8 + s42 * b9)
+        inside = D[2, m] <= c2
+        E[0, m] = e0 * e0 if inside else 0.0
+        E[1, m] = e1 * e1 if inside else 0.0
+        E[2, m] = e2 * e2 if inside else 0.0
+        E[3, m] = d0 * d0 if inside else 0.0
+        E[4, m] = d1 * d1 if inside else 0.0
+        E[5, m] = d2 * d2 if inside else 0.0
+    res0 = res1 = res2 = 0.0
+    var0 = var1 = var2 = 0.0
+    for m in range(nrow):
+        res0 += E[0, m]
+        res1 += E[1, m]
+        res2 += E[2, m]
+        var0 += E[3, m]
+        var1 += E[4, m]
+        var2 += E[5, m]
+    return res0, res1, res2, var0, var1, var2
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _central_rows_fast(
     lo,
@@ -993,6 +1053,7 @@ def _central_rows_fast(
     sect,
     D,
     TC,
+    E,
     L,
     ACC,
     I5,
@@ -1005,8 +1066,8 @@ def _central_rows_fast(
     degree 2, three components), the way :func:`_weno_rows_fast` does the nine stencils: the
     same coefficients and sensor, bit for bit, without reference counting: the row's inner
     part gathered whole (:func:`_gather_row`), its members within 2h listed in row order, the
-    table made for every slot and the sums and the sensor taken over the list. Returns the
-    number of failed fits."""
+    table made for every slot, the sums taken over the list and the sensor's over every slot
+    (:func:`_sensor_sums`, E its work rows). Returns the number of failed fits."""
     h = par.h
     c2 = 4.0 * h * h * EDGE2
     inv_h = 1.0 / h
@@ -1034,35 +1095,8 @@ def _central_rows_fast(
             for m in range(5):
                 C_out[i, q, m] = sol[m, q]
         # the sensor: the fit's relative residual on its own members (their basis values and
-        # data differences are in the member tables); the three components in one loop, each
-        # sum in member order, so six independent chains of additions instead of two
-        res0 = res1 = res2 = 0.0
-        var0 = var1 = var2 = 0.0
-        for c in range(n):
-            mm = L[c]
-            b5 = TC[5, mm]
-            b6 = TC[6, mm]
-            b7 = TC[7, mm]
-            b8 = TC[8, mm]
-            b9 = TC[9, mm]
-            d0 = D[4, mm]
-            d1 = D[5, mm]
-            d2 = D[6, mm]
-            e0 = d0 - (
-                sol[0, 0] * b5 + sol[1, 0] * b6 + sol[2, 0] * b7 + sol[3, 0] * b8 + sol[4, 0] * b9
-            )
-            e1 = d1 - (
-                sol[0, 1] * b5 + sol[1, 1] * b6 + sol[2, 1] * b7 + sol[3, 1] * b8 + sol[4, 1] * b9
-            )
-            e2 = d2 - (
-                sol[0, 2] * b5 + sol[1, 2] * b6 + sol[2, 2] * b7 + sol[3, 2] * b8 + sol[4, 2] * b9
-            )
-            res0 += e0 * e0
-            res1 += e1 * e1
-            res2 += e2 * e2
-            var0 += d0 * d0
-            var1 += d1 * d1
-            var2 += d2 * d2
+        # data differences are in the member table)
+        res0, res1, res2, var0, var1, var2 = _sensor_sums(nrow, c2, D, TC, sol, E)
         worst = 0.0
         for q, res, var in ((0, res0, var0), (1, res1, var1), (2, res2, var2)):
             den = math.sqrt(var) + floor[q] + SENSOR_FLOOR * abs(P[i, 3 + q]) + 1e-300
@@ -1115,6 +1149,7 @@ def _central_fast_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor
             sect,
             D,
             TC,
+            TL,  # the sensor's work rows (no lateral table here)
             L,
             ACC,
             I5,
