@@ -36,7 +36,6 @@ import numba
 import numpy as np
 
 import engine
-from engine.driver import Simulation
 from engine.problems import get
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -290,7 +289,7 @@ def consistency(args) -> str:
     )
 
 
-def _pairs_in_support(sim: Simulation) -> int:
+def _pairs_in_support(sim) -> int:
     """Ordered pairs (i, j) of the fluid's rows within the kernel support 2h."""
     s = sim.scheme
     p = s.particles
@@ -311,7 +310,7 @@ def throughput(args) -> str:
         for n in res:
             case = vortex(n, 0.02, **SCHEMES[label])
             t, summ = per_step(case, 1 if args.quick else 2)
-            sim = Simulation.from_case(case)
+            sim = engine.simulation(case)
             sim.scheme.rates(0.0)
             pairs = _pairs_in_support(sim)
             nf = summ["particles_fluid"]
@@ -450,7 +449,7 @@ def memory(args) -> str:
     n = 40 if args.quick else 160
     rows = []
     for label, kw in SCHEMES.items():
-        sim = Simulation.from_case(vortex(n, 0.1, **kw))
+        sim = engine.simulation(vortex(n, 0.1, **kw))
         for _ in range(2):
             sim.step(1.0)
         b = array_bytes(sim)
@@ -479,7 +478,7 @@ def gflops(args) -> str:
     from engine.numerics.weno import weno_coefficients
 
     n = 40 if args.quick else 80
-    sim = Simulation.from_case(vortex(n, 0.1, reconstruction="weno"))
+    sim = engine.simulation(vortex(n, 0.1, reconstruction="weno"))
     s = sim.scheme
     s.rates(0.0)
     pts = s.particles.points()

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 from numba.core.registry import CPUDispatcher
 
-from engine.driver import Simulation
+import engine
 from engine.numerics import weno
 
 from .__main__ import vortex
@@ -52,10 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     # the vortex takes the fast path: its kernel and everything it calls, recompiled
     fast_pass = recompiled(weno._weno_fast_pass, True)
 
-    def fast(*a):
-        return fast_pass(*a)[0]
+    def fast(pts, Q, rows, targets, par, cache, C, fallback, nchunk):
+        out = weno.WenoOut(C, fallback, np.zeros(nchunk, np.int64))
+        return fast_pass(pts, Q, rows, targets, par, weno.Reuse(*cache), out, nchunk)
 
-    sim = Simulation.from_case(vortex(args.resolution, 0.1, reconstruction="weno"))
+    sim = engine.simulation(vortex(args.resolution, 0.1, reconstruction="weno"))
     for _ in range(3):  # a few steps: a disordered set, not the initial lattice
         sim.step(1.0)
     s = sim.scheme

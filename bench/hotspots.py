@@ -34,10 +34,9 @@ SCHEMES = {
 CHILD = """
 import json, sys, time
 import engine
-from engine.driver import Simulation
 spec = json.loads(sys.argv[1])
 case = {"problem": "vortex", "resolution": int(sys.argv[2]), "outputs": [100.0], **spec}
-sim = Simulation.from_case(engine.load_case(case))
+sim = engine.simulation(engine.load_case(case))
 for _ in range(3):
     sim.step(100.0)
 print("READY", flush=True)

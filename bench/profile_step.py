@@ -21,7 +21,6 @@ import pstats
 import numba
 
 import engine
-from engine.driver import Simulation
 
 SCHEMES = {
     "sph": {"scheme": "sph", "alpha": 0.05},
@@ -36,7 +35,7 @@ def profile_once(spec: dict, resolution: int, threads: int) -> tuple[dict[str, f
     numba.set_num_threads(threads)
     case = engine.load_case({"problem": "vortex", "resolution": resolution, "outputs": [0.05]})
     case = engine.load_case({**case.model_dump(), **spec})
-    sim = Simulation.from_case(case)
+    sim = engine.simulation(case)
     sim.advance_to(0.005)
     steps0, version0 = sim.step_count, sim.scheme.lists.version
     prof = cProfile.Profile()

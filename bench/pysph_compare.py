@@ -35,6 +35,8 @@ import time
 
 import numpy as np
 
+import engine
+
 STAGES = 2  # both codes: a two-stage predictor-corrector step
 
 
@@ -82,13 +84,11 @@ def pysph_per_step(python: str, nx: int, k1: int, k2: int, threads: int, hdx: fl
 
 
 def wenosph_per_step(nx: int, steps: int) -> float:
-    import engine
-    from engine.driver import Simulation
 
     case = engine.load_case(
         {"problem": "acoustic_pulse", "resolution": nx // 2, "scheme": "sph", "outputs": [1.0]}
     )
-    sim = Simulation.from_case(case)
+    sim = engine.simulation(case)
     far = 1e9  # one stable step at a time toward a far time: never shortened to land on it
     sim.step(far)  # compile and warm
     t0 = time.perf_counter()

@@ -22,7 +22,6 @@ import numpy as np
 from numba import njit
 
 import engine
-from engine.driver import Simulation
 from engine.numerics import weno as W
 from engine.numerics.fit import min_stencil, solve_gj5
 from engine.numerics.neighbours import EDGE2, point_table
@@ -76,17 +75,17 @@ def main(argv=None) -> None:
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args(argv)
     case = {"problem": "vortex", "resolution": args.resolution, "outputs": [0.1]}
-    sim = Simulation.from_case(engine.load_case({**case, "reconstruction": "weno"}))
+    sim = engine.simulation(engine.load_case({**case, "reconstruction": "weno"}))
     s = sim.scheme
     s.rates(0.0)
     pts = s.particles.points()
     rows = s.lists.current()
     nq = rows.start.shape[0] - 1
-    scratch = W._scratch(int(np.diff(rows.start).max()), 5, 3, 5)
-    _, _, _, sol, _, _, cnt, _, _, _, _, _, _, sect, D, TC, ACC, I5, TL, L, G8 = scratch
-    P = point_table(pts.x, pts.z, pts.V, s.Q, 1)
-    cut_args = (nq, P, rows.start, rows.idx, rows.ninner, rows.Lx, rows.Lz, s.particles.h)
-    cut_args += (G8, sol, cnt, sect, D, TC, TL, L, ACC, I5)
+    w = W._scratch(int(np.diff(rows.start).max()), 5, 3, 5)
+    P = point_table(pts, s.Q, 1)
+    Lx, Lz = rows.L
+    cut_args = (nq, P, rows.start, rows.idx, rows.ninner, Lx, Lz, s.particles.h)
+    cut_args += (w.G8, w.sol, w.cnt, w.sect, w.D, w.TC, w.TL, w.L, w.ACC, w.I5)
     stops = range(1, len(STAGES) + 1)
     for stop in stops:  # compile and warm
         _cut(stop, *cut_args)

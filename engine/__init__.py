@@ -37,6 +37,7 @@ from .run import (  # noqa: E402
     aggregate,
     run,
     run_study,
+    simulation,
 )
 
 __all__ = [
@@ -59,4 +60,5 @@ __all__ = [
     "problems",
     "run",
     "run_study",
+    "simulation",
 ]

@@ -12,8 +12,6 @@ names (the problem's ``norms``) or from any observable (``error``).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import tomllib
 from collections.abc import Mapping
@@ -23,7 +21,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from . import problems as registry
-from .spec import CaseError, ProblemCase, Spec, validate
+from .spec import CaseError, ProblemCase, Spec, case_hash, validate
 
 __all__ = [
     "CaseError",
@@ -251,19 +249,3 @@ def load_case(source: str | Path | Mapping[str, Any]) -> Any:
 def case_schema(problem: str) -> dict[str, Any]:
     """JSON schema of one problem's case (the service's process input schema)."""
     return model_of(problem).model_json_schema()
-
-
-def case_hash(case: Any) -> str:
-    """SHA-256 of the validated spec and the engine version (the name is not part of it).
-
-    Keys left at their default value are left out, so that a new option with a default does
-    not change the hash of every earlier case (a changed default needs a new engine version).
-    For a study, its base, series and values are hashed as given after validation.
-    """
-    from . import __version__
-
-    spec = case.model_dump(mode="json", exclude_defaults=True)
-    spec["problem"] = case.problem
-    spec.pop("name", None)
-    blob = json.dumps({"spec": spec, "engine": __version__}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()

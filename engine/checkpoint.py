@@ -32,8 +32,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .case import case_hash
 from .result import Result, Snapshot
+from .spec import case_hash
 
 if TYPE_CHECKING:
     from .driver import Simulation

@@ -117,16 +117,13 @@ class Cost:
 
 def factor(case: Any) -> float:
     """The cost factor of one (non-study) case: its scheme's, or its problem's own."""
-    from . import problems
-
-    return float(problems.get(case.problem).cost_factor(case))
+    return case.cost_factor()
 
 
 def estimate(case: Any) -> Cost:
     """The cost of a validated case or study; finite whatever the case (sizes are capped)."""
-    from .case import StudyCase
-
-    if isinstance(case, StudyCase):
+    # a study (engine.case.StudyCase, above this module) is the case that expands into runs
+    if hasattr(case, "expand"):
         parts = [estimate(c) for _, _, c in case.expand()]
         return Cost(
             units=math.fsum(p.units for p in parts),

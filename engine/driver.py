@@ -15,15 +15,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .checkpoint import FlowState, capture, restore
 from .integrator import Integrator
 from .particles import ParticleSet
 from .progress import Progress, ProgressCallback, RunCancelled, RunFailed
 from .result import Result, Snapshot
 from .schemes import BlowUp, Scheme, make_scheme
+from .view import FlowView
 
 if TYPE_CHECKING:
-    from .checkpoint import FlowState
-    from .problems.base import FlowProblem, FlowView
+    from .problems.base import FlowProblem
     from .schemes.options import SchemeOptions
     from .setup import Setup
 
@@ -35,17 +36,11 @@ def build_scheme(problem: FlowProblem, case: Any) -> Scheme:
 
 class Simulation:
     """A scheme and its integrator on one set-up, to step by hand (tests, notebooks, studies
-    of an operator): ``Simulation(setup, options)`` or ``Simulation.from_case(case)``."""
+    of an operator): ``Simulation(setup, options)``, or :func:`engine.simulation` for a case."""
 
     def __init__(self, setup: Setup, options: SchemeOptions):
         self.scheme = make_scheme(setup, options)
         self.integrator = Integrator(self.scheme)
-
-    @classmethod
-    def from_case(cls, case: Any) -> Simulation:
-        from . import problems
-
-        return cls(problems.get(case.problem).build(case), case.scheme_options())
 
     @property
     def t(self) -> float:
@@ -69,8 +64,6 @@ class Simulation:
 
 def view(scheme: Scheme, t: float, t_hat: float, step: int) -> FlowView:
     """Copies of the particles and their primitive state at time t (boundary placed at t)."""
-    from .problems.base import FlowView
-
     scheme.sync(t)
     p = scheme.particles
     rho, vx, vz = (np.array(a, dtype=np.float64) for a in scheme.primitive())
@@ -98,8 +91,6 @@ def run_flow(
     can still be saved) with a function returning the run's state; ``resume`` is such a state
     (:mod:`engine.checkpoint`), from which the run goes on exactly as it would have.
     """
-    from .checkpoint import capture, restore
-
     wall0 = time.perf_counter()
     sim = Simulation(problem.build(case), case.scheme_options())
     scheme, integ = sim.scheme, sim.integrator

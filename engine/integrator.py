@@ -20,23 +20,9 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from numba import njit
 
+from .numerics.update import axpy, trapezoid
 from .schemes.base import BlowUp, Scheme
-
-
-@njit(cache=True)
-def axpy(u, u0, d, a, f):
-    """u[:f] = u0[:f] + a d[:f] (compiled: the time loop allocates nothing per step)."""
-    for k in range(f):
-        u[k] = u0[k] + a * d[k]
-
-
-@njit(cache=True)
-def trapezoid(x, x0, a, v_n, v_new, f):
-    """x[:f] = x0 + a (v_n + v_new): the corrector's position update."""
-    for k in range(f):
-        x[k] = x0[k] + a * (v_n[k] + v_new[k])
 
 
 def landing_dt(t: float, t_out: float, dt_cfl: float) -> tuple[float, bool]:

@@ -14,6 +14,7 @@ import numpy as np
 
 from .numerics.containers import Points, Rows
 from .numerics.neighbours import Neighbours, build_neighbours, max_displacement, wrap_into
+from .numerics.physics import LinearEOS
 
 #: default Verlet skin in units of h (the case key ``verlet_skin``; docs/design.md: 0.1 h costs
 #: ~10 % more pair visits and saves most rebuilds; docs/performance.md measures others)
@@ -33,6 +34,12 @@ class Box:
         return (float(self.Lx), float(self.Lz))
 
     @property
+    def periods(self) -> np.ndarray:
+        """The periodic lengths as the compiled loops take them (:class:`~engine.numerics.
+        containers.Rows`' L: a float64 array, one entry a dimension)."""
+        return np.array(self.lengths, dtype=np.float64)
+
+    @property
     def periodic(self) -> bool:
         return self.Lx > 0.0 or self.Lz > 0.0
 
@@ -45,25 +52,35 @@ class Box:
 
 @dataclass(frozen=True)
 class Fluid:
-    """The weakly compressible fluid: p = c0^2 (rho - rho0), eq. (7)."""
+    """The weakly compressible fluid: p = c0^2 (rho - rho0), eq. (7), and its kinematic
+    viscosity nu (0: inviscid)."""
 
     c0: float
     rho0: float
+    nu: float = 0.0
 
     def pressure(self, rho: np.ndarray) -> np.ndarray:
         return self.c0 * self.c0 * (np.asarray(rho) - self.rho0)
+
+    def eos(self) -> LinearEOS:
+        """The equation of state as the compiled loops take it."""
+        return LinearEOS(float(self.c0), float(self.rho0))
 
 
 class ParticleSet:
     """Positions and volumes of all particles (fluid first), smoothing length and box."""
 
     def __init__(self, x, z, V, nf: int, h: float, box: Box):
-        self.x = np.array(x, dtype=np.float64)
-        self.z = np.array(z, dtype=np.float64)
+        x = np.asarray(x, dtype=np.float64)
+        self.n = x.size
+        z = np.asarray(z, dtype=np.float64)
         self.V = np.array(V, dtype=np.float64)
-        self.n = self.x.size
-        if self.z.shape != (self.n,) or self.V.shape != (self.n,):
+        if x.shape != (self.n,) or z.shape != (self.n,) or self.V.shape != (self.n,):
             raise ValueError("x, z and V must have the same length")
+        #: positions (dim, n), a C-contiguous row a coordinate; x and z are views of its rows
+        self.r = np.empty((2, self.n))
+        self.r[0] = x
+        self.r[1] = z
         if not 0 <= nf <= self.n:
             raise ValueError(f"nf must be in [0, {self.n}], got {nf}")
         if not h > 0.0:
@@ -73,6 +90,18 @@ class ParticleSet:
         self.box = box
 
     @property
+    def x(self) -> np.ndarray:
+        return self.r[0]
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.r[1]
+
+    @property
+    def dim(self) -> int:
+        return self.r.shape[0]
+
+    @property
     def kind(self) -> np.ndarray:
         """0 for fluid, 1 for boundary particles."""
         k = np.zeros(self.n, np.int8)
@@ -80,7 +109,7 @@ class ParticleSet:
         return k
 
     def points(self) -> Points:
-        return Points(self.x, self.z, self.V)
+        return Points(self.r, self.V)
 
 
 class NeighbourLists:
@@ -149,7 +178,7 @@ class NeighbourLists:
     def current(self) -> Rows:
         """The rows as last built (no check)."""
         nb = self.nb
-        return Rows(nb.start, nb.idx, nb.ninner, *self.p.box.lengths)
+        return Rows(nb.start, nb.idx, nb.ninner, self.p.box.periods)
 
     @property
     def mean_neighbours(self) -> float:
@@ -162,7 +191,7 @@ def support_rows(particles: ParticleSet) -> Rows:
     """Fresh rows at the kernel support 2h (for diagnostics: never the scheme's own list)."""
     p = particles
     nb = build_neighbours(p.x, p.z, 2.0 * p.h, nquery=p.nf, box=p.box.lengths, origin=p.box.origin)
-    return Rows(nb.start, nb.idx, nb.ninner, *p.box.lengths)
+    return Rows(nb.start, nb.idx, nb.ninner, p.box.periods)
 
 
 def lattice_count(n: int) -> int:

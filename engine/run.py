@@ -19,6 +19,7 @@ from typing import Any, Protocol
 from . import problems as registry
 from .case import StudyCase, case_hash
 from .checkpoint import Checkpoint, CheckpointMismatch, FlowState
+from .driver import Simulation, run_flow
 from .numerics.norms import orders
 from .progress import Progress, ProgressCallback, RunCancelled
 from .result import Result
@@ -55,8 +56,6 @@ def run(
         raise TypeError(f"not a case: {type(case).__name__}; use engine.load_case first")
     prob = registry.get(problem)
     if _steps_in_time(prob) and (checkpoint is not None or resume is not None):
-        from .driver import run_flow
-
         h = case_hash(case)
         flow_hook = None
         if checkpoint is not None:
@@ -68,6 +67,13 @@ def run(
             prob, case, progress, checkpoint=flow_hook, resume=resume.current if resume else None
         )
     return prob.run(case, progress)
+
+
+def simulation(case: Any) -> Simulation:
+    """A :class:`~engine.driver.Simulation` of a validated flow case at t = 0 (its problem's
+    set-up and the case's scheme options), to step by hand: ``sim.step(t_out)``,
+    ``sim.advance_to(t)``, ``sim.scheme``, ``sim.view()``."""
+    return Simulation(registry.get(case.problem).build(case), case.scheme_options())
 
 
 def _steps_in_time(problem: Any) -> bool:
@@ -148,8 +154,6 @@ class LocalExecutor:
         prob = registry.get(case.problem)
         if not _steps_in_time(prob):
             return run(case, sub)
-        from .driver import run_flow
-
         hook = None
         if checkpoint is not None:
 

@@ -28,12 +28,16 @@ class Setup:
     h: float
     fluid: Fluid
     boundary: Boundary = field(default_factory=Boundary)
+    #: a constant body force per unit mass (gx, gz), e.g. gravity (0, -g); none by default
+    gravity: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         n = np.asarray(self.x).shape[0]
         for k in ("z", "V", "rho", "vx", "vz"):
             if np.asarray(getattr(self, k)).shape != (n,):
                 raise ValueError(f"Setup.{k} must have the shape of x, ({n},)")
+        if len(self.gravity) != 2 or not all(np.isfinite(g) for g in self.gravity):
+            raise ValueError(f"Setup.gravity must be two finite numbers, got {self.gravity}")
         if n - self.nf != self.boundary.count:
             raise ValueError(
                 f"Setup has {n - self.nf} particles beyond the fluid, its boundary "

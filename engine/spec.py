@@ -9,6 +9,8 @@ names each offending key and its allowed range.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -16,6 +18,7 @@ from typing import Any, ClassVar
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import CaseError
+from .numerics.kernel import smoothing_length
 from .numerics.neighbours import _CELL_MARGIN as PERIOD_MARGIN
 from .schemes.options import SchemeOptions
 
@@ -41,15 +44,29 @@ class ProblemCase(Spec):
     Every problem case has a particle spacing ``dx`` (a property) and ``size()``.
     """
 
+    #: the problem whose case this model is, set when the problem is created
+    #: (:class:`engine.problems.base.Problem`): a case asks its problem directly, so that this
+    #: module, below the problems, never imports them
+    PROBLEM: ClassVar[Any] = None
+
     @property
     def dx(self) -> float:
         raise NotImplementedError
 
+    def problem_object(self) -> Any:
+        """The problem this case belongs to (LookupError if its model has none)."""
+        problem = type(self).PROBLEM
+        if problem is None:
+            raise LookupError(f"{type(self).__name__} is the case of no problem")
+        return problem
+
     def size(self) -> dict[str, int]:
         """Particles and time steps of the run, for budgets (see :mod:`engine.problems`)."""
-        from .problems import get
+        return self.problem_object().size(self)
 
-        return get(self.problem).size(self)  # type: ignore[attr-defined]
+    def cost_factor(self) -> float:
+        """One particle-step's cost in standard-SPH particle-steps (:mod:`engine.cost`)."""
+        return float(self.problem_object().cost_factor(self))
 
 
 class FlowCase(ProblemCase, SchemeOptions):
@@ -94,15 +111,14 @@ class FlowCase(ProblemCase, SchemeOptions):
 
     @property
     def h(self) -> float:
-        """The smoothing length the problem's ``build`` gives (2 dx unless a problem says so)."""
-        return 2.0 * self.dx
+        """The smoothing length the problem's ``build`` gives
+        (:func:`engine.numerics.kernel.smoothing_length`)."""
+        return smoothing_length(self.dx)
 
     def periodic_lengths(self) -> tuple[float, float]:
         """The periods (Lx, Lz) of the problem's box, 0 in an open direction: the box of the
-        problem's ``describe(case)`` (what the writers record), if the problem is registered."""
-        from .problems import problems
-
-        problem = problems().get(self.problem)  # type: ignore[attr-defined]
+        problem's ``describe(case)`` (what the writers record), if the model has a problem."""
+        problem = type(self).PROBLEM
         return problem.describe(self).box.lengths if problem is not None else (0.0, 0.0)
 
     def periodic_errors(self) -> list[tuple[str, str]]:
@@ -196,3 +212,19 @@ def validate(model: type[BaseModel], data: Mapping[str, Any]) -> Any:
                 msg = f"{msg}: {reason}"
             errs.append((key, msg))
         raise CaseError(errs) from None
+
+
+def case_hash(case: Any) -> str:
+    """SHA-256 of the validated spec and the engine version (the name is not part of it).
+
+    Keys left at their default value are left out, so that a new option with a default does
+    not change the hash of every earlier case (a changed default needs a new engine version).
+    For a study, its base, series and values are hashed as given after validation.
+    """
+    from . import __version__
+
+    spec = case.model_dump(mode="json", exclude_defaults=True)
+    spec["problem"] = case.problem
+    spec.pop("name", None)
+    blob = json.dumps({"spec": spec, "engine": __version__}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()

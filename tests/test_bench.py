@@ -7,6 +7,7 @@ import re
 import numpy as np
 import pytest
 
+import engine
 from bench import __main__ as bench
 from bench import pysph_compare
 
@@ -43,9 +44,8 @@ def test_skin_section_prints_every_skin_against_the_default(capsys):
 
 def test_weno_flop_count_grows_with_the_stencils():
     # the count follows the membership: at R/dx 20 a particle has ~200 members within 4h
-    from engine.driver import Simulation
 
-    sim = Simulation.from_case(bench.vortex(20, 0.1, reconstruction="weno"))
+    sim = engine.simulation(bench.vortex(20, 0.1, reconstruction="weno"))
     sim.scheme.rates(0.0)
     per_particle = bench.weno_flops(sim.scheme) / sim.scheme.nf
     assert 2e4 < per_particle < 5e4

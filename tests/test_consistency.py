@@ -17,19 +17,22 @@ import pytest
 import engine
 from engine.boundary import Periodic
 from engine.driver import Simulation
-from engine.numerics.containers import Points, Rows, RSPHParams
+from engine.numerics.containers import no_faces, points
 from engine.numerics.kernel import dw_dr_over_r
-from engine.numerics.neighbours import build_neighbours, pair_vector
-from engine.numerics.pairs import build_pairs
-from engine.particles import Fluid
-from engine.schemes import SchemeOptions
-from engine.schemes.rsph import (
+from engine.numerics.layer.rsph import (
+    Recon,
+    RSPHParams,
     RSPHRates,
     RSPHState,
+    make_stage,
     renormalisation,
     rsph_fit_divergence,
     rsph_gather,
 )
+from engine.numerics.neighbours import build_neighbours, pair_vector
+from engine.numerics.pairs import build_pairs
+from engine.particles import Fluid
+from engine.schemes import SchemeOptions
 from engine.setup import Setup
 from tests.conftest import perturbed_lattice
 
@@ -100,10 +103,12 @@ def test_corrected_forms_are_exact_on_a_disordered_set(rng, nc, degree):
     N = x.size
     V = np.full(N, dx * dx)
     out = _rates(N)
-    state = RSPHState(np.ones((N, 3)), np.zeros(N), np.zeros(N), np.ones(N), np.zeros((1, 2, 2)))
-    par = RSPHParams(h, 1.0, 1.0, 2, 0, 0, 2 if nc == 2 else 3)
-    rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
-    rsph_fit_divergence(Points(x, z, V), state, rows, pairs, F, Y, par, nc, out)
+    state = RSPHState(np.ones((N, 3)), np.zeros((2, N)), np.ones(N), np.zeros((1, 2, 2)))
+    par = RSPHParams(h, 2, 0, 2 if nc == 2 else 3, 0.01 * h * h)
+    rows = nb.rows()
+    recon = Recon(np.zeros((N, 3, 5)), np.zeros((N, 3, 2)))
+    stage = make_stage(points(x, z, V), rows, pairs, state, recon, no_faces())
+    rsph_fit_divergence(stage, F, Y, par, nc, out)
     div = _divergence(coef, x, z, degree)
     got = np.stack([-out.dm / V, -out.dPx / V, -out.dPz / V, out.dV / V], 1)
     # round-off of 5 x 5 (9 x 9) solves with rcond ~1e-2 over ~50 members: 1e-11 of the scale
@@ -123,9 +128,10 @@ def test_conservative_forms_are_exact_on_the_lattice_only(rng, perturbation):
     tens, ii, jj, pp, d = _pair_data(x, z, L, nb, pairs, lambda a, b: _field(coef, a, b, 1))
     N = x.size
     V = np.full(N, dx * dx)
-    rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
+    rows = nb.rows()
     Lm = np.zeros((N, 2, 2))
-    renormalisation(Points(x, z, V), rows, h, Lm)
+    pts = points(x, z, V)
+    renormalisation(pts, rows, h, Lm)
     r = np.hypot(d[:, 0], d[:, 1])
     f1 = np.array([dw_dr_over_r(float(q), h) for q in r])
     g = -f1[:, None] * d  # grad_i W_ij
@@ -138,7 +144,9 @@ def test_conservative_forms_are_exact_on_the_lattice_only(rng, perturbation):
         for k in range(4):
             F[pp, k] = t[:, 2 * k] * G[:, 0] + t[:, 2 * k + 1] * G[:, 1]
         out = _rates(N)  # dm = -2 V_i sum_j V_j F . G_ij, the divergence times -V_i
-        rsph_gather(Points(x, z, V), rows, pairs, F, out)
+        state = RSPHState(np.ones((N, 3)), np.zeros((2, N)), np.ones(N), Lm)
+        recon = Recon(np.zeros((N, 3, 5)), np.zeros((N, 3, 2)))
+        rsph_gather(make_stage(pts, rows, pairs, state, recon, no_faces()), F, out)
         got = np.stack([-out.dm / V, -out.dPx / V, -out.dPz / V], 1)
         rel = np.abs(got[inside] - div[inside, :3]).max() / np.abs(div[:, :3]).max()
         errs[form] = rel

@@ -7,7 +7,7 @@ import pytest
 
 import engine
 from engine.numerics import weno
-from engine.numerics.containers import FitParams, Points, Rows, stencil_scale
+from engine.numerics.containers import FitParams, Rows, points, stencil_scale
 from engine.numerics.fit import (
     FIT_CODES,
     FORM_CODES,
@@ -48,9 +48,9 @@ def _fit(x, z, V, f, nb, h, L, variant, nc=5):
     C = np.zeros((n, f.shape[1], nc))
     rc = np.zeros(n)
     fit_neighbourhood(
-        Points(x, z, V),
+        points(x, z, V),
         f,
-        Rows(nb.start, nb.idx, nb.ninner, L, L),
+        Rows(nb.start, nb.idx, nb.ninner, np.array([L, L])),
         FitParams(h, FIT_CODES[fit], FORM_CODES[form], WEIGHT_CODES[weight]),
         C,
         rc,

@@ -1,7 +1,11 @@
-"""The layout's rules, checked on the source: no import cycles, numerics know no problem.
+"""The layout's rules, checked on the source: no import cycles, numerics know no problem, no
+engine function takes more than 12 parameters.
 
-Module-level imports only (imports inside functions are deliberate late bindings, e.g. the
-registry importing its problems, a writer importing h5py); relative imports are resolved.
+Every import counts, the ones inside functions too (a late import still makes a cycle: the two
+modules then cannot be understood, tested or changed apart), except those under ``if
+TYPE_CHECKING:``, which do not run. Relative imports are resolved. The problem registry finds
+its problems by name at run time (``importlib``), which no import statement records: the
+registry sits above the problems, and nothing below them imports it.
 """
 
 from __future__ import annotations
@@ -24,14 +28,21 @@ def _modules() -> dict[str, Path]:
     return out
 
 
+def _statements(tree: ast.AST):
+    """Every statement of the module, in functions too, except ``if TYPE_CHECKING:`` blocks."""
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            continue
+        yield node
+        yield from _statements(node)
+
+
 def _imports(name: str, path: Path, known: set[str]) -> set[str]:
     tree = ast.parse(path.read_text())
     is_pkg = path.name == "__init__.py"
     base = name.split(".") if is_pkg else name.split(".")[:-1]
     found = set()
-    for node in tree.body:  # module level only
-        if isinstance(node, ast.If):  # `if TYPE_CHECKING:` blocks import nothing at run time
-            continue
+    for node in _statements(tree):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -89,7 +100,9 @@ def test_numerics_import_only_numerics_and_engine_imports_no_tool():
             assert not bad, (m, bad)
         if m.startswith("engine"):
             assert not [d for d in deps if d.split(".")[0] in ("wenosph", "service")], m
-        if m.startswith("wenosph"):
+        if m.startswith("wenosph") and m != "wenosph.cli":
+            # the command line starts the service (``wenosph serve``, ``wenosph worker``); the
+            # rest of the package (writers, plots, the reproduction) never needs it
             assert not [d for d in deps if d.startswith("service")], m
 
 
@@ -123,3 +136,37 @@ def _code(p: Path) -> str:
             if isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
                 body[0].value.value = ""
     return ast.unparse(tree)
+
+
+#: the most parameters an engine function takes (compiled helpers included): a longer list of
+#: arrays becomes a container (engine.numerics.containers), so that adding a field (a state
+#: variable, a dimension) changes data, not every signature
+MAX_PARAMETERS = 12
+
+
+def test_no_engine_function_takes_more_than_twelve_parameters():
+    over = []
+    for p in sorted((ROOT / "engine").rglob("*.py")):
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                a = node.args
+                count = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs)
+                count += (a.vararg is not None) + (a.kwarg is not None)
+                if count > MAX_PARAMETERS:
+                    name = getattr(node, "name", "<lambda>")
+                    over.append(f"{p.relative_to(ROOT)}:{node.lineno} {name} ({count})")
+    assert not over, "functions over 12 parameters: " + "; ".join(over)
+
+
+def test_numerics_and_schemes_name_no_problem():
+    # the pair layer and the schemes are written for any flow: no built-in problem's name in
+    # their code, no import of a problem module, of the registry or of the case union
+    names = ("vortex", "acoustic_pulse", "blast_wave", "\"reconstruction\"", "taylor_green")
+    graph = _graph()
+    folders = [ROOT / "engine" / "numerics", ROOT / "engine" / "schemes"]
+    for p in (q for f in folders for q in f.rglob("*.py")):
+        code = _code(p).lower()
+        assert not [n for n in names if n in code], p
+        mod = ".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        bad = [d for d in graph[mod] if d.startswith(("engine.problems", "engine.case"))]
+        assert not bad, (mod, bad)

@@ -227,7 +227,7 @@ def test_positions_spread_beyond_the_period_take_the_scalar_fill(rng):
 
 @numba.njit(cache=True)
 def _fill(xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx, front, back):
-    return fill_cell(xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx, front, back)
+    return fill_cell((xs, zs, order, s0, s1), (xp, zp, p), (Lx, Lz), (r2, in2), (idx, front, back))
 
 
 def _fill_reference(xs, zs, order, s0, s1, xp, zp, p, r2, in2, idx, front, back):

@@ -9,11 +9,37 @@ import numpy as np
 import pytest
 
 import engine
-from engine.driver import Simulation
+from engine.numerics.containers import Faces, no_faces, points
+from engine.numerics.layer.rsph import (
+    DIVERGENCE_CODES,
+    PBLOCK,
+    RECON_CODES,
+    Recon,
+    RSPHParams,
+    RSPHPhysics,
+    RSPHRates,
+    RSPHState,
+    _pair_flux,
+    face_offsets,
+    make_stage,
+    rsph_pair_terms,
+    rsph_rates,
+)
+from engine.numerics.layer.sph import (
+    SBLOCK,
+    SPHParams,
+    SPHPhysics,
+    SPHRates,
+    SPHState,
+    sph_pack,
+    sph_rates,
+    sph_rates_fast,
+)
+from engine.numerics.muscl import LIMITER_CODES
 from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector, within_images
 from engine.numerics.pairs import INSERTION_MAX, build_pairs, first_owned, sort_inner
-from engine.schemes.rsph import Recon, RSPHRates, RSPHState, _pair_flux, rsph_rates
-from engine.schemes.sph import SPHRates, SPHState, sph_rates
+from engine.numerics.physics import FaceStates, Inviscid, LinearEOS
+from engine.numerics.riemann import SPEED_CODES, Rusanov
 from tests.conftest import perturbed_lattice
 
 
@@ -213,21 +239,21 @@ def test_reverse_slots_by_cursor_whatever_the_chunks(rng, nchunk):
 )
 def test_rsph_half_pairs_equal_the_full_list(spec):
     # a vortex stage after a few steps: moving particles, dummies with face states
-    sim = Simulation.from_case(engine.load_case({"problem": "vortex", "resolution": 14, **spec}))
+    sim = engine.simulation(engine.load_case({"problem": "vortex", "resolution": 14, **spec}))
     for _ in range(3):
         sim.step(1.0)
     s = sim.scheme
     half = [d.copy() for d in s.rates(sim.t)]
     full = RSPHRates(*[np.zeros(s.nf) for _ in range(4)])
-    rsph_rates(
+    stage = make_stage(
         s.particles.points(),
-        RSPHState(s.Q, s.v0x, s.v0z, s.phi, s.L),
         s.lists.current(),
+        None,
+        RSPHState(s.Q, s.v0, s.phi, s.L),
         Recon(s.C, s.grad),
         s.faces,
-        s.par,
-        full,
     )
+    rsph_rates(stage, s.par, s.physics, full)
     for a, b in zip(half, full, strict=True):
         # the same pair terms summed in the same slot order; only the non-owner side's terms
         # come from the owner's evaluation: round-off of the flux, ~1e-16 of its scale
@@ -247,15 +273,14 @@ def test_sph_fast_form_equals_the_strict_full_list(case):
     """The scheme's vectorised form (sph_rates_fast: packed partner rows, one division fewer
     for the viscosity, reciprocals of h and rho) against the formulas as written (sph_rates),
     with the dummies of a wall (the vortex) and the minimum image (the periodic box)."""
-    sim = Simulation.from_case(engine.load_case(case))
+    sim = engine.simulation(engine.load_case(case))
     for _ in range(3):
         sim.step(1.0)
     s = sim.scheme
     fast = [d.copy() for d in s.rates(sim.t)] + [s.visc.copy()]
     full = SPHRates(*[np.zeros(s.nf) for _ in range(4)])
-    sph_rates(
-        s.particles.points(), SPHState(s.rho, s.vx, s.vz, s.mass), s.lists.current(), s.par, full
-    )
+    state = SPHState(s.rho, s.vx, s.vz, s.mass)
+    sph_rates(s.particles.points(), state, s.lists.current(), s.par, s.physics, full)
     for a, b in zip(fast, full, strict=True):
         # each term differs by a few roundings (~1e-16 of it), ~50 terms a sum, terms up to
         # ~10 times the largest sum where pressure terms cancel: well under 1e-13 of the scale;
@@ -271,33 +296,32 @@ def test_sph_fast_form_over_several_blocks_and_threads(rng, tensile, with_bounda
     slots a row), a periodic box, random states, the lattice's last rows as boundary partners
     (indices past the rows): the fast form equals the strict one to round-off, and 1 and 2
     threads give the same bits."""
-    from engine.numerics.containers import Points, Rows, SPHParams
-    from engine.schemes.sph import SBLOCK, sph_pack, sph_rates_fast
-
     n, L = 24, 1.0
     x, z, dx = perturbed_lattice(n, L, 0.25, rng)
     h = 3.3 * dx
     nf = x.size - (3 * n if with_boundary else 0)
     nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=(L, L))
     assert nb.ninner.max() > 2 * SBLOCK
-    rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
+    rows = nb.rows()
     m = x.size
     rho = 1.0 + 0.01 * rng.normal(size=m)
     vx, vz = 0.05 * rng.normal(size=(2, m))
     mass = rho * dx * dx * rng.uniform(0.9, 1.1, m)
     state = SPHState(rho, vx, vz, mass)
-    par = SPHParams(h, 10.0, 1.0, 0.3, tensile)
+    par = SPHParams(h, 10.0, 0.3, tensile)
+    phys = SPHPhysics(LinearEOS(10.0, 1.0), Inviscid())
     ref = SPHRates(*[np.zeros(nf) for _ in range(4)])
-    sph_rates(Points(x, z, mass / rho), state, rows, par, ref)
+    pts = points(x, z, mass / rho)
+    sph_rates(pts, state, rows, par, phys, ref)
     T = np.empty((m, 8))
-    sph_pack(x, z, state, 10.0, 1.0, T)
+    sph_pack(pts, state, phys.eos, T)
     got = []
     old = numba.get_num_threads()
     try:
         for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
             numba.set_num_threads(k)
             out = SPHRates(*[np.full(nf, np.nan) for _ in range(4)])
-            sph_rates_fast(T, rows, par, out)
+            sph_rates_fast(T, rows, par, phys, out)
             got.append(out)
     finally:
         numba.set_num_threads(old)
@@ -313,11 +337,9 @@ def test_sph_fast_form_pair_halves_exactly_opposite(rng):
     row computes the same P_ab and the opposite gradient, so the accelerations are exactly
     opposite and the time-step quantities exactly equal (the claim behind the momentum
     conservation; a round-off asymmetry would show here, not in a tolerance)."""
-    from engine.numerics.containers import Rows, SPHParams
-    from engine.schemes.sph import sph_pack, sph_rates_fast
-
     L, h = 1.0, 0.1
-    par = SPHParams(h, 10.0, 1.0, 0.5, True)
+    par = SPHParams(h, 10.0, 0.5, True)
+    phys = SPHPhysics(LinearEOS(10.0, 1.0), Inviscid())
     wrapped = 0
     for _ in range(200):
         x = rng.uniform(0, L, 2)
@@ -332,9 +354,9 @@ def test_sph_fast_form_pair_halves_exactly_opposite(rng):
         state = SPHState(rho, 0.1 * rng.normal(size=2), 0.1 * rng.normal(size=2), np.full(2, 0.01))
         nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, box=(L, L))
         T = np.empty((2, 8))
-        sph_pack(x, z, state, par.c0, par.rho0, T)
+        sph_pack(points(x, z, np.full(2, 0.01)), state, phys.eos, T)
         out = SPHRates(*[np.zeros(2) for _ in range(4)])
-        sph_rates_fast(T, Rows(nb.start, nb.idx, nb.ninner, L, L), par, out)
+        sph_rates_fast(T, nb.rows(), par, phys, out)
         assert out.dvx[0] != 0.0
         assert out.dvx[0] == -out.dvx[1] and out.dvz[0] == -out.dvz[1]
         assert out.visc[0] == out.visc[1]
@@ -342,34 +364,34 @@ def test_sph_fast_form_pair_halves_exactly_opposite(rng):
 
 
 @numba.njit(cache=True)
-def _scalar_pair_terms(pts, state, rows, recon, faces, par, pairs, F):
-    # the scalar half-pair pass the vectorised one replaced (engine.schemes.rsph._pair_flux on
-    # every owned slot, tested by the owner flags, faces numbered over every inner slot): its
+def _scalar_pair_terms(stage, par, phys, F):
+    # the scalar half-pair pass (engine.numerics.layer.rsph._pair_flux on every owned slot,
+    # tested by the owner flags, faces numbered over every inner slot): the vectorised pass's
     # reference, term for term
-    nrow = rows.start.shape[0] - 1
+    nrow = stage.start.shape[0] - 1
     supp2 = 4.0 * par.h * par.h * EDGE2
-    use_faces = faces.start.shape[0] == nrow + 1
+    use_faces = stage.fstart.shape[0] == nrow + 1
+    x = stage.r[0]
+    z = stage.r[1]
     for i in range(nrow):
-        kf = faces.start[i] if use_faces else 0
-        for r in range(rows.ninner[i]):
+        kf = stage.fstart[i] if use_faces else 0
+        for r in range(stage.ninner[i]):
             face = -1
-            if use_faces and rows.idx[rows.start[i] + r] >= nrow:
+            if use_faces and stage.idx[stage.start[i] + r] >= nrow:
                 face = kf
                 kf += 1
-            if not pairs.owner[pairs.ioff[i] + r]:
+            if not stage.owner[stage.ioff[i] + r]:
                 continue
-            j = rows.idx[rows.start[i] + r]
-            p = pairs.pid[pairs.ioff[i] + r]
-            dx, dz = pair_vector(pts.x[i], pts.z[i], pts.x[j], pts.z[j], rows.Lx, rows.Lz)
+            j = stage.idx[stage.start[i] + r]
+            p = stage.pid[stage.ioff[i] + r]
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], stage.L[0], stage.L[1])
             d2 = dx * dx + dz * dz
             if d2 > supp2 or d2 == 0.0:
                 F[p, :] = 0.0
                 continue
             F[p, 0], F[p, 1], F[p, 2], F[p, 3] = _pair_flux(
-                i, j, face, nrow, dx, dz, math.sqrt(d2), state.Q, state.v0x, state.v0z,
-                state.phi, state.L, recon.C, recon.grad, faces.Q, par.h, par.recon, par.limiter,
-                par.c0, par.rho0, par.speed, par.divergence,
-            )  # fmt: skip
+                i, j, face, dx, dz, math.sqrt(d2), stage, par, phys
+            )
 
 
 @pytest.mark.parametrize("unwrapped", [False, True])
@@ -392,17 +414,6 @@ def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
     # near them end in faces, some of them after a full block of fluid partners. The positions
     # in the box, or ``unwrapped``: every seventh moved by one period after the rows are built,
     # so that some pair vectors take the minimum image's far branch (|d| >= 1.25 L)
-    from engine.numerics.containers import Faces, Points, Rows, RSPHParams, no_faces
-    from engine.numerics.muscl import LIMITER_CODES
-    from engine.numerics.riemann import SPEED_CODES
-    from engine.schemes.rsph import (
-        DIVERGENCE_CODES,
-        PBLOCK,
-        RECON_CODES,
-        face_offsets,
-        rsph_pair_terms,
-    )
-
     n, L = 24, 1.0
     x, z, dx = perturbed_lattice(n, L, 0.25, rng)
     h = 3.3 * dx
@@ -418,22 +429,20 @@ def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
         [1 + 0.01 * rng.normal(size=m), 0.1 * rng.normal(size=m), 0.1 * rng.normal(size=m)], 1
     )
     Lm = np.eye(2)[None] + 0.05 * rng.normal(size=(m, 2, 2))
-    state = RSPHState(
-        Q, 0.05 * rng.normal(size=m), 0.05 * rng.normal(size=m), rng.uniform(0.5, 1, m), Lm
-    )
+    state = RSPHState(Q, 0.05 * rng.normal(size=(2, m)), rng.uniform(0.5, 1, m), Lm)
     recon_ = Recon(0.01 * rng.normal(size=(m, 3, 5)), rng.normal(size=(m, 3, 2)))
     par = RSPHParams(
-        h, 10.0, 1.0, RECON_CODES[recon], LIMITER_CODES[limiter], SPEED_CODES[speed],
-        DIVERGENCE_CODES[divergence],
-    )  # fmt: skip
-    rows = Rows(nb.start, nb.idx, nb.ninner, L, L)
+        h, RECON_CODES[recon], LIMITER_CODES[limiter], DIVERGENCE_CODES[divergence], 0.01 * h * h
+    )
+    phys = RSPHPhysics(Rusanov(SPEED_CODES[speed]), LinearEOS(10.0, 1.0), Inviscid(), FaceStates())
+    rows = nb.rows()
     if unwrapped:
         x = x.copy()
         x[::7] += L
         owner = np.repeat(np.arange(rows.start.size - 1), np.diff(rows.start))
         assert (np.abs(x[rows.idx] - x[owner]) >= 1.25 * L).any()  # the far branch is taken
     assert within_images(x, z, L, L) != unwrapped
-    pts = Points(x, z, np.full(m, dx * dx))
+    pts = points(x, z, np.full(m, dx * dx))
     faces = no_faces()
     if with_faces:
         fstart = face_offsets(rows)
@@ -446,7 +455,8 @@ def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
         faces = Faces(fstart, Qf)
     got = np.full((pairs.npairs, 4), np.nan)
     ref = np.full((pairs.npairs, 4), np.nan)
-    rsph_pair_terms(pts, state, rows, recon_, faces, par, pairs, got)
-    _scalar_pair_terms(pts, state, rows, recon_, faces, par, pairs, ref)
+    stage = make_stage(pts, rows, pairs, state, recon_, faces)
+    rsph_pair_terms(stage, par, phys, got)
+    _scalar_pair_terms(stage, par, phys, ref)
     assert np.isfinite(ref).all() and np.abs(ref).max() > 0
     assert np.array_equal(got.view(np.int64), ref.view(np.int64))

@@ -1,11 +1,27 @@
-"""Rusanov flux: consistency, symmetry, and the contraction against an independent tensor form."""
+"""Riemann solvers (Rusanov, HLLC): consistency, symmetry, the contraction against an independent
+tensor form, and the HLLC flux against its textbook formulas."""
 
 import numpy as np
 import pytest
 
-from engine.numerics.riemann import SPEED_C0, SPEED_MAX, physical_flux_dot, rusanov_dot_py
+from engine.numerics.physics import LinearEOS
+from engine.numerics.riemann import (
+    HLLC,
+    SPEED_C0,
+    SPEED_MAX,
+    Rusanov,
+    flux_dot_py,
+    flux_tensor_py,
+    physical_flux_dot,
+)
 
 C0, RHO0 = 1.0, 1.0
+EOS = LinearEOS(C0, RHO0)
+SOLVERS = {"rusanov-c0": Rusanov(SPEED_C0), "rusanov-max": Rusanov(SPEED_MAX), "hllc": HLLC()}
+
+
+def rusanov_dot_py(QL, QR, v0, g, n, speed, phi=1.0):
+    return flux_dot_py(Rusanov(speed), EOS, QL, QR, v0, g, n, phi)
 
 
 def tensor_flux_dot(rho, mx, mz, v0, g):
@@ -18,28 +34,99 @@ def tensor_flux_dot(rho, mx, mz, v0, g):
     return np.concatenate([[F_rho @ g], F_mom @ g])
 
 
-@pytest.mark.parametrize("speed", [SPEED_C0, SPEED_MAX])
-def test_equal_states_give_the_physical_flux(speed):
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_equal_states_give_the_physical_flux(name):
     Q = (1.003, 0.021, -0.017)
     v0 = (0.013, 0.004)
     g = np.array([-0.8, 0.35])
     n = -g / np.linalg.norm(g)
-    got = rusanov_dot_py(*Q, *Q, *v0, *g, *n, C0, RHO0, speed, 1.0)
+    got = flux_dot_py(SOLVERS[name], EOS, Q, Q, v0, tuple(g), tuple(n), 1.0)
     np.testing.assert_allclose(got, tensor_flux_dot(*Q, v0, g), rtol=1e-14, atol=1e-17)
-    np.testing.assert_allclose(got, physical_flux_dot(*Q, *v0, *g, C0, RHO0), rtol=1e-14)
+    np.testing.assert_allclose(got, physical_flux_dot(Q, v0, g, C0, RHO0), rtol=1e-14)
+    # and the tensor: F(Q) itself, whatever the normal
+    t = np.array(flux_tensor_py(SOLVERS[name], EOS, Q, Q, v0, tuple(n), 1.0)).reshape(3, 2)
+    np.testing.assert_allclose(t @ g, got, rtol=1e-14, atol=1e-17)
 
 
-@pytest.mark.parametrize("speed", [SPEED_C0, SPEED_MAX])
-def test_flux_is_symmetric(speed):
-    # F_ij = F_ji: swapping the states, n -> -n and g -> -g flips the sign of F . g exactly
+@pytest.mark.parametrize("name", list(SOLVERS))
+def test_flux_is_symmetric(name):
+    # F_ij = F_ji: swapping the states, n -> -n and g -> -g flips the sign of F . g (exactly
+    # for Rusanov; to round-off for HLLC, whose fan is summed from the other side)
     QL = (1.004, 0.030, -0.012)
     QR = (0.998, -0.011, 0.025)
     v0 = (0.02, -0.01)
     g = np.array([0.3, -0.7])
     n = g / np.linalg.norm(g)
-    a = np.array(rusanov_dot_py(*QL, *QR, *v0, *g, *n, C0, RHO0, speed))
-    b = np.array(rusanov_dot_py(*QR, *QL, *v0, *(-g), *(-n), C0, RHO0, speed))
-    np.testing.assert_allclose(a, -b, rtol=1e-15, atol=1e-18)
+    s = SOLVERS[name]
+    a = np.array(flux_dot_py(s, EOS, QL, QR, v0, tuple(g), tuple(n), 1.0))
+    b = np.array(flux_dot_py(s, EOS, QR, QL, v0, tuple(-g), tuple(-n), 1.0))
+    rtol = 1e-15 if name.startswith("rusanov") else 1e-13
+    np.testing.assert_allclose(a, -b, rtol=rtol, atol=1e-18)
+
+
+def _hllc_normal_flux(QL, QR, v0, n):
+    """The barotropic HLLC normal flux of (rho, rho u_n, rho u_t), written from Toro (2009)
+    10.6 and (2001) 10.4 with p = c0^2 (rho - rho0), independently of the engine (NumPy)."""
+    n = np.asarray(n)
+    t = np.array([-n[1], n[0]])
+    out = []
+    for Q in (QL, QR):
+        rho = Q[0]
+        v = np.array(Q[1:]) / rho
+        q = (v - v0) @ n
+        out.append((rho, v @ n, v @ t, q, C0**2 * (rho - RHO0)))
+    (rL, unL, utL, qL, pL), (rR, unR, utR, qR, pR) = out
+    sL, sR = min(qL - C0, qR - C0), max(qL + C0, qR + C0)
+    FL = np.array([rL * qL, rL * unL * qL + pL, rL * utL * qL])
+    FR = np.array([rR * qR, rR * unR * qR + pR, rR * utR * qR])
+    if sL >= 0:
+        return FL, FL, FR
+    if sR <= 0:
+        return FR, FL, FR
+    UL, UR = np.array([rL, rL * unL]), np.array([rR, rR * unR])
+    hll = (sR * FL[:2] - sL * FR[:2] + sL * sR * (UR - UL)) / (sR - sL)
+    s_star = (pR - pL + rL * qL * (sL - qL) - rR * qR * (sR - qR)) / (
+        rL * (sL - qL) - rR * (sR - qR)
+    )
+    return np.array([hll[0], hll[1], hll[0] * (utL if s_star >= 0 else utR)]), FL, FR
+
+
+@pytest.mark.parametrize(
+    ("QL", "QR", "v0"),
+    [
+        ((1.004, 0.030, -0.012), (0.998, -0.011, 0.025), (0.02, -0.01)),  # subsonic, in the fan
+        ((1.2, 0.5, 0.3), (0.9, -0.2, 0.8), (0.0, 0.0)),  # a strong jump, contact to the left
+        ((1.0, 2.5, 0.1), (1.05, 2.6, -0.3), (0.0, 0.0)),  # supersonic to the right: F_L
+        ((1.0, 0.01, 0.5), (1.0, 0.01, -0.5), (0.0, 0.0)),  # a pure shear layer
+    ],
+)
+def test_hllc_is_its_textbook_flux(QL, QR, v0):
+    v0 = np.asarray(v0)
+    n = np.array([0.6, 0.8])
+    g = 1.7 * n  # along n: F . g = |g| F_n
+    F, FL, FR = _hllc_normal_flux(QL, QR, v0, n)
+    t = np.array([-n[1], n[0]])
+    want = 1.7 * np.array([F[0], *(F[1] * n + F[2] * t)])
+    got = np.array(flux_dot_py(HLLC(), EOS, QL, QR, tuple(v0), tuple(g), tuple(n), 1.0))
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+    # phi scales the dissipation alone: phi = 0 is the central flux of both solvers
+    c = np.array(flux_dot_py(HLLC(), EOS, QL, QR, tuple(v0), tuple(g), tuple(n), 0.0))
+    r = np.array(flux_dot_py(Rusanov(0), EOS, QL, QR, tuple(v0), tuple(g), tuple(n), 0.0))
+    np.testing.assert_allclose(c, r, rtol=1e-14, atol=1e-16)
+
+
+def test_hllc_dissipates_shear_less_than_rusanov():
+    # the same normal state on both sides, opposite tangential velocities: Rusanov dissipates
+    # the tangential momentum jump at the sound speed, HLLC at the contact speed (0 here: no
+    # normal motion), so its tangential flux is the central one
+    n = (1.0, 0.0)
+    QL, QR = (1.0, 0.0, 0.1), (1.0, 0.0, -0.1)
+    g = (2.0, 0.0)
+    h = np.array(flux_dot_py(HLLC(), EOS, QL, QR, (0.0, 0.0), g, n, 1.0))
+    r = np.array(flux_dot_py(Rusanov(SPEED_C0), EOS, QL, QR, (0.0, 0.0), g, n, 1.0))
+    c = np.array(flux_dot_py(HLLC(), EOS, QL, QR, (0.0, 0.0), g, n, 0.0))
+    assert h[2] == pytest.approx(c[2], abs=1e-15)  # no shear dissipation
+    assert abs(r[2] - c[2]) == pytest.approx(0.5 * C0 * 0.2 * 2.0, rel=1e-14)  # Rusanov's
 
 
 def test_contraction_by_hand_with_general_transport_velocity():
@@ -52,7 +139,7 @@ def test_contraction_by_hand_with_general_transport_velocity():
     n = np.array([0.6, 0.8])
     QL = (rho_L, *(rho_L * v_L))
     QR = (rho_R, *(rho_R * v_R))
-    got = np.array(rusanov_dot_py(*QL, *QR, *v0, *g, *n, C0, RHO0, SPEED_C0))
+    got = np.array(rusanov_dot_py(QL, QR, tuple(v0), tuple(g), tuple(n), SPEED_C0))
     # by hand: central part, then upwinding -(c0/2)(Q_R - Q_L)(n . g)
     central = 0.5 * (tensor_flux_dot(*QL, v0, g) + tensor_flux_dot(*QR, v0, g))
     upwind = -(C0 / 2) * (np.array(QR) - np.array(QL)) * (n @ g)

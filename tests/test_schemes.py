@@ -7,11 +7,31 @@ import pytest
 from numba import njit
 
 import engine
-from engine.driver import Simulation
 from engine.integrator import landing_dt
-from engine.numerics.containers import Points, Rows, RSPHParams, SPHParams, no_faces
+from engine.numerics.containers import Rows, no_faces, points
 from engine.numerics.kernel import dw_dr_over_r
 from engine.numerics.kernel import w as _w
+from engine.numerics.layer.rsph import (
+    RECON_CONSTANT,
+    RECON_MUSCL,
+    Recon,
+    RSPHParams,
+    RSPHPhysics,
+    RSPHRates,
+    RSPHState,
+    make_stage,
+    rsph_pair_terms,
+    rsph_rates,
+)
+from engine.numerics.layer.sph import (
+    SPHParams,
+    SPHPhysics,
+    SPHRates,
+    SPHState,
+    sph_pack,
+    sph_rates,
+    sph_rates_fast,
+)
 from engine.numerics.muscl import (
     GBLOCK,
     LIMITER_MINMOD,
@@ -20,15 +40,14 @@ from engine.numerics.muscl import (
     sph_gradients,
 )
 from engine.numerics.neighbours import build_neighbours, pair_vector, within_images
-from engine.numerics.riemann import SPEED_C0, SPEED_MAX
+from engine.numerics.physics import Inviscid, LinearEOS, OwnState
+from engine.numerics.riemann import SPEED_C0, SPEED_MAX, Rusanov
 from engine.problems import get
 from engine.problems.vortex import time_scale
-from engine.schemes.rsph import RECON_CONSTANT, RECON_MUSCL, Recon, RSPHRates, RSPHState, rsph_rates
-from engine.schemes.sph import SPHRates, SPHState, sph_pack, sph_rates, sph_rates_fast
 
 
 def rows_of(nb):
-    return Rows(nb.start, nb.idx, nb.ninner, 0.0, 0.0)
+    return Rows(nb.start, nb.idx, nb.ninner, np.zeros(2))
 
 
 @njit
@@ -76,13 +95,15 @@ def test_standard_sph_rates_against_oracle(rng, form):
     nb = build_neighbours(x, z, 2 * h)
     out = SPHRates(*[np.zeros(N) for _ in range(4)])
     state = SPHState(rho, vx, vz, m)
-    par = SPHParams(h, c0, rho0, alpha, True)
+    par = SPHParams(h, c0, alpha, True)
+    phys = SPHPhysics(LinearEOS(c0, rho0), Inviscid())
+    pts = points(x, z, m / rho)
     if form == "strict":
-        sph_rates(Points(x, z, m / rho), state, rows_of(nb), par, out)
+        sph_rates(pts, state, rows_of(nb), par, phys, out)
     else:
         T = np.empty((N, 8))
-        sph_pack(x, z, state, c0, rho0, T)
-        sph_rates_fast(T, rows_of(nb), par, out)
+        sph_pack(pts, state, phys.eos, T)
+        sph_rates_fast(T, rows_of(nb), par, phys, out)
     p = c0**2 * (rho - rho0)
     R = np.where(p > 0, 0.01, -0.2) * p / rho**2
     assert (p < 0).any() and (p > 0).any()  # both tensile branches are exercised
@@ -106,7 +127,7 @@ def test_standard_sph_rates_against_oracle(rng, form):
 
 @njit(cache=True)
 def _one_loop_gradients(x, z, V, Q, start, idx, ninner, Lx, Lz, h, grad):
-    # the one-loop form the blocked sph_gradients replaced: its reference, term for term
+    # the gradients in one loop: the blocked sph_gradients' reference, term for term
     for i in range(start.shape[0] - 1):
         g = np.zeros(6)
         for s in range(start[i], start[i] + ninner[i]):
@@ -140,13 +161,13 @@ def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, box, hdx):
     nb = (
         build_neighbours(x, z, 2 * h, box=(1.0, 1.0)) if periodic else build_neighbours(x, z, 2 * h)
     )
-    rows = rows_of(nb) if not periodic else Rows(nb.start, nb.idx, nb.ninner, 1.0, 1.0)
+    rows = rows_of(nb) if not periodic else nb.rows()
     if box == "periodic, unwrapped":
         x = x.copy()
         x[::5] += 1.0
         owner = np.repeat(np.arange(rows.start.size - 1), np.diff(rows.start))
         assert (np.abs(x[rows.idx] - x[owner]) >= 1.25).any()  # the far branch is taken
-    assert within_images(x, z, rows.Lx, rows.Lz) == (box != "periodic, unwrapped")
+    assert within_images(x, z, rows.L[0], rows.L[1]) == (box != "periodic, unwrapped")
     if hdx > 3:
         assert rows.ninner.max() > 2 * GBLOCK
     else:
@@ -157,8 +178,9 @@ def test_blocked_gradients_are_the_one_loop_form_bit_for_bit(rng, box, hdx):
     Q = np.stack([1 + 0.01 * rng.standard_normal(N), *(0.05 * rng.standard_normal((2, N)))], 1)
     got = np.full((x.size, 3, 2), np.nan)
     want = np.full((x.size, 3, 2), np.nan)
-    sph_gradients(Points(x, z, V), Q, rows, h, got)
-    _one_loop_gradients(x, z, V, Q, rows.start, rows.idx, rows.ninner, rows.Lx, rows.Lz, h, want)
+    sph_gradients(points(x, z, V), Q, rows, h, got)
+    Lx, Lz = rows.L
+    _one_loop_gradients(x, z, V, Q, rows.start, rows.idx, rows.ninner, Lx, Lz, h, want)
     assert np.isfinite(got).all() and np.abs(got).max() > 0
     assert np.array_equal(got, want)
 
@@ -181,18 +203,14 @@ def test_rsph_rates_against_oracle(rng, recon, speed):
     v0x, v0z = 0.03 * rng.standard_normal((2, N))
     nb = build_neighbours(x, z, 2 * h)
     grad = np.zeros((N, 3, 2))
-    pts = Points(x, z, V)
+    pts = points(x, z, V)
     sph_gradients(pts, Q, rows_of(nb), h, grad)
     out = RSPHRates(*[np.zeros(N) for _ in range(4)])
-    rsph_rates(
-        pts,
-        RSPHState(Q, v0x, v0z, np.ones(N), np.zeros((1, 2, 2))),
-        rows_of(nb),
-        Recon(np.zeros((N, 3, 5)), grad),
-        no_faces(),
-        RSPHParams(h, 1.0, 1.0, recon, LIMITER_MINMOD, speed, 0),
-        out,
-    )
+    state = RSPHState(Q, np.stack([v0x, v0z]), np.ones(N), np.zeros((1, 2, 2)))
+    stage = make_stage(pts, rows_of(nb), None, state, Recon(np.zeros((N, 3, 5)), grad), no_faces())
+    par = RSPHParams(h, recon, LIMITER_MINMOD, 0, 0.01 * h * h)
+    phys = RSPHPhysics(Rusanov(speed), LinearEOS(1.0, 1.0), Inviscid(), OwnState())
+    rsph_rates(stage, par, phys, out)
 
     def minmod(p, q):
         return 0.0 if p * q <= 0 else (p if abs(p) < abs(q) else q)
@@ -240,7 +258,7 @@ def test_verlet_skin_equals_rebuilding_every_stage(spec):
     runs = []
     for skin in (0.0, None, 0.3):
         case = engine.load_case(base if skin is None else {**base, "verlet_skin": skin})
-        sim = Simulation.from_case(case)
+        sim = engine.simulation(case)
         sim.advance_to(0.2 * time_scale(case))
         runs.append((sim.scheme, get("vortex").diagnostics(case, sim.view())[1]))
     (b, ob), (a, oa), (c, oc) = runs
@@ -278,7 +296,7 @@ def test_time_integration_is_second_order(spec):
         case = engine.load_case(
             {"problem": "vortex", "resolution": 10, "outputs": [0.3], "cfl": cfl, **spec}
         )
-        sim = Simulation.from_case(case)
+        sim = engine.simulation(case)
         sim.advance_to(0.3 * time_scale(case))
         out[cfl] = sim.scheme.primitive()[0][: sim.scheme.nf].copy()
     d = [np.abs(out[c] - out[0.05]).max() for c in (0.4, 0.2, 0.1)]
@@ -288,16 +306,14 @@ def test_time_integration_is_second_order(spec):
 def test_packed_tables_refuse_short_arrays():
     """The packed tables read every particle's data (not only the neighbours'), with no bounds
     check in compiled code: a state array shorter than the positions is refused by name."""
-    import engine
-    from engine.driver import Simulation
-    from engine.schemes.rsph import Recon, RSPHState, rsph_pair_terms
-
     x = np.linspace(0.0, 1.0, 5)
+    pts = points(x, x, x)
+    eos = LinearEOS(1.0, 1.0)
     with pytest.raises(ValueError, match="state needs a row for every particle"):
-        sph_pack(x, x, SPHState(np.ones(4), x, x, x), 1.0, 1.0, np.empty((5, 8)))
+        sph_pack(pts, SPHState(np.ones(4), x, x, x), eos, np.empty((5, 8)))
     with pytest.raises(ValueError, match=r"T must be \(number of particles, 8\)"):
-        sph_pack(x, x, SPHState(np.ones(5), x, x, x), 1.0, 1.0, np.empty((4, 8)))
-    sim = Simulation.from_case(
+        sph_pack(pts, SPHState(np.ones(5), x, x, x), eos, np.empty((4, 8)))
+    sim = engine.simulation(
         engine.load_case({"problem": "vortex", "resolution": 14, "reconstruction": "muscl"})
     )
     s = sim.scheme
@@ -305,6 +321,7 @@ def test_packed_tables_refuse_short_arrays():
     pts, rows = s.particles.points(), s.lists.current()
     with pytest.raises(ValueError, match="Q and V need a row for every particle"):
         sph_gradients(pts, s.Q[:-1], rows, s.h, s.grad)
-    state = RSPHState(s.Q, s.v0x, s.v0z, s.phi[:-1], s.L)
+    state = RSPHState(s.Q, s.v0, s.phi[:-1], s.L)
+    stage = make_stage(pts, rows, s.pairs, state, Recon(s.C, s.grad), s.faces)
     with pytest.raises(ValueError, match="Q, v0 and phi need a row for every particle"):
-        rsph_pair_terms(pts, state, rows, Recon(s.C, s.grad), s.faces, s.par, s.pairs, s.F)
+        rsph_pair_terms(stage, s.par, s.physics, s.F)

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 import engine
-from engine.driver import Simulation
 from engine.integrator import BlowUp
 from engine.numerics.norms import observed_order
 from engine.problems.vortex import count_lattice, lattice, rotate, time_scale
@@ -94,12 +93,12 @@ def test_run_asked_to_stop_stops_within_one_step():
 
 
 def test_blow_up_names_step_and_time():
-    s = Simulation.from_case(vortex(resolution=10))
+    s = engine.simulation(vortex(resolution=10))
     s.step(1.0)
     s.scheme.m[5] = np.nan
     with pytest.raises(BlowUp, match=r"predictor of step 2 from t = "):
         s.step(1.0)
-    s = Simulation.from_case(vortex(resolution=10))
+    s = engine.simulation(vortex(resolution=10))
     s.step(1.0)
     s.scheme.Px[3] = 1e3  # an exploding velocity, detected after the step that carries it
     with pytest.raises(BlowUp, match=r"step 2"):

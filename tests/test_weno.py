@@ -7,8 +7,7 @@ import pytest
 from numba import njit
 
 import engine
-from engine.driver import Simulation
-from engine.numerics.containers import Points, Rows, WenoParams
+from engine.numerics.containers import Rows, WenoParams, points
 from engine.numerics.neighbours import build_neighbours
 from engine.numerics.weno import (
     REUSE_NONE,
@@ -135,9 +134,9 @@ def _weno(x, z, V, Q, nb, h, L, lam_l=1.0, fit=0):
     C = np.zeros((n, Q.shape[1], 5))
     fb = np.zeros(n, np.int8)
     nfail = weno_coefficients(
-        Points(x, z, V),
+        points(x, z, V),
         Q,
-        Rows(nb.start, nb.idx, nb.ninner, L, L),
+        Rows(nb.start, nb.idx, nb.ninner, np.array([L, L])),
         np.arange(n, dtype=np.int64),
         WenoParams(h, fit, 0, 0, 1e5, lam_l, 1e-14, 4.0, True, 0, 0.3, 1.0),
         (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1))),
@@ -211,13 +210,13 @@ def test_eulerian_matrix_reuse_gives_the_same_coefficients():
     # Eulerian runs keep each stencil's inverse (fixed particles): the coefficients must be
     # those of a fresh factorisation, to round-off, at every later stage
     case = engine.load_case({"problem": "vortex", "resolution": 12, "transport": "eulerian"})
-    sim = Simulation.from_case(case)
+    sim = engine.simulation(case)
     sim.step(1.0)  # stage 1 stores, stages 2-3 reuse
     sim.step(1.0)
     s = sim.scheme
     assert s._stored
     reused = s.C.copy()
-    fresh = Simulation.from_case(case)
+    fresh = engine.simulation(case)
     none = fresh.scheme._cache
     fresh.scheme._weno_cache = lambda: none  # never store or reuse
     fresh.step(1.0)
@@ -279,7 +278,7 @@ def test_fast_path_refuses_rows_whose_inner_part_misses_central_pairs(rng):
 
 def test_fast_path_equals_the_generic_path_on_the_vortex():
     case = engine.load_case({"problem": "vortex", "resolution": 16})
-    s = Simulation.from_case(case).scheme
+    s = engine.simulation(case).scheme
     s.rates(0.0)
     p = s.particles
     nb = s.lists.nb
@@ -287,9 +286,9 @@ def test_fast_path_equals_the_generic_path_on_the_vortex():
         C = np.zeros((s.nf, 1, 5))
         fb = np.zeros(s.nf, np.int8)
         weno_coefficients(
-            Points(p.x, p.z, p.V),
+            points(p.x, p.z, p.V),
             s.Q[:, q : q + 1].copy(),
-            Rows(nb.start, nb.idx, nb.ninner, 0.0, 0.0),
+            Rows(nb.start, nb.idx, nb.ninner, np.array([0.0, 0.0])),
             np.arange(s.nf, dtype=np.int64),
             s.weno,
             (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1))),
@@ -313,9 +312,9 @@ def test_central_option_is_the_central_fit_exactly(rng):
     fb = np.zeros(x.size, np.int8)
     sensor = np.full(x.size, np.nan)
     central_coefficients(
-        Points(x, z, V),
+        points(x, z, V),
         Q,
-        Rows(nb.start, nb.idx, nb.ninner, L, L),
+        Rows(nb.start, nb.idx, nb.ninner, np.array([L, L])),
         WenoParams(h, 0, 0, 0, 1e5, 1.0, 1e-14, 4.0, True, 1, 0.3, 1.0),
         C,
         fb,
@@ -416,9 +415,9 @@ def test_adaptive_weno_at_a_jump_is_the_full_weno_where_it_matters(rng):
     C = np.zeros_like(full)
     sensor = np.zeros(x.size)
     _, flagged = adaptive_coefficients(
-        Points(x, z, V),
+        points(x, z, V),
         Q,
-        Rows(nb2.start, nb2.idx, nb2.ninner, L, L),
+        Rows(nb2.start, nb2.idx, nb2.ninner, np.array([L, L])),
         WenoParams(h, 0, 0, 0, 1e5, 1.0, 1e-14, 4.0, True, 2, 0.3, 1.0),
         C,
         np.zeros(x.size, np.int8),

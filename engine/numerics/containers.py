@@ -4,14 +4,18 @@ They are plain :func:`collections.namedtuple` types, which Numba passes to ``@nj
 as heterogeneous tuples (attribute access compiles to a field load; the arrays inside stay
 mutable). Each kernel's docstring says which fields it reads and which arrays it writes.
 
-Numba pitfall: inside a ``prange`` loop, a write through a named tuple's field
-(``out.dV[i] = ...``) is silently lost (numba/numba#5872, #7135, open in 0.68). Every parallel
-kernel here therefore unpacks the fields it uses into local variables before its ``prange``
-loop; the oracle tests of the rates would catch a kernel that does not.
+Numba pitfalls: inside a ``prange`` loop, a write through a named tuple's field
+(``out.dV[i] = ...``) is silently lost (numba/numba#5872, #7135, open in 0.68), and a tuple
+that holds another tuple cannot be used at all (the parallel loop's body fails to compile).
+Every parallel kernel here therefore unpacks the fields it uses into local variables before its
+``prange`` loop, and every container is flat: its fields are arrays and numbers (the periodic
+lengths an array), and the physics values (:mod:`engine.numerics.physics`) cross into a
+parallel loop one by one. The oracle tests of the rates would catch a kernel that does not.
 
-* :class:`Points` - positions and volumes of every particle (fluid first, then boundary);
+* :class:`Points` - positions (a dimension axis first) and volumes of every particle (fluid
+  first, then boundary);
 * :class:`Rows` - the neighbour rows of the first ``nrow`` particles (the fluid), CSR form, with
-  the periodic lengths the pair vectors need;
+  the periodic length of each dimension, which the pair vectors need;
 * :class:`Faces` - states at the faces between fluid particles and boundary particles, filled by
   the boundary at each stage (the boundary seam of the pair loops);
 * scheme and fit parameters (:class:`FitParams`, :class:`WenoParams`, :class:`RSPHParams`,
@@ -24,12 +28,15 @@ from collections import namedtuple
 
 import numpy as np
 
-#: x, z, V: (n,) float64 arrays of all particles
-Points = namedtuple("Points", "x z V")
+#: r (dim, n) float64: positions of all particles, one C-contiguous row a coordinate (x, z in
+#: 2-D; ``r[0]`` and ``r[1]`` are views, no copy); V (n,) float64: volumes
+Points = namedtuple("Points", "r V")
 
 #: start (nrow + 1,) int64, idx (npairs,) int32, ninner (nrow,) int64: CSR rows whose first
-#: ninner[i] slots lie within the inner radius; Lx, Lz: periodic lengths (0: open)
-Rows = namedtuple("Rows", "start idx ninner Lx Lz")
+#: ninner[i] slots lie within the inner radius; L (dim,) float64: the periodic length of each
+#: direction (0: open). (An array, not a tuple: Numba cannot pass a tuple inside a tuple into
+#: a parallel loop's body.)
+Rows = namedtuple("Rows", "start idx ninner L")
 
 #: start (nrow + 1,) int64: row i's faces are start[i]:start[i+1], one per slot of the inner
 #: part of row i whose neighbour is a boundary particle (j >= nrow), in slot order;
@@ -51,6 +58,13 @@ WenoParams = namedtuple(
 )
 
 
+def stencil_radii(h: float, scale: float) -> tuple[float, float]:
+    """The WENO stencils' radii (docs/spec.md 3.3): the central stencil's 2 h s and the lateral
+    ones' 4 h s, s the degree's :func:`stencil_scale`. The one place this rule lives: the
+    scheme's neighbour rows, the adaptive WENO's rows and the fits take it from here."""
+    return 2.0 * h * scale, 4.0 * h * scale
+
+
 def stencil_scale(nc: int) -> float:
     """Radii of a basis of nc coefficients relative to degree 2's: sqrt(nc / 5).
 
@@ -66,6 +80,15 @@ RSPHParams = namedtuple("RSPHParams", "h c0 rho0 recon limiter speed divergence"
 
 #: standard SPH rates: c0, rho0 of eq. (7), alpha, tensile (bool)
 SPHParams = namedtuple("SPHParams", "h c0 rho0 alpha tensile")
+
+
+def points(x: np.ndarray, z: np.ndarray, V: np.ndarray) -> Points:
+    """A :class:`Points` of 2-D positions given as two coordinate arrays (copied into r)."""
+    x = np.asarray(x, dtype=np.float64)
+    r = np.empty((2, x.shape[0]))
+    r[0] = x
+    r[1] = z
+    return Points(r, np.ascontiguousarray(V, dtype=np.float64))
 
 
 def no_faces() -> Faces:

@@ -99,12 +99,16 @@ def test_functions(xi: float, zeta: float, nc: int, full: bool, psi: np.ndarray)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def add_csph_pair(A, b, Vj, xi, zeta, f, i, j, nc, full, psi, B, with_A):
-    """Add neighbour j (scaled pair vector xi, zeta) to a corrected-SPH system (eqs. 17-19).
+def add_csph_pair(A, b, Vj, xi, zeta, f, ij, nc, full, work, with_A):
+    """Add neighbour j of particle i (``ij`` = (i, j); scaled pair vector xi, zeta) to a
+    corrected-SPH system (eqs. 17-19).
 
     A[k, m] += V_j psi_k B_m and b[k, q] += V_j psi_k (f_j,q - f_i,q); the full form puts
-    psi_0 = W and B_0 = 1 first. ``with_A`` False sums only the right-hand sides.
+    psi_0 = W and B_0 = 1 first. ``work`` = (psi, B), two arrays of nsys numbers; ``with_A``
+    False sums only the right-hand sides.
     """
+    i, j = ij
+    psi, B = work
     nsys = nc + 1 if full else nc
     test_functions(xi, zeta, nc, full, psi)
     if full:
@@ -341,7 +345,7 @@ def _fit_one(i, pts, f, rows, par, C, rcond, scratch):
     full = par.form == FORM_FULL
     nsys = nc + 1 if full else nc
     h = par.h
-    x, z, V = pts.x, pts.z, pts.V
+    x, z, V = pts.r[0], pts.r[1], pts.V
     start, idx = rows.start, rows.idx
     A[:] = 0.0
     b[:] = 0.0
@@ -353,8 +357,8 @@ def _fit_one(i, pts, f, rows, par, C, rcond, scratch):
     if par.method == FIT_CSPH:
         for s in range(start[i], start[i + 1]):
             j = idx[s]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.Lx, rows.Lz)
-            add_csph_pair(A, b, V[j], dx / h, dz / h, f, i, j, nc, full, psi, B, True)
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.L[0], rows.L[1])
+            add_csph_pair(A, b, V[j], dx / h, dz / h, f, (i, j), nc, full, (psi, B), True)
         rc = solve_gj(A, b, nsys, ncomp, inv, sol)
         o = 1 if full else 0
         for q in range(ncomp):
@@ -363,7 +367,7 @@ def _fit_one(i, pts, f, rows, par, C, rcond, scratch):
     else:
         for r in range(nrow):
             j = idx[start[i] + r]
-            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.Lx, rows.Lz)
+            dx, dz = pair_vector(x[i], z[i], x[j], z[j], rows.L[0], rows.L[1])
             mls_row(M, rhs, r, dx / h, dz / h, f, i, j, nc, par.weight, B)
         rc = solve_svd(M, rhs, nrow, ncomp, sol)
         for q in range(ncomp):

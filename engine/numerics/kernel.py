@@ -29,6 +29,13 @@ from numba import njit
 
 #: support radius in units of h
 SUPPORT = 2.0
+#: the smoothing length of every problem's lattice in units of its spacing (docs/spec.md 1)
+H_OVER_DX = 2.0
+
+
+def smoothing_length(dx: float) -> float:
+    """h = 2 dx: the one place the ratio of the smoothing length to the spacing is set."""
+    return H_OVER_DX * dx
 
 
 @njit(cache=True, inline="always", error_model="numpy")

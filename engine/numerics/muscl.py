@@ -129,12 +129,13 @@ def sph_gradients(pts, Q, rows, h, grad):
     """
     if Q.shape[1] != 3:
         raise ValueError("sph_gradients: Q must have the three conserved components")
-    if Q.shape[0] != pts.x.shape[0] or pts.V.shape[0] != pts.x.shape[0]:
+    n = pts.r.shape[1]
+    if Q.shape[0] != n or pts.V.shape[0] != n:
         # the packed table reads every particle's Q and V, not only the neighbours'
         raise ValueError("sph_gradients: Q and V need a row for every particle")
     nrow = rows.start.shape[0] - 1
     nchunk = max(1, min(nrow, 256))
-    T = point_table(pts.x, pts.z, pts.V, Q, nchunk)
+    T = point_table(pts, Q, nchunk)
     per = (nrow + nchunk - 1) // nchunk
     for c in prange(nchunk):
         W = np.zeros(_G_ROWS * GBLOCK)
@@ -145,8 +146,8 @@ def sph_gradients(pts, Q, rows, h, grad):
             rows.start,
             rows.idx,
             rows.ninner,
-            rows.Lx,
-            rows.Lz,
+            rows.L[0],
+            rows.L[1],
             h,
             W,
             grad,

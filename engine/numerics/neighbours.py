@@ -22,11 +22,13 @@ as radius <= L/2 (checked).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
 
+from .containers import Rows
 from .simd import HAS_AVX2, HAS_AVX512, fill_cell
 
 _CELL_MARGIN = 1.0 + 1e-9
@@ -54,6 +56,10 @@ class Neighbours:
     @property
     def npairs(self) -> int:
         return int(self.idx.shape[0])
+
+    def rows(self) -> Rows:
+        """The rows as the compiled loops take them (with the box's periodic lengths)."""
+        return Rows(self.start, self.idx, self.ninner, np.array(self.box, dtype=np.float64))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -180,9 +186,12 @@ def pack_points(x, z, V, Q, P, lo, hi):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def point_table(x, z, V, Q, nchunk):
-    """The packed point table (:func:`pack_points`) of all particles (one row, unused, for no
-    particle)."""
+def point_table(pts, Q, nchunk):
+    """The packed point table (:func:`pack_points`) of all particles of ``pts``
+    (:class:`~engine.numerics.containers.Points`; one row, unused, for no particle)."""
+    x = pts.r[0]
+    z = pts.r[1]
+    V = pts.V
     n = x.shape[0]
     P = np.empty((max(n, 1), 8))
     per = (n + nchunk - 1) // nchunk
@@ -243,30 +252,36 @@ def _cell_range(c, nc, periodic):
     return max(c - 1, 0), min(c + 1, nc - 1)
 
 
+#: the cell grid of a search (:func:`_bin`): xs, zs the positions in cell order, cell (n,) each
+#: particle's cell, cstart (ncells + 1,) each cell's first slot in cell order, order (n,) the
+#: particle at each slot; ncx, ncz cells a direction; px, pz whether the direction is periodic
+Grid = namedtuple("Grid", "xs zs cell cstart order ncx ncz px pz")
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def _search(
-    x,
-    z,
-    xs,
-    zs,
-    queries,
-    cell,
-    cstart,
-    order,
-    ncx,
-    ncz,
-    periodic_x,
-    periodic_z,
-    Lx,
-    Lz,
-    radius,
-    inner,
-    count_only,
-    start,
-    idx,
-    ninner,
-    vec,
-):
+def _search(x, z, queries, grid, box, radii, rows, count_only, vec):
+    """The rows of the particles ``queries`` (row i of particle queries[i]) among all
+    particles at (x, z), on the cell grid ``grid`` (:class:`Grid`), ``box`` = (Lx, Lz) the
+    periodic lengths, ``radii`` = (radius, inner). ``count_only``: returns each row's number of
+    neighbours, writes nothing; else fills ``rows`` = (start, idx, ninner) (sized by a count
+    pass): the pairs within ``inner`` first, then the others, and returns the counts filled.
+    ``vec``: eight candidates a step (:func:`engine.numerics.simd.fill_cell`)."""
+    xs = grid.xs
+    zs = grid.zs
+    cell = grid.cell
+    cstart = grid.cstart
+    order = grid.order
+    ncx = grid.ncx
+    ncz = grid.ncz
+    periodic_x = grid.px
+    periodic_z = grid.pz
+    Lx = box[0]
+    Lz = box[1]
+    start = rows[0]
+    idx = rows[1]
+    ninner = rows[2]
+    radius = radii[0]
+    inner = radii[1]
     r2 = radius * radius * EDGE2
     in2 = inner * inner * EDGE2
     nquery = queries.shape[0]
@@ -301,21 +316,11 @@ def _search(
                 if vec:
                     # eight candidates a step, by vector compress (engine.numerics.simd)
                     f2, b2 = fill_cell(
-                        xs,
-                        zs,
-                        order,
-                        cstart[c],
-                        cstart[c + 1],
-                        xp,
-                        zp,
-                        p,
-                        Lx,
-                        Lz,
-                        r2,
-                        in2,
-                        idx,
-                        front,
-                        back,
+                        (xs, zs, order, cstart[c], cstart[c + 1]),
+                        (xp, zp, p),
+                        (Lx, Lz),
+                        (r2, in2),
+                        (idx, front, back),
                     )
                     nin += f2 - front
                     nall += (f2 - front) + (back - b2)
@@ -437,57 +442,16 @@ def build_neighbours(
     vec = (
         (exact and (HAS_AVX512 or HAS_AVX2)) if vector_fill is None else bool(vector_fill) and exact
     )
+    grid = Grid(xs, zs, cell, cstart, order, ncx, ncz, px, pz)
     dummy_i64 = np.zeros(1, np.int64)
-    dummy_i32 = np.zeros(1, np.int32)
-    counts = _search(
-        x,
-        z,
-        xs,
-        zs,
-        queries,
-        cell,
-        cstart,
-        order,
-        ncx,
-        ncz,
-        px,
-        pz,
-        Lx,
-        Lz,
-        radius,
-        inner,
-        True,
-        dummy_i64,
-        dummy_i32,
-        dummy_i64,
-        False,
-    )
+    dummy = (dummy_i64, np.zeros(1, np.int32), dummy_i64)
+    counts = _search(x, z, queries, grid, (Lx, Lz), (radius, inner), dummy, True, False)
     start = np.zeros(nquery + 1, np.int64)
     np.cumsum(counts, out=start[1:])
     idx = np.empty(int(start[-1]), np.int32)
     ninner = np.zeros(nquery, np.int64)
     filled = _search(
-        x,
-        z,
-        xs,
-        zs,
-        queries,
-        cell,
-        cstart,
-        order,
-        ncx,
-        ncz,
-        px,
-        pz,
-        Lx,
-        Lz,
-        radius,
-        inner,
-        False,
-        start,
-        idx,
-        ninner,
-        vec,
+        x, z, queries, grid, (Lx, Lz), (radius, inner), (start, idx, ninner), False, vec
     )
     # every slot taken: the vector fill's whole stores leave free slots written (simd.fill_cell)
     if not np.array_equal(filled, counts):

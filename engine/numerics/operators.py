@@ -25,14 +25,14 @@ def grad_partition_vec(pts, rows, h, gx_out, gz_out):
     ``pts`` (:class:`~engine.numerics.containers.Points`), ``rows``
     (:class:`~engine.numerics.containers.Rows`); gx_out, gz_out (nrow,) written.
     """
-    x = pts.x
-    z = pts.z
+    x = pts.r[0]
+    z = pts.r[1]
     V = pts.V
     start = rows.start
     idx = rows.idx
     ninner = rows.ninner
-    Lx = rows.Lx
-    Lz = rows.Lz
+    Lx = rows.L[0]
+    Lz = rows.L[1]
     for i in prange(start.shape[0] - 1):
         gx = 0.0
         gz = 0.0

@@ -5,10 +5,9 @@ LLVM does not vectorise the WENO stencils' accumulation by itself: each stencil 
 member's sector, and the sums are a reduction in a fixed order. :func:`sum_outer` sums one
 stencil's 5 x 8 system over its member list with the five rows held in vector registers of 8
 doubles for the whole loop (one AVX-512 register in a function marked by :func:`wide_vectors`,
-two 256-bit halves otherwise; LLVM legalises the vector type for any target). Its predecessor,
-``axpy8`` (one row ``acc[ia:ia+8] += p * r[ir:ir+8]`` a call), kept the sums in memory, so each
-member's update waited on the store of the one before: 6.6 against 2.9 ns a member and stencil
-(docs/performance.md).
+two 256-bit halves otherwise; LLVM legalises the vector type for any target). Keeping the sums
+in registers matters: with the rows in memory, each member's update waits on the store of the
+one before (docs/performance.md).
 
 Each element gets exactly the operations of the scalar ``acc[k] += p * r[k]`` (a rounded
 product, then a rounded sum; no fused multiply-add), so results are bit-identical to the scalar
@@ -22,10 +21,9 @@ candidates at a time by compress and masked stores, and :func:`solve_gj5x8` solv
 systems, one a vector lane. ``llvm.experimental.vector.compress`` needs LLVM 19 or later
 (llvmlite 0.45 brings LLVM 20; pyproject.toml asks for it). Where an instruction these rely on
 is AVX-512's (the compress, fast masked stores), the code takes another form on CPUs without it
-(``HAS_AVX512``: an AMD EPYC of the Zen 3 generation here, docs/performance.md); the results
-are the same bits on every CPU. Numba's cache does not see a change
-to this file in the functions that inline these intrinsics: clear ``__pycache__`` after editing
-it.
+(``HAS_AVX512`` false, e.g. AMD's Zen 3; docs/performance.md); the results are the same bits on
+every CPU. A change to this file recompiles every kernel that inlines these intrinsics: the
+engine's cache stamp covers all of its files (:mod:`engine._jitcache`).
 """
 
 from __future__ import annotations
@@ -52,18 +50,18 @@ WIDE_ATTRIBUTE = '"prefer-vector-width"="512"'
 def wide_vectors(typingctx):
     """Let LLVM use 512-bit vector registers in the function this is called from.
 
-    LLVM tunes the AVX-512 Intel cores it knows (Skylake-SP onwards; this machine reports
-    itself as Rocket Lake) to prefer 256-bit vectors ("prefer-256-bit"): the loop vectoriser
-    then makes 4-wide double loops, and the backend splits the 8-wide vectors of
-    :func:`sum_outer` and :func:`solve_gj5x8` into two halves. The function attribute
-    ``prefer-vector-width=512`` lifts that for one function: the WENO fast path
-    (:func:`engine.numerics.weno._weno_rows_fast`) got 1.17 times faster on two threads and
-    1.10 on one, the other kernels nothing or less (the RSPH pair block 0.87-0.91;
-    docs/performance.md), so only it calls this. Every lane does the same operations whatever
-    the width, so results are bit-identical (tested); on a CPU without AVX-512 the attribute
-    changes nothing. Call it as a statement; in a ``prange`` body it marks the outlined loop
-    function, elsewhere the enclosing compiled function (the inlined helpers included). If a
-    future llvmlite refuses the attribute, it is left out (speed only).
+    LLVM tunes the AVX-512 Intel cores it knows (Skylake-SP onwards, Rocket Lake among them) to
+    prefer 256-bit vectors ("prefer-256-bit"): the loop vectoriser then makes 4-wide double
+    loops, and the backend splits the 8-wide vectors of :func:`sum_outer` and
+    :func:`solve_gj5x8` into two halves. The function attribute ``prefer-vector-width=512``
+    lifts that for one function. It pays in the WENO fast path
+    (:func:`engine.numerics.weno._weno_rows_fast`) and in the standard SPH pass, not in the
+    RSPH pair block (docs/performance.md), so only those call this. Every lane does the same
+    operations whatever the width, so results are bit-identical (tested); on a CPU without
+    AVX-512 the attribute changes nothing. Call it as a statement; in a ``prange`` body it
+    marks the outlined loop function, elsewhere the enclosing compiled function (the inlined
+    helpers included). If a future llvmlite refuses the attribute, it is left out (speed
+    only).
     """
     sig = types.void()
 
@@ -486,12 +484,14 @@ def gather_row8(typingctx, P, idx, row0, n, D, xi, zi, q0, q1, q2):
 
 
 @intrinsic
-def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx, front, back):
+def fill_cell(typingctx, cell, query, box, radii, row):
     """One cell's candidates s0 <= s < s1 for query particle p at (xp, zp), eight a step: the
-    neighbour search's fill (:func:`engine.numerics.neighbours._search`). Candidate j = order[s]
-    at (xs[s], zs[s]), j != p, with d2 = |r_j - r_p|^2 <= r2 goes to the row's front,
-    idx[front], front + 1, ... if d2 <= in2 (in2 <= r2), else to its back, idx[back - 1],
-    back - 2, ...: in candidate order, as the scalar loop puts them. Returns (front, back).
+    neighbour search's fill (:func:`engine.numerics.neighbours._search`). Arguments are tuples:
+    ``cell`` = (xs, zs, order, s0, s1), ``query`` = (xp, zp, p), ``box`` = (Lx, Lz), ``radii``
+    = (r2, in2), ``row`` = (idx, front, back). Candidate j = order[s] at (xs[s], zs[s]), j != p,
+    with d2 = |r_j - r_p|^2 <= r2 goes to the row's front, idx[front], front + 1, ... if d2 <=
+    in2 (in2 <= r2), else to its back, idx[back - 1], back - 2, ...: in candidate order, as the
+    scalar loop puts them. Returns (front, back).
 
     The scalar loop's two data-dependent branches mispredict at the circle's edge (the fill
     took 3.5 times the count pass at 4h). Here the candidates' positions and numbers are masked
@@ -509,30 +509,42 @@ def fill_cell(typingctx, xs, zs, order, s0, s1, xp, zp, p, Lx, Lz, r2, in2, idx,
     write free slots only, lanes past the selected ones included. The slots between the
     returned front and back are therefore free but not untouched: the caller's row must have
     as many slots as the candidates it takes (the search's count pass sizes it so).
-    xs, zs float64, order int64, idx int32; C-contiguous, no bounds check.
+    xs, zs float64, order int64, idx int32; C-contiguous, no bounds check; the integers int64,
+    the other numbers float64.
     """
+    f8 = types.float64
+    ip = types.intp
+    shapes = ((cell, 5), (query, 3), (box, 2), (radii, 2), (row, 3))
+    if not all(isinstance(t, types.BaseTuple) and len(t) == n for t, n in shapes):
+        return None
+    xs, zs, order, s0, s1 = cell.types
+    idx = row.types[0]
     ok = all(
         isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" for a in (xs, zs, order, idx)
     )
-    ok = ok and xs.dtype == types.float64 and zs.dtype == types.float64
+    ok = ok and xs.dtype == f8 and zs.dtype == f8
     ok = ok and order.dtype == types.int64 and idx.dtype == types.int32
+    ints = (s0, s1, query.types[2], row.types[1], row.types[2])
+    floats = (query.types[0], query.types[1], *box.types, *radii.types)
+    ok = ok and all(t == ip for t in ints) and all(t == f8 for t in floats)
     if not ok:
         return None
-    f8 = types.float64
-    ip = types.intp
-    sig = types.UniTuple(ip, 2)(xs, zs, order, ip, ip, f8, f8, ip, f8, f8, f8, f8, idx, ip, ip)
+    sig = types.UniTuple(ip, 2)(cell, query, box, radii, row)
 
     # the compress and the stores: AVX-512's, or AVX2's permutation table and whole stores
     avx512 = HAS_AVX512 or not HAS_AVX2
 
     def codegen(context, builder, signature, args):
-        xs_v, zs_v, o_v, s0_v, s1_v, xp_v, zp_v, p_v, lx_v, lz_v, r2_v, in2_v, idx_v, f_v, b_v = (
-            args
-        )
-        xs_a = context.make_array(signature.args[0])(context, builder, xs_v)
-        zs_a = context.make_array(signature.args[1])(context, builder, zs_v)
-        o_a = context.make_array(signature.args[2])(context, builder, o_v)
-        idx_a = context.make_array(signature.args[12])(context, builder, idx_v)
+        cell_v, query_v, box_v, radii_v, row_v = args
+        xs_v, zs_v, o_v, s0_v, s1_v = cgutils.unpack_tuple(builder, cell_v, 5)
+        xp_v, zp_v, p_v = cgutils.unpack_tuple(builder, query_v, 3)
+        lx_v, lz_v = cgutils.unpack_tuple(builder, box_v, 2)
+        r2_v, in2_v = cgutils.unpack_tuple(builder, radii_v, 2)
+        idx_v, f_v, b_v = cgutils.unpack_tuple(builder, row_v, 3)
+        xs_a = context.make_array(xs)(context, builder, xs_v)
+        zs_a = context.make_array(zs)(context, builder, zs_v)
+        o_a = context.make_array(order)(context, builder, o_v)
+        idx_a = context.make_array(idx)(context, builder, idx_v)
         i64 = ir.IntType(64)
         i32 = ir.IntType(32)
         dbl = ir.DoubleType()
@@ -769,11 +781,11 @@ def gather_cols8(typingctx, src, J, n, W, w0, B, K):
     particles (rows of ``src``, C-contiguous, K numbers each) into K rows of the work array W
     (row length B), column c for particle J[c]; K a literal, 15 (the WENO coefficients,
     src (n, 3, 5)), 6 (the MUSCL gradients, (n, 3, 2)) or 8 (a packed 64-byte particle table
-    (n, 8): standard SPH's partner data, :func:`engine.schemes.sph.sph_rates_fast`). J is
+    (n, 8): standard SPH's partner data, :func:`engine.numerics.layer.sph.sph_rates_fast`). J is
     int64 or int32 (a neighbour row's slice of ``Rows.idx`` itself).
 
     The RSPH pass's gather of its partners' reconstructions
-    (:func:`engine.schemes.rsph._pair_rows`): the scalar loop did K loads and K stores a
+    (:func:`engine.numerics.layer.rsph._pair_rows`): the scalar loop did K loads and K stores a
     partner into K rows; this takes eight partners a
     step, loads each one's numbers as one or two vectors (15: elements 0-7 and 7-14, both within
     the particle's row; 6: a masked load; 8: the whole row), transposes them

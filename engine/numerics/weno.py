@@ -4,9 +4,9 @@ For every particle i and each conserved component q of Q = (rho, rho u, rho w):
 
 * nine candidate stencils: the central one (neighbours with |r_ij| <= 2h) and eight one-sided
   lateral ones (|r_ij| <= 4h, polar angle of r_ij = r_j - r_i in [(s-1) pi/4, s pi/4), eq. 12);
-* a degree-2 polynomial per stencil by corrected SPH or MLS (:mod:`engine.numerics.fit`), fitted in the
-  stencil's scaled coordinates xi = x / h_s with the kernel of smoothing length h_s = h (central)
-  or 2h (lateral), so that the kernel support covers the stencil;
+* a degree-2 polynomial per stencil by corrected SPH or MLS (:mod:`engine.numerics.fit`),
+  fitted in the stencil's scaled coordinates xi = x / h_s with the kernel of smoothing length
+  h_s = h (central) or 2h (lateral), so that the kernel support covers the stencil;
 * coefficients converted to the common basis xi = x / h (a lateral coefficient of degree k is
   multiplied by (h / 2h)^k = 2^-k) before anything is added;
 * smoothness sigma_s = sum_m C_{s,m}^2 (15), weights omega~_s = lambda_s / (eps + sigma_s)^4 (14)
@@ -47,12 +47,13 @@ them at random), then the half-open rule; sector 8 wraps to 1.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit, prange
 
 from .basis import evaluate, order
-from .containers import Rows
+from .containers import Rows, stencil_radii
 from .fit import (
     FIT_CSPH,
     FORM_FULL,
@@ -85,6 +86,25 @@ NSTENCIL = 9
 REUSE_NONE = 0
 REUSE_STORE = 1
 REUSE_READ = 2
+#: the corrected-SPH matrices kept for particles that never move (Eulerian transport): mode
+#: (REUSE_NONE, REUSE_STORE to keep them, REUSE_READ to use them), I (nrow, 9, nsys, nsys) each
+#: stencil's inverse matrix, rc (nrow, 9) its reciprocal condition number, indexed by row
+Reuse = namedtuple("Reuse", "mode I rc")
+#: one chunk's work arrays (:func:`_scratch`)
+Scratch = namedtuple(
+    "Scratch", "A b inv sol psi B cnt Cs ok sig wts M rhs sect D TC ACC I5 TL L G8"
+)
+#: what the WENO passes write: C (n, ncomp, nc) the coefficients at the targets, fallback (n,)
+#: int8 1 where the central stencil failed; nviol (1,) int64, the fast path's count of pairs
+#: within 2h found beyond a row's inner part (the rows' contract; the caller raises)
+WenoOut = namedtuple("WenoOut", "C fallback nviol")
+
+
+def no_reuse() -> Reuse:
+    """The :class:`Reuse` of particles that move: nothing kept."""
+    return Reuse(REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
+
+
 SNAP = 1e-9
 #: bucket8 where it has a vector form (AVX-512's compress, AVX2's permute), else the scalar loop
 VECTOR_BUCKET = HAS_AVX512 or HAS_AVX2
@@ -306,40 +326,12 @@ def _sum_stencil(T, D, L, ACC, t, n, stride):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _weno_rows_fast(
-    lo,
-    hi,
-    targets,
-    fallback,
-    P,
-    start,
-    idx,
-    ninner,
-    Lx,
-    Lz,
-    par,
-    G8,
-    sol,
-    cnt,
-    Cs,
-    ok,
-    sig,
-    wts,
-    sect,
-    D,
-    TC,
-    TL,
-    L,
-    ACC,
-    I5,
-    reuse,
-    Icache,
-    rcache,
-    C_out,
-    nviol,
-):
+def _weno_rows_fast(lo, hi, targets, P, rows, par, work, cache, out):
     """:func:`_weno_rows` for the default case, reduced corrected SPH of degree 2 for three
     components (the fast path of the module docstring); the same coefficients, bit for bit.
+    ``P`` the packed point table, ``rows`` the WENO rows (row k of particle targets[k]),
+    ``work`` the chunk's :class:`Scratch`, ``cache`` the :class:`Reuse`, ``out`` the
+    :class:`WenoOut`; returns the number of fallbacks.
 
     Per particle: its row gathered into D (:func:`_gather_row`), the terms in the central and
     lateral member tables TC, TL (:func:`_member_table`, vectorised), sorted into stencil lists L
@@ -359,6 +351,31 @@ def _weno_rows_fast(
     run (62 to 131 s measured).
     """
     wide_vectors()  # 512-bit vectors in this function (engine.numerics.simd)
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    G8 = work.G8
+    sol = work.sol
+    cnt = work.cnt
+    Cs = work.Cs
+    ok = work.ok
+    sig = work.sig
+    wts = work.wts
+    sect = work.sect
+    D = work.D
+    TC = work.TC
+    TL = work.TL
+    L = work.L
+    ACC = work.ACC
+    I5 = work.I5
+    reuse = cache.mode
+    Icache = cache.I
+    rcache = cache.rc
+    C_out = out.C
+    fallback = out.fallback
+    nviol = out.nviol
     h = par.h
     hl = 2.0 * h  # kernel of the lateral stencils (par.scale is 1 for degree 2)
     c2 = hl * hl * EDGE2  # central stencil: |r_ij| <= 2h (nodes on the radius inside)
@@ -436,44 +453,38 @@ def _weno_rows_fast(
 
 
 @njit(cache=True, error_model="numpy")
-def _weno_rows(
-    lo,
-    hi,
-    targets,
-    fallback,
-    x,
-    z,
-    V,
-    Q,
-    start,
-    idx,
-    Lx,
-    Lz,
-    par,
-    b,
-    sol,
-    cnt,
-    Cs,
-    ok,
-    sig,
-    wts,
-    sect,
-    gen,
-    reuse,
-    Icache,
-    rcache,
-    C_out,
-):
-    """WENO coefficients of the particles targets[lo:hi] (rows lo..hi-1) into C_out: the generic
-    path (MLS, the full form, other degrees or component counts; :func:`_weno_rows_fast` does the
-    default case).
+def _weno_rows(lo, hi, targets, pts, Q, rows, par, work, cache, out):
+    """WENO coefficients of the particles targets[lo:hi] (rows lo..hi-1) into ``out.C``: the
+    generic path (MLS, the full form, other degrees or component counts; :func:`_weno_rows_fast`
+    does the default case).
 
-    fallback[i] = 1 where particle i's central stencil failed (constant reconstruction, C = 0);
-    returns their number. One call per chunk of :func:`_weno_generic_pass`, with the particle loop
-    inside, the arrays one by one (see :func:`_weno_rows_fast`). ``gen`` = (A, inv, psi, B, M,
-    rhs, ...) holds the work arrays of this path, taken out where they are used. (reuse, Icache,
-    rcache) is the ``cache`` of :func:`weno_coefficients`, indexed by row.
+    out.fallback[i] = 1 where particle i's central stencil failed (constant reconstruction, C =
+    0); returns their number. One call per chunk of :func:`_weno_generic_pass`, with the particle
+    loop inside; ``work`` the chunk's :class:`Scratch`, ``cache`` the :class:`Reuse` of
+    :func:`weno_coefficients`, indexed by row.
     """
+    x = pts.r[0]
+    z = pts.r[1]
+    V = pts.V
+    start = rows.start
+    idx = rows.idx
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    b = work.b
+    cnt = work.cnt
+    Cs = work.Cs
+    ok = work.ok
+    sig = work.sig
+    wts = work.wts
+    sect = work.sect
+    sol = work.sol
+    A = work.A
+    psi = work.psi
+    B = work.B
+    reuse = cache.mode
+    rcache = cache.rc
+    C_out = out.C
+    fallback = out.fallback
     h = par.h
     method = par.method
     full = par.form == FORM_FULL
@@ -493,7 +504,7 @@ def _weno_rows(
     nfail = 0
     for k in range(lo, hi):
         i = targets[k]
-        gen[0][:] = 0.0
+        A[:] = 0.0
         b[:] = 0.0
         row0 = start[k]
         nrow = start[k + 1] - row0
@@ -517,10 +528,11 @@ def _weno_rows(
                 if central:
                     sect[r] = s + NSTENCIL  # marks central membership for the MLS pass
                 continue
-            A, psi, B = gen[0], gen[2], gen[3]
             if central:
-                add_csph_pair(A[0], b[0], V[j], dx / hc, dz / hc, Q, i, j, nc, full, psi, B, build)
-            add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, i, j, nc, full, psi, B, build)
+                add_csph_pair(
+                    A[0], b[0], V[j], dx / hc, dz / hc, Q, (i, j), nc, full, (psi, B), build
+                )
+            add_csph_pair(A[s], b[s], V[j], dx / hl, dz / hl, Q, (i, j), nc, full, (psi, B), build)
         for t in range(NSTENCIL):
             ok[t] = False
             if cnt[t] < min_stencil(nc):
@@ -528,30 +540,7 @@ def _weno_rows(
                     rcache[k, t] = 0.0
                 continue
             hs = hc if t == 0 else hl
-            rc = _solve_stencil(
-                i,
-                k,
-                t,
-                x,
-                z,
-                Q,
-                start,
-                idx,
-                Lx,
-                Lz,
-                par,
-                b,
-                sol,
-                sect,
-                gen,
-                reuse,
-                Icache,
-                rcache,
-                nsys,
-                ncomp,
-                nrow,
-                hs,
-            )
+            rc = _solve_stencil((i, k, t), pts, Q, rows, par, work, cache, (nsys, ncomp, nrow, hs))
             if not rc >= RCOND_MIN:
                 continue
             ok[t] = True
@@ -567,34 +556,24 @@ def _weno_rows(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _solve_stencil(
-    i,
-    k,
-    t,
-    x,
-    z,
-    Q,
-    start,
-    idx,
-    Lx,
-    Lz,
-    par,
-    b,
-    sol,
-    sect,
-    gen,
-    reuse,
-    Icache,
-    rcache,
-    nsys,
-    ncomp,
-    nrow,
-    hs,
-):
-    """Stencil t's coefficients into sol (scaled basis of h_s); returns the reciprocal condition.
-
-    Arrays one by one, as for :func:`_weno_rows` (this runs nine times a particle).
-    """
+def _solve_stencil(ikt, pts, Q, rows, par, work, cache, dims):
+    """Stencil t's coefficients into work.sol (scaled basis of h_s); returns the reciprocal
+    condition. ``ikt`` = (particle i, its row k, stencil t), ``dims`` = (nsys, ncomp, the row's
+    length, h_s); the stencil's members are marked in work.sect (:func:`_weno_rows`)."""
+    i, k, t = ikt
+    nsys, ncomp, nrow, hs = dims
+    x = pts.r[0]
+    z = pts.r[1]
+    start = rows.start
+    idx = rows.idx
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    b = work.b
+    sol = work.sol
+    sect = work.sect
+    reuse = cache.mode
+    Icache = cache.I
+    rcache = cache.rc
     if par.method == FIT_CSPH and reuse == REUSE_READ:
         # fixed particles (Eulerian): the inverse of this stencil's matrix is stored
         rc = rcache[k, t]
@@ -607,14 +586,17 @@ def _solve_stencil(
                     sol[r, q] = acc
         return rc
     if par.method == FIT_CSPH:
-        A, inv = gen[0], gen[1]
+        A = work.A
+        inv = work.inv
         rc = solve_gj(A[t], b[t], nsys, ncomp, inv, sol)
         if reuse == REUSE_STORE:
             rcache[k, t] = rc
             if rc > 0.0:
                 Icache[k, t, :, :] = inv[:nsys, :nsys]
         return rc
-    M, rhs, B = gen[4], gen[5], gen[3]
+    M = work.M
+    rhs = work.rhs
+    B = work.B
     row0 = start[k]
     nc = M.shape[1]
     nr = 0
@@ -704,7 +686,9 @@ def _scratch(maxrow, nsys, ncomp, nc):
     ACC = np.zeros(NSTENCIL * 40)
     I5 = np.empty(25)
     G8 = np.empty(GJ8_ROWS * LANES)
-    return (A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8)
+    return Scratch(
+        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8
+    )
 
 
 def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
@@ -719,12 +703,11 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
         takes the central stencil's members from them, and raises ValueError if one lies beyond).
     targets : (nrow,) int64 particle of each row (``arange(nf)`` for every fluid particle).
     par : :class:`~engine.numerics.containers.WenoParams`.
-    cache : (mode, Icache, rcache), indexed by row. mode REUSE_NONE; or, for particles that
-        never move (Eulerian transport, fixed volumes), REUSE_STORE to keep each corrected-SPH
-        stencil's inverse matrix and rcond in ``Icache`` (nrow, 9, nsys, nsys) and ``rcache``
-        (nrow, 9), then REUSE_READ to use them: only the right-hand sides count (the matrices
-        depend on positions and volumes alone). Ignored for MLS. Pass 1-element arrays with
-        REUSE_NONE.
+    cache : :class:`Reuse` (mode, I, rc), indexed by row. mode REUSE_NONE (:func:`no_reuse`);
+        or, for particles that never move (Eulerian transport, fixed volumes), REUSE_STORE to
+        keep each corrected-SPH stencil's inverse matrix and rcond in ``I`` (nrow, 9, nsys,
+        nsys) and ``rc`` (nrow, 9), then REUSE_READ to use them: only the right-hand sides
+        count (the matrices depend on positions and volumes alone). Ignored for MLS.
     C_out : (n, ncomp, nc) written at the targets: coefficients of eq. (11) in the basis x / h
         (nc, the basis size, is the degree).
     fallback : (n,) int8 written at the targets: 1 where the central stencil failed.
@@ -734,10 +717,12 @@ def weno_coefficients(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk
     # the fast path and the generic one are two compiled kernels, chosen here, so that a run
     # compiles only the one it takes (docs/performance.md, "Cold compilation")
     nc = C_out.shape[2]
+    cache = Reuse(*cache)
+    out = WenoOut(C_out, fallback, np.zeros(nchunk, np.int64))
     if not _fast_case.py_func(par, Q.shape[1], nc):
-        return _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
-    nfail, viol = _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk)
-    if viol > 0:
+        return _weno_generic_pass(pts, Q, rows, targets, par, cache, out, nchunk)
+    nfail = _weno_fast_pass(pts, Q, rows, targets, par, cache, out, nchunk)
+    if out.nviol.sum() > 0:
         raise ValueError(
             "weno_coefficients: a pair within 2h lies beyond its row's inner part "
             "(rows must hold every pair within 2h in their first ninner slots)"
@@ -755,133 +740,65 @@ def _max_row(start):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _weno_fast_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
+def _weno_fast_pass(pts, Q, rows, targets, par, cache, out, nchunk):
     """:func:`weno_coefficients` by the fast path (:func:`_weno_rows_fast`), chunk by chunk;
-    returns (fallbacks, pairs within 2h found beyond a row's inner part)."""
+    returns the fallbacks (and counts, chunk by chunk in out.nviol, the pairs within 2h found
+    beyond a row's inner part)."""
     start = rows.start
     nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
-    nc = C_out.shape[2]
+    nc = out.C.shape[2]
     maxrow = _max_row(start)
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
-    viol = np.zeros(nchunk, np.int64)
-    P = point_table(pts.x, pts.z, pts.V, Q, nchunk)
+    viol = out.nviol
+    P = point_table(pts, Q, nchunk)
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
-            _scratch(maxrow, nc, ncomp, nc)
-        )
+        chunk_out = WenoOut(out.C, out.fallback, viol[c : c + 1])
         nfail[c] = _weno_rows_fast(
             c * per,
             min(nquery, (c + 1) * per),
             targets,
-            fallback,
             P,
-            start,
-            rows.idx,
-            rows.ninner,
-            rows.Lx,
-            rows.Lz,
+            rows,
             par,
-            G8,
-            sol,
-            cnt,
-            Cs,
-            ok,
-            sig,
-            wts,
-            sect,
-            D,
-            TC,
-            TL,
-            L,
-            ACC,
-            I5,
-            cache[0],
-            cache[1],
-            cache[2],
-            C_out,
-            viol[c : c + 1],
+            _scratch(maxrow, nc, ncomp, nc),
+            cache,
+            chunk_out,
         )
-    return nfail.sum(), viol.sum()
+    return nfail.sum()
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _weno_generic_pass(pts, Q, rows, targets, par, cache, C_out, fallback, nchunk):
+def _weno_generic_pass(pts, Q, rows, targets, par, cache, out, nchunk):
     """:func:`weno_coefficients` by the generic path (:func:`_weno_rows`: any fit, form,
     degree and number of components), chunk by chunk; returns the fallbacks."""
     start = rows.start
     nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
-    nc = C_out.shape[2]
+    nc = out.C.shape[2]
     nsys = nc + 1 if par.form == FORM_FULL else nc
     maxrow = _max_row(start)
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
-            _scratch(maxrow, nsys, ncomp, nc)
-        )
-        gen = (A, inv, psi, B, M, rhs)
         nfail[c] = _weno_rows(
             c * per,
             min(nquery, (c + 1) * per),
             targets,
-            fallback,
-            pts.x,
-            pts.z,
-            pts.V,
+            pts,
             Q,
-            start,
-            rows.idx,
-            rows.Lx,
-            rows.Lz,
+            rows,
             par,
-            b,
-            sol,
-            cnt,
-            Cs,
-            ok,
-            sig,
-            wts,
-            sect,
-            gen,
-            cache[0],
-            cache[1],
-            cache[2],
-            C_out,
+            _scratch(maxrow, nsys, ncomp, nc),
+            cache,
+            out,
         )
     return nfail.sum()
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _central_one(
-    i,
-    x,
-    z,
-    V,
-    Q,
-    start,
-    idx,
-    ninner,
-    Lx,
-    Lz,
-    par,
-    b,
-    sol,
-    cnt,
-    Cs,
-    ok,
-    sig,
-    wts,
-    sect,
-    gen,
-    reuse,
-    Icache,
-    rcache,
-    C_out,
-    floor,
-):
+def _central_one(i, pts, Q, rows, par, work, cache, C_out, floor):
     """The central stencil of particle i alone (its inner slots): C_out[i] and the sensor.
 
     Returns (failed, sensor): failed 1 if the fit failed (C = 0, as the full WENO does when its
@@ -892,7 +809,23 @@ def _central_one(
     of the fit on its own members (0 when the fit failed: the full WENO would fall back as
     well). ``floor`` (ncomp,) keeps flat, noisy regions from counting as rough: a residual small
     against the component's range over the particles cannot change the reconstruction.
+    ``work`` the chunk's :class:`Scratch`, ``cache`` a :class:`Reuse` (REUSE_NONE).
     """
+    x = pts.r[0]
+    z = pts.r[1]
+    V = pts.V
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    A = work.A
+    b = work.b
+    psi = work.psi
+    B = work.B
+    sol = work.sol
+    Cs = work.Cs
+    sect = work.sect
     h = par.h
     method = par.method
     full = par.form == FORM_FULL
@@ -900,7 +833,7 @@ def _central_one(
     nsys = nc + 1 if full else nc
     osol = 1 if (full and method == FIT_CSPH) else 0
     ncomp = Q.shape[1]
-    gen[0][0] = 0.0
+    A[0] = 0.0
     b[0] = 0.0
     hc = h * par.scale
     c2 = 4.0 * hc * hc * EDGE2
@@ -918,38 +851,14 @@ def _central_one(
             continue
         sect[r] = NSTENCIL + 1  # a central member (the MLS pass and the sensor use it)
         if method == FIT_CSPH:
-            A, psi, B = gen[0], gen[2], gen[3]
             add_csph_pair(
-                A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, i, j, nc, full, psi, B, True
+                A[0], b[0], V[j], dx * inv_hc, dz * inv_hc, Q, (i, j), nc, full, (psi, B), True
             )
         n += 1
     if n < min_stencil(nc):
         C_out[i, :, :] = 0.0
         return 1, 0.0
-    rc = _solve_stencil(
-        i,
-        i,
-        0,
-        x,
-        z,
-        Q,
-        start,
-        idx,
-        Lx,
-        Lz,
-        par,
-        b,
-        sol,
-        sect,
-        gen,
-        reuse,
-        Icache,
-        rcache,
-        nsys,
-        ncomp,
-        nslot,
-        hc,
-    )
+    rc = _solve_stencil((i, i, 0), pts, Q, rows, par, work, cache, (nsys, ncomp, nslot, hc))
     if not rc >= RCOND_MIN:
         C_out[i, :, :] = 0.0
         return 1, 0.0
@@ -1038,35 +947,28 @@ def _sensor_sums(nrow, c2, D, TC, sol, E):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _central_rows_fast(
-    lo,
-    hi,
-    P,
-    start,
-    idx,
-    ninner,
-    Lx,
-    Lz,
-    par,
-    sol,
-    sect,
-    D,
-    TC,
-    E,
-    L,
-    ACC,
-    I5,
-    C_out,
-    fallback,
-    sensor,
-    floor,
-):
+def _central_rows_fast(lo, hi, P, rows, par, work, out, floor):
     """:func:`_central_one` for the particles lo..hi-1 in the default case (reduced corrected SPH,
     degree 2, three components), the way :func:`_weno_rows_fast` does the nine stencils: the
     same coefficients and sensor, bit for bit, without reference counting: the row's inner
     part gathered whole (:func:`_gather_row`), its members within 2h listed in row order, the
     table made for every slot, the sums taken over the list and the sensor's over every slot
-    (:func:`_sensor_sums`, E its work rows). Returns the number of failed fits."""
+    (:func:`_sensor_sums`, the scratch's TL its work rows). ``out`` = (C, fallback, sensor),
+    written; returns the number of failed fits."""
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    sol = work.sol
+    sect = work.sect
+    D = work.D
+    TC = work.TC
+    E = work.TL  # the sensor's work rows (no lateral table here)
+    L = work.L
+    ACC = work.ACC
+    I5 = work.I5
+    C_out, fallback, sensor = out
     h = par.h
     c2 = 4.0 * h * h * EDGE2
     inv_h = 1.0 / h
@@ -1114,59 +1016,44 @@ def central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, flo
     failed fits.
     """
     # two compiled kernels, chosen here (as :func:`weno_coefficients`)
+    out = (C_out, fallback, sensor)
     if _fast_case.py_func(par, Q.shape[1], C_out.shape[2]):
-        return _central_fast_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor)
-    return _central_generic_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor)
+        return _central_fast_pass(pts, Q, rows, par, out, nchunk, floor)
+    return _central_generic_pass(pts, Q, rows, par, out, nchunk, floor)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _central_fast_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
+def _central_fast_pass(pts, Q, rows, par, out, nchunk, floor):
     """:func:`central_coefficients` by the fast path (:func:`_central_rows_fast`)."""
     start = rows.start
     nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
-    nc = C_out.shape[2]
+    nc = out[0].shape[2]
     maxrow = _max_row(start)
     per = (nquery + nchunk - 1) // nchunk
     nfail = np.zeros(nchunk, np.int64)
-    P = point_table(pts.x, pts.z, pts.V, Q, nchunk)
+    P = point_table(pts, Q, nchunk)
     for c in prange(nchunk):
-        A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = (
-            _scratch(maxrow, nc, ncomp, nc)
-        )
         nfail[c] = _central_rows_fast(
             c * per,
             min(nquery, (c + 1) * per),
             P,
-            start,
-            rows.idx,
-            rows.ninner,
-            rows.Lx,
-            rows.Lz,
+            rows,
             par,
-            sol,
-            sect,
-            D,
-            TC,
-            TL,  # the sensor's work rows (no lateral table here)
-            L,
-            ACC,
-            I5,
-            C_out,
-            fallback,
-            sensor,
+            _scratch(maxrow, nc, ncomp, nc),
+            out,
             floor,
         )
     return nfail.sum()
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _central_generic_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor):
+def _central_generic_pass(pts, Q, rows, par, out, nchunk, floor):
     """:func:`central_coefficients` by the generic path (:func:`_central_rows`)."""
     start = rows.start
     nquery = start.shape[0] - 1
     ncomp = Q.shape[1]
-    nc = C_out.shape[2]
+    nc = out[0].shape[2]
     nsys = nc + 1 if par.form == FORM_FULL else nc
     maxrow = _max_row(start)
     per = (nquery + nchunk - 1) // nchunk
@@ -1179,9 +1066,7 @@ def _central_generic_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, fl
             Q,
             rows,
             par,
-            C_out,
-            fallback,
-            sensor,
+            out,
             floor,
             _scratch(maxrow, nsys, ncomp, nc),
         )
@@ -1189,52 +1074,16 @@ def _central_generic_pass(pts, Q, rows, par, C_out, fallback, sensor, nchunk, fl
 
 
 @njit(cache=True, error_model="numpy")
-def _central_rows(lo, hi, pts, Q, rows, par, C_out, fallback, sensor, floor, scratch):
+def _central_rows(lo, hi, pts, Q, rows, par, out, floor, scratch):
     """The generic central fits of rows lo..hi-1 (:func:`_central_one`), with one chunk's
-    scratch (:func:`_scratch`); returns the number of failed fits. A function of its own, not
-    a ``prange`` body: the parfor passes re-type and re-lower what is inlined into a loop body
-    (docs/performance.md, "Cold compilation")."""
-    A, b, inv, sol, psi, B, cnt, Cs, ok, sig, wts, M, rhs, sect, D, TC, ACC, I5, TL, L, G8 = scratch
-    x = pts.x
-    z = pts.z
-    V = pts.V
-    start = rows.start
-    idx = rows.idx
-    ninner = rows.ninner
-    Lx = rows.Lx
-    Lz = rows.Lz
-    Icache = np.zeros((1, 1, 1, 1))
-    rcache = np.zeros((1, 1))
+    scratch (:func:`_scratch`); ``out`` = (C, fallback, sensor), written; returns the number of
+    failed fits. A function of its own, not a ``prange`` body: the parfor passes re-type and
+    re-lower what is inlined into a loop body (docs/performance.md, "Cold compilation")."""
+    C_out, fallback, sensor = out
+    cache = Reuse(REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
     nfail = 0
-    gen = (A, inv, psi, B, M, rhs)
     for i in range(lo, hi):
-        f, s = _central_one(
-            i,
-            x,
-            z,
-            V,
-            Q,
-            start,
-            idx,
-            ninner,
-            Lx,
-            Lz,
-            par,
-            b,
-            sol,
-            cnt,
-            Cs,
-            ok,
-            sig,
-            wts,
-            sect,
-            gen,
-            REUSE_NONE,
-            Icache,
-            rcache,
-            C_out,
-            floor,
-        )
+        f, s = _central_one(i, pts, Q, rows, par, scratch, cache, C_out, floor)
         fallback[i] = f
         sensor[i] = s
         nfail += f
@@ -1258,7 +1107,8 @@ def adaptive_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, or
     """Adaptive WENO: the central fit everywhere, the nine stencils where the sensor says so.
 
     ``rows`` at radius >= 2h for every row particle (their inner slots within 2h); the particles
-    whose sensor exceeds ``par.sensor`` get rows at 4h built for them alone (exact radius) and
+    whose sensor exceeds ``par.sensor`` get rows at the lateral stencils' radius (4h times the
+    degree's scale: :func:`~engine.numerics.containers.stencil_radii`) built for them alone and
     the full :func:`weno_coefficients`. Returns (fallbacks, flagged particle indices).
     """
     nrow = rows.start.shape[0] - 1
@@ -1267,17 +1117,16 @@ def adaptive_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, or
     nfail = central_coefficients(pts, Q, rows, par, C_out, fallback, sensor, nchunk, floor)
     flagged = np.flatnonzero(sensor > par.sensor).astype(np.int64)
     if flagged.size:
-        h = par.h
+        central, lateral = stencil_radii(par.h, par.scale)
         nb = build_neighbours(
-            pts.x,
-            pts.z,
-            4.0 * h,
-            inner=2.0 * h,
-            box=(rows.Lx, rows.Lz),
+            pts.r[0],
+            pts.r[1],
+            lateral,
+            inner=central,
+            box=rows.L,
             origin=origin,
             queries=flagged,
         )
-        sub = Rows(nb.start, nb.idx, nb.ninner, rows.Lx, rows.Lz)
-        none = (REUSE_NONE, np.zeros((1, 1, 1, 1)), np.zeros((1, 1)))
-        weno_coefficients(pts, Q, sub, flagged, par, none, C_out, fallback, nchunk)
+        sub = Rows(nb.start, nb.idx, nb.ninner, rows.L)
+        weno_coefficients(pts, Q, sub, flagged, par, no_reuse(), C_out, fallback, nchunk)
     return nfail, flagged

@@ -43,6 +43,7 @@ import numpy as np
 from pydantic import Field
 
 from ..boundary import Periodic
+from ..numerics.kernel import smoothing_length
 from ..numerics.norms import linf, rms
 from ..particles import Box, Fluid
 from ..setup import Setup
@@ -163,8 +164,10 @@ class AcousticPulse(FlowProblem):
         V = np.full(x.size, case.dx * case.dx)
         L = 2.0 * case.half_width
         boundary = Periodic(L, L, (-case.half_width, -case.half_width))
-        fluid = Fluid(case.c0, case.rho0)
-        return Setup(x, z, V, rho, zero, zero.copy(), x.size, 2.0 * case.dx, fluid, boundary)
+        fluid = Fluid(case.c0, case.rho0, case.viscosity)
+        return Setup(
+            x, z, V, rho, zero, zero.copy(), x.size, smoothing_length(case.dx), fluid, boundary
+        )
 
     def time_scale(self, case: AcousticPulseCase) -> float:
         return case.width / case.c0
@@ -267,7 +270,7 @@ class AcousticPulse(FlowProblem):
 
     def size(self, case: AcousticPulseCase) -> dict[str, int]:
         n = 2 * case.resolution
-        h = 2.0 * case.dx
+        h = smoothing_length(case.dx)
         t_end = case.outputs[-1] * self.time_scale(case)
         dt = case.cfl * h / case.c0  # the CFL step: c0 dominates (|v| ~ amplitude c0)
         return {"particles": n * n, "fluid": n * n, "steps": step_estimate(t_end, dt)}

@@ -36,10 +36,14 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from ..particles import Box, ParticleSet, support_rows
+from ..cost import PERIODIC_FACTOR, scheme_factor
+from ..driver import run_flow
+from ..particles import Box
 from ..progress import ProgressCallback
 from ..result import Result
+from ..schemes.options import SchemeOptions
 from ..setup import Setup
+from ..view import FlowView
 
 
 @dataclass(frozen=True)
@@ -115,6 +119,13 @@ class Problem:
     norms: ClassVar[dict[str, str]] = {}
     example: ClassVar[dict[str, Any]] = {}
 
+    def __init__(self) -> None:
+        # the case model knows its problem (engine.spec.ProblemCase.PROBLEM): a case asks it
+        # for its size and its box without the registry
+        case = getattr(type(self), "Case", None)
+        if case is not None:
+            case.PROBLEM = self
+
     def describe(self, case: Any) -> Description:
         raise NotImplementedError
 
@@ -124,9 +135,6 @@ class Problem:
     def cost_factor(self, case: Any) -> float:
         """Cost of one particle-step in standard-SPH particle-steps (:mod:`engine.cost`): the
         scheme's factor for a flow case, 1 otherwise unless the problem says better."""
-        from ..cost import PERIODIC_FACTOR, scheme_factor
-        from ..schemes.options import SchemeOptions
-
         if isinstance(case, SchemeOptions):
             periodic = any(L > 0 for L in self.describe(case).box.lengths)
             return scheme_factor(case) * (PERIODIC_FACTOR if periodic else 1.0)
@@ -141,48 +149,6 @@ class Problem:
 
     def __repr__(self) -> str:
         return f"<problem {self.name!r}>"
-
-
-@dataclass
-class FlowView:
-    """The particles at an output time, as a flow problem's diagnostics see them (copies)."""
-
-    t: float
-    t_hat: float
-    step: int
-    particles: ParticleSet
-    rho: np.ndarray
-    vx: np.ndarray
-    vz: np.ndarray
-    totals: dict[str, float]
-    scheme: str
-    #: the fluid's transport velocity v0 of the latest stage (eqs. 5-6: v for Lagrangian
-    #: transport, 0 for Eulerian, v plus the shifting or regularising velocity otherwise)
-    w_x: np.ndarray | None = None
-    w_z: np.ndarray | None = None
-
-    @property
-    def nf(self) -> int:
-        return self.particles.nf
-
-    @property
-    def x(self) -> np.ndarray:
-        return self.particles.x
-
-    @property
-    def z(self) -> np.ndarray:
-        return self.particles.z
-
-    @property
-    def V(self) -> np.ndarray:
-        return self.particles.V
-
-    def grad_c(self) -> np.ndarray:
-        """|grad C_i| of the fluid particles (eq. 24 without r0), on fresh neighbour rows."""
-        from ..numerics.operators import grad_partition
-
-        p = self.particles
-        return grad_partition(p.points(), support_rows(p), p.h)
 
 
 class FlowProblem(Problem):
@@ -202,6 +168,4 @@ class FlowProblem(Problem):
         return {}, {}
 
     def run(self, case: Any, progress: ProgressCallback | None = None) -> Result:
-        from ..driver import run_flow
-
         return run_flow(self, case, progress)

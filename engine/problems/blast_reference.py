@@ -257,12 +257,19 @@ def _u_at(r, m, rho, dr):
 
 
 @njit(cache=True)
-def _advance(rho, m, face_w, vol, cyl, c0, rho0, limiter, dr, t, t_out, track, family, cfl):
+def _advance(state, grid, par, window, chars):
     """SSP-RK2 steps from t onto t_out (equal steps, the last lands on t_out); returns steps.
 
-    ``track`` (k,) radii of tracked characteristics, ``family`` (k,) -1 (dr/dt = u - c0) or
-    +1 (u + c0), updated in place (Heun, reflected at the axis).
+    ``state`` = (rho, m) advanced in place; ``grid`` = (face_w, vol, cylindrical, dr);
+    ``par`` = (c0, rho0, limiter, cfl); ``window`` = (t, t_out); ``chars`` = (track, family):
+    track (k,) radii of tracked characteristics, family (k,) -1 (dr/dt = u - c0) or +1 (u +
+    c0), updated in place (Heun, reflected at the axis).
     """
+    rho, m = state
+    face_w, vol, cyl, dr = grid
+    c0, rho0, limiter, cfl = par
+    t, t_out = window
+    track, family = chars
     n = rho.shape[0]
     work = np.empty((4, n + 4))
     d0 = np.empty(n)
@@ -453,13 +460,17 @@ def evolve(
             # the characteristic's first cells at its initial speed
             t1 = min(t_out, t_start)
             steps += _advance(
-                rho, m, face_w, vol, cylindrical, c0, rho0, lim, dr, t, t1, none, none, CFL
+                (rho, m),
+                (face_w, vol, cylindrical, dr),
+                (c0, rho0, lim, CFL),
+                (t, t1),
+                (none, none),
             )
             trk[0] = track[0] + track[2] * t1
             t = t1
         tr, fa = (trk, fam) if track else (none, none)
         steps += _advance(
-            rho, m, face_w, vol, cylindrical, c0, rho0, lim, dr, t, t_out, tr, fa, CFL
+            (rho, m), (face_w, vol, cylindrical, dr), (c0, rho0, lim, CFL), (t, t_out), (tr, fa)
         )
         t = t_out
         out_rho.append(rho.copy())

@@ -58,6 +58,7 @@ import numpy as np
 from pydantic import Field
 
 from ..boundary import Periodic
+from ..numerics.kernel import smoothing_length
 from ..numerics.norms import rms
 from ..particles import Box, Fluid
 from ..setup import Setup
@@ -117,7 +118,7 @@ class BlastWaveCase(FlowCase):
         return []
 
     def output_limit(self) -> float:
-        h = 2.0 * self.dx
+        h = smoothing_length(self.dx)
         return (self.half_width - 2.0 * h - self.radius) / (
             self.radius * math.sqrt(1.0 + self.jump)
         )
@@ -245,8 +246,10 @@ class BlastWave(FlowProblem):
         V = np.full(x.size, case.dx * case.dx)
         L = 2.0 * case.half_width
         boundary = Periodic(L, L, (-case.half_width, -case.half_width))
-        fluid = Fluid(case.c0, case.rho0)
-        return Setup(x, z, V, rho, zero, zero.copy(), x.size, 2.0 * case.dx, fluid, boundary)
+        fluid = Fluid(case.c0, case.rho0, case.viscosity)
+        return Setup(
+            x, z, V, rho, zero, zero.copy(), x.size, smoothing_length(case.dx), fluid, boundary
+        )
 
     def time_scale(self, case: BlastWaveCase) -> float:
         return case.radius / case.c0
@@ -279,7 +282,7 @@ class BlastWave(FlowProblem):
         with np.errstate(invalid="ignore", divide="ignore"):
             er = np.where(r > 0, 1.0 / np.where(r > 0, r, 1.0), 0.0)
         ev = np.hypot(v.vx[:f] - u_ref * x * er, v.vz[:f] - u_ref * z * er)
-        h = 2.0 * case.dx
+        h = smoothing_length(case.dx)
         r_s, post = ref.shock(v.t)
         jump_s = post - case.rho0
         rs_num = shock_radius(r, rho, case.rho0, r_s, SEARCH * h, case.dx)
@@ -399,7 +402,7 @@ class BlastWave(FlowProblem):
 
     def size(self, case: BlastWaveCase) -> dict[str, int]:
         n = 2 * case.resolution
-        h = 2.0 * case.dx
+        h = smoothing_length(case.dx)
         t_end = case.outputs[-1] * self.time_scale(case)
         dt = case.cfl * h / case.c0  # the CFL step: c0 dominates (|v| << c0)
         return {"particles": n * n, "fluid": n * n, "steps": step_estimate(t_end, dt)}

@@ -21,8 +21,9 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..numerics.basis import evaluate_np, ncoef
-from ..numerics.containers import FitParams, Points, Rows, stencil_scale
+from ..numerics.containers import FitParams, Points, Rows, points, stencil_scale
 from ..numerics.fit import FIT_CODES, FORM_CODES, WEIGHT_CODES, fit_neighbourhood
+from ..numerics.kernel import smoothing_length
 from ..numerics.neighbours import Neighbours, build_neighbours
 from ..numerics.norms import linf, rms
 from ..particles import Box
@@ -33,7 +34,6 @@ from .base import Description, PlotSpec, Problem
 
 L = 2.0
 ORIGIN = -1.0
-H_DX = 2.0  # h = 2 dx
 RADIUS_DX = 4.0  # neighbourhood radius, = the kernel support 2h
 #: the smallest n whose neighbourhood (radius 4 dx = 8 / n) fits in half the period L / 2 = 1,
 #: with the neighbour search's margin (engine.numerics.neighbours): n = 8 gives exactly 1
@@ -150,7 +150,7 @@ def setup(case: ReconstructionCase) -> Setup:
     nx, ny, x, y = lattice(case.n, eps, case.seed)
     dx = case.dx
     sc = stencil_scale(ncoef(case.degree))
-    h = H_DX * dx * sc
+    h = smoothing_length(dx) * sc
     nb = build_neighbours(x, y, RADIUS_DX * dx * sc, box=(L, L), origin=(ORIGIN, ORIGIN))
     return Setup(
         x=x,
@@ -172,7 +172,7 @@ def fit_params(case: ReconstructionCase, s: Setup) -> FitParams:
 
 
 def _containers(s: Setup) -> tuple[Points, Rows]:
-    return Points(s.x, s.y, s.V), Rows(s.nb.start, s.nb.idx, s.nb.ninner, L, L)
+    return points(s.x, s.y, s.V), Rows(s.nb.start, s.nb.idx, s.nb.ninner, np.array([L, L]))
 
 
 def coefficients(case: ReconstructionCase, s: Setup) -> tuple[np.ndarray, np.ndarray]:

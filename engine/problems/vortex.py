@@ -42,6 +42,7 @@ from numba import njit, prange
 from pydantic import Field
 
 from ..boundary import FixedDummies, MovingDummies
+from ..numerics.kernel import smoothing_length
 from ..numerics.norms import integral_l2, linf, rms
 from ..particles import Box, Fluid, lattice_count
 from ..setup import Setup
@@ -264,7 +265,8 @@ class Vortex(FlowProblem):
             boundary.trajectory = trajectory
         else:
             boundary = FixedDummies(xb, zb, Vb, exact_state)
-        return Setup(x, z, V, rho, vx, vz, nf, 2.0 * dx, Fluid(case.c0, case.rho0), boundary)
+        fluid = Fluid(case.c0, case.rho0, case.viscosity)
+        return Setup(x, z, V, rho, vx, vz, nf, smoothing_length(dx), fluid, boundary)
 
     def time_scale(self, case: VortexCase) -> float:
         return time_scale(case)
@@ -367,7 +369,7 @@ class Vortex(FlowProblem):
     def size(self, case: VortexCase) -> dict[str, int]:
         """Particles (fluid and dummies), fluid particles, and the expected number of steps."""
         n = case.resolution
-        h = 2.0 * case.dx
+        h = smoothing_length(case.dx)
         t_end = case.outputs[-1] * time_scale(case)
         dt = case.cfl * h / case.c0  # the vortex's CFL step in practice (docs/spec.md 6)
         return {
@@ -436,6 +438,16 @@ def steady_residual(case: VortexCase) -> dict[str, float]:
     }
 
 
+def _flux_tensor(rho, vx, vz, c0, rho0) -> np.ndarray:
+    """F(Q, 0) of eq. (9) row-major (6, n) of the exact state, Q = (rho, rho vx, rho vz), as
+    :func:`engine.numerics.riemann.physical_tensor` computes it (NumPy)."""
+    mx, mz = rho * vx, rho * vz
+    wx = mx / rho - 0.0
+    wz = mz / rho - 0.0
+    p = c0 * c0 * (rho - rho0)
+    return np.array([rho * wx, rho * wz, mx * wx + p, mx * wz, mz * wx, mz * wz + p])
+
+
 def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
     """The steady residual of one part of the RSPH operator on the exact vortex (t = 0).
 
@@ -449,8 +461,7 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
     by ``perturbation``).
     """
     from ..driver import build_scheme
-    from ..numerics.riemann import physical_tensor
-    from ..schemes.rsph import DIV_RENORMALISED, RSPHState, rsph_fit_divergence, rsph_gather
+    from ..numerics.layer.rsph import DIV_RENORMALISED, rsph_fit_divergence, rsph_gather
 
     if case.transport != "eulerian":
         raise ValueError("operator_residual needs an Eulerian case (frozen particles)")
@@ -484,7 +495,7 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
         rho, vx, vz = state(mx, mz, case)
         F = np.zeros((pr.npairs, s.F.shape[1]))
         c0, rho0 = case.c0, case.rho0
-        tens = np.array(physical_tensor(rho, rho * vx, rho * vz, 0.0, 0.0, c0, rho0))  # (6, P)
+        tens = _flux_tensor(rho, vx, vz, c0, rho0)  # (6, P)
         q = np.sqrt(dx * dx + dz * dz) / s.h
         aD = 10.0 / (7.0 * math.pi * s.h**2)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -499,11 +510,8 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
             F[pp, :6] = tens.T
             Y = np.zeros((nrow, 8))
             rho_i, vx_i, vz_i = state(p.x[:nrow], p.z[:nrow], case)
-            Y[:, :6] = np.array(
-                physical_tensor(rho_i, rho_i * vx_i, rho_i * vz_i, 0.0, 0.0, c0, rho0)
-            ).T
-            st = RSPHState(s.Q, s.v0x, s.v0z, s.phi, s.L)
-            rsph_fit_divergence(p.points(), st, rows, pr, F, Y, s.par, s._fit_nc, out)
+            Y[:, :6] = _flux_tensor(rho_i, vx_i, vz_i, c0, rho0).T
+            rsph_fit_divergence(s.stage, F, Y, s.par, s._fit_nc, out)
         else:
             if s._divergence == DIV_RENORMALISED:
                 Li = s.L[ii]
@@ -513,7 +521,7 @@ def operator_residual(case: VortexCase, part: str = "full") -> dict[str, float]:
             F[pp, 0] = tens[0] * gx + tens[1] * gz
             F[pp, 1] = tens[2] * gx + tens[3] * gz
             F[pp, 2] = tens[4] * gx + tens[5] * gz
-            rsph_gather(p.points(), rows, pr, F, out)
+            rsph_gather(s.stage, F, out)
         dm, dPx, dPz = out.dm, out.dPx, out.dPz
     else:
         raise ValueError(f"part must be exact, central or full, got {part!r}")

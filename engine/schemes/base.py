@@ -27,7 +27,10 @@ from typing import TYPE_CHECKING, ClassVar
 import numba
 import numpy as np
 
+from ..numerics.physics import Gravity, Inviscid, Laminar, NoForce
+from ..numerics.update import axpy
 from ..particles import NeighbourLists, ParticleSet
+from .options import riemann_solver
 
 if TYPE_CHECKING:
     from ..boundary import Boundary
@@ -61,6 +64,16 @@ class Scheme(ABC):
         self.options = options
         self.fluid = setup.fluid
         self.boundary: Boundary = setup.boundary
+        # the physics as values (engine.numerics.physics), once per run: the equation of
+        # state, the viscosity, the body force and (RSPH) the Riemann solver
+        self.eos = setup.fluid.eos()
+        nu = float(setup.fluid.nu)
+        self.viscous = nu > 0.0
+        self.viscosity = Laminar(nu) if self.viscous else Inviscid()
+        g = tuple(float(c) for c in setup.gravity)
+        self.forced = any(c != 0.0 for c in g)
+        self.force = Gravity(np.array(g)) if self.forced else NoForce()
+        self.riemann = riemann_solver(options)
         self.particles = ParticleSet(
             setup.x, setup.z, setup.V, setup.nf, setup.h, setup.boundary.box
         )
@@ -189,8 +202,6 @@ class Scheme(ABC):
 
     def correct(self, U0: list[np.ndarray], D: list[np.ndarray], dt: float) -> None:
         """The corrector U^{n+1} = U^n + dt D(U^{n+1/2}) (a scheme may differ, e.g. SPH's rho)."""
-        from ..integrator import axpy
-
         f = self.nf
         for u, u0, d in zip(self.conserved(), U0, D, strict=True):
             axpy(u, u0, d, dt, f)

@@ -13,6 +13,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..errors import CaseError
+from ..numerics.basis import ncoef
+from ..numerics.containers import stencil_radii, stencil_scale
+from ..numerics.riemann import HLLC, SPEED_CODES, Rusanov
 
 #: largest power log10(1 / eps) of the WENO weights (see SchemeOptions.option_errors)
 MAX_WEIGHT_DECADES = 200.0
@@ -71,8 +74,23 @@ class SchemeOptions(BaseModel):
         "radius + skin and are rebuilt when a particle has moved half of it (0: at every stage; "
         "a speed knob only, the pairs used are the same; docs/performance.md)",
     )
+    riemann: Literal["rusanov", "hllc"] = Field(
+        "rusanov",
+        description="Riemann solver of the RSPH fluxes: Rusanov's (the paper's, eq. 10), or the "
+        "barotropic HLLC solver (Davis wave speeds; the shear dissipated at the contact speed "
+        "instead of the sound speed)",
+    )
     riemann_speed: Literal["c0", "max"] = Field(
-        "c0", description="Rusanov speed: c0, or max over L, R of |(v - v0) . n| + c0"
+        "c0",
+        description="Rusanov speed: c0, or max over L, R of |(v - v0) . n| + c0 (the Rusanov "
+        "flux only)",
+    )
+    viscosity: float = Field(
+        0.0,
+        ge=0.0,
+        le=1e6,
+        description="kinematic viscosity nu of a laminar viscous force (Morris et al. 1997), "
+        "m^2/s; 0: inviscid",
     )
     riemann_dissipation: Literal["full", "sensor", "none"] = Field(
         "full",
@@ -106,6 +124,12 @@ class SchemeOptions(BaseModel):
 
     @model_validator(mode="after")
     def _check_scheme(self) -> SchemeOptions:
+        if self.riemann != "rusanov" and self.riemann_speed != "c0":
+            msg = (
+                f"{self.riemann_speed!r} is a wave speed of the Rusanov flux: with riemann "
+                f"{self.riemann!r} only 'c0' (the default) is allowed"
+            )
+            raise CaseError([("riemann_speed", msg)])
         if self.riemann_dissipation == "sensor" and not (
             self.reconstruction == "weno" and self.weno_stencils == "adaptive"
         ):
@@ -132,23 +156,27 @@ class SchemeOptions(BaseModel):
             ]
         return []
 
-    def search_radius(self, h: float) -> float:
-        """The largest neighbour search radius of this scheme: its rows, 4h for WENO's lateral
-        stencils everywhere, else the kernel support 2h, plus the Verlet skin when particles
-        move (engine.particles); adaptive WENO also searches 4h (no skin) for the particles its
-        sensor flags."""
-        from ..numerics.basis import ncoef
-        from ..numerics.containers import stencil_scale
-
+    def row_factor(self) -> float:
+        """The radius of the scheme's neighbour rows in units of h, without the Verlet skin:
+        4h for WENO's lateral stencils everywhere, else the kernel support 2h; the stencil
+        radii scale with sqrt(unknowns / 5) for other degrees
+        (:func:`~engine.numerics.containers.stencil_scale`). The one place this rule lives."""
         weno = self.scheme == "rsph" and self.reconstruction == "weno"
-        sc = stencil_scale(ncoef(self.degree)) if weno else 1.0  # radii scale with the degree
-        if weno and self.weno_stencils == "all":
-            factor = 4.0 * sc
-        else:
-            factor = 2.0 * max(1.0, sc)
-        rows = factor * h + (self.verlet_skin * h if self.moving else 0.0)
-        if weno and self.weno_stencils == "adaptive":
-            return max(rows, 4.0 * sc * h)
+        if not weno:
+            return 2.0
+        central, lateral = stencil_radii(1.0, stencil_scale(ncoef(self.degree)))
+        # the lateral stencils everywhere; else the central one or the kernel support 2h
+        return lateral if self.weno_stencils == "all" else max(2.0, central)
+
+    def search_radius(self, h: float) -> float:
+        """The largest neighbour search radius of this scheme: its rows (:meth:`row_factor`),
+        plus the Verlet skin when particles move (engine.particles); adaptive WENO also
+        searches 4h (no skin, times the degree's scale) for the particles its sensor flags."""
+        rows = self.row_factor() * h + (self.verlet_skin * h if self.moving else 0.0)
+        if self.scheme == "rsph" and self.reconstruction == "weno":
+            if self.weno_stencils == "adaptive":
+                _, lateral = stencil_radii(h, stencil_scale(ncoef(self.degree)))
+                return max(rows, lateral)
         return rows
 
     def scheme_options(self) -> SchemeOptions:
@@ -166,3 +194,15 @@ class SchemeOptions(BaseModel):
             return f"standard SPH (alpha = {self.alpha:g})"
         tr = "" if self.transport == "lagrangian" else f", {self.transport.capitalize()}"
         return f"RSPH {RECONSTRUCTIONS[self.reconstruction]}{tr}"
+
+
+#: the value of each ``riemann`` option (engine.numerics.riemann): a new solver is one entry
+RIEMANN_SOLVERS = {
+    "rusanov": lambda o: Rusanov(SPEED_CODES[o.riemann_speed]),
+    "hllc": lambda o: HLLC(),
+}
+
+
+def riemann_solver(options: SchemeOptions):
+    """The Riemann solver the options name, as the compiled loops take it."""
+    return RIEMANN_SOLVERS[options.riemann](options)

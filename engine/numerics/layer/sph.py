@@ -1,0 +1,360 @@
+"""The pair passes of standard weakly compressible SPH (DualSPHysics; docs/spec.md 3.1).
+
+    drho_a/dt = rho_a sum_b (m_b / rho_b) v_ab . grad_a W_ab
+    dv_a/dt   = -sum_b m_b ((p_a + p_b) / (rho_a rho_b) + Pi_ab + T_ab) grad_a W_ab
+                + (the viscous force) + (the body force)
+    Pi_ab     = -alpha c0 mu_ab / rhobar_ab  if v_ab . r_ab < 0,
+    mu_ab     = h v_ab . r_ab / (r_ab^2 + 0.01 h^2)
+    T_ab      = f^4 (R_a + R_b), f = W(r) / W(h / 1.5),
+                R = 0.01 p / rho^2 (p > 0), -0.2 p / rho^2 (p < 0)   (Monaghan 2000)
+
+p from the equation of state and the viscous force (Morris et al. 1997) are values of
+:mod:`engine.numerics.physics` (:class:`SPHPhysics`), which select the compiled code of each
+loop. Boundary particles enter as neighbours b with the state their boundary gives.
+
+Two forms of the same rates: :func:`sph_rates` (the formulas as written, the oracle) and
+:func:`sph_rates_fast` (the packed, vectorised form the scheme uses).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, prange
+
+from ..kernel import dw_dr_over_r, dw_dr_over_r_of_q, w, w_of_q
+from ..neighbours import EDGE2, pair_vector, pair_vector_near, within_images
+from ..physics import pressure, viscous
+from ..simd import gather_cols8, wide_vectors
+
+#: rho, vx, vz, m (n,) of all particles
+SPHState = namedtuple("SPHState", "rho vx vz m")
+#: drho, dvx, dvz, visc (nrow,) written
+SPHRates = namedtuple("SPHRates", "drho dvx dvz visc")
+#: the discretisation: h, the artificial viscosity's alpha and reference sound speed c0,
+#: tensile (bool) Monaghan's correction
+SPHParams = namedtuple("SPHParams", "h c0 alpha tensile")
+#: the physics (values of engine.numerics.physics): eos, viscosity
+SPHPhysics = namedtuple("SPHPhysics", "eos viscosity")
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pair_terms(a, b, r_ab, state, par, eos, viscosity, k):
+    """(v_ab . g_a, P_ab g_a with the viscous force, v_ab . r_ab / (r^2 + eta^2)) of one pair,
+    g_a = grad_a W_ab; ``r_ab`` = (rx, rz, r^2) with r_ab = r_a - r_b, ``k`` = (W(h / 1.5),
+    eta^2, R_a).
+
+    P_ab = (p_a + p_b) / (rho_a rho_b) + Pi_ab + T_ab is symmetric in a and b.
+    """
+    rx, rz, r2 = r_ab
+    wdp, eta2, Ra = k
+    rho = state.rho
+    vx = state.vx
+    vz = state.vz
+    h = par.h
+    c0 = par.c0
+    alpha = par.alpha
+    r = math.sqrt(r2)
+    f1 = dw_dr_over_r(r, h)
+    gx = f1 * rx
+    gz = f1 * rz
+    vabx = vx[a] - vx[b]
+    vabz = vz[a] - vz[b]
+    vr = vabx * rx + vabz * rz
+    pa = pressure(eos, rho[a])
+    pb = pressure(eos, rho[b])
+    prs = (pa + pb) / (rho[a] * rho[b])
+    dot_rr2 = vr / (r2 + eta2)
+    if vr < 0.0:
+        mu = h * dot_rr2
+        prs += -alpha * c0 * mu / (0.5 * (rho[a] + rho[b]))
+    if par.tensile:
+        Rb = (0.01 if pb > 0.0 else -0.2) * pb / (rho[b] * rho[b])
+        fab = w(r, h) / wdp
+        fab *= fab
+        prs += fab * fab * (Ra + Rb)
+    fx, fz = viscous(
+        viscosity,
+        (prs * gx, prs * gz),
+        (rho[a], vx[a], vz[a]),
+        (rho[b], vx[b], vz[b]),
+        f1 * r2 / (r2 + eta2),
+        1.0 / (rho[a] * rho[b]),
+    )
+    return vabx * gx + vabz * gz, fx, fz, dot_rr2
+
+
+def sph_rates(pts, state, rows, par, phys, out):
+    """Standard SPH rates (module docstring) of the row particles: the full-list form.
+
+    Every pair is visited from both of its rows, in slot order, with the formulas as written:
+    the reference the vectorised form the scheme uses (:func:`sph_rates_fast`) is tested
+    against.
+
+    ``pts`` (:class:`~engine.numerics.containers.Points`: positions; volumes unused),
+    ``state`` (:class:`SPHState`), ``rows`` (:class:`~engine.numerics.containers.Rows`),
+    ``par`` (:class:`SPHParams`), ``phys`` (:class:`SPHPhysics`). Writes ``out``
+    (:class:`SPHRates`): drho, dvx, dvz and visc[a] = max(0, max_b v_ab . r_ab / (r^2 + 0.01
+    h^2)) for the time-step rule.
+    """
+    _sph_rates_pass(pts, state, rows, par, *phys, out)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _sph_rates_pass(pts, state, rows, par, eos, viscosity, out):
+    """:func:`sph_rates`; the physics as its values (Numba cannot compile a parallel loop in a
+    function that takes a tuple of tuples)."""
+    x = pts.r[0]
+    z = pts.r[1]
+    rho = state.rho
+    m = state.m
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    h = par.h
+    tensile = par.tensile
+    drho = out.drho
+    dvx = out.dvx
+    dvz = out.dvz
+    visc = out.visc
+    eta2 = 0.01 * h * h
+    supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
+    wdp = w(h / 1.5, h)
+    for a in prange(start.shape[0] - 1):
+        pa = pressure(eos, rho[a])
+        Ra = 0.0
+        if tensile:
+            Ra = (0.01 if pa > 0.0 else -0.2) * pa / (rho[a] * rho[a])
+        ad = 0.0
+        axx = 0.0
+        azz = 0.0
+        vm = 0.0
+        for s in range(start[a], start[a] + ninner[a]):
+            b = idx[s]
+            dx, dz = pair_vector(x[a], z[a], x[b], z[b], Lx, Lz)
+            rx = -dx  # r_ab = r_a - r_b
+            rz = -dz
+            r2 = rx * rx + rz * rz
+            if r2 > supp2 or r2 == 0.0:
+                continue  # outside the support (Verlet skin) or coincident
+            u, fx, fz, dot_rr2 = _pair_terms(
+                a, b, (rx, rz, r2), state, par, eos, viscosity, (wdp, eta2, Ra)
+            )
+            ad += m[b] / rho[b] * u
+            vm = max(vm, dot_rr2)
+            axx -= m[b] * fx
+            azz -= m[b] * fz
+        drho[a] = rho[a] * ad
+        dvx[a] = axx
+        dvz[a] = azz
+        visc[a] = vm
+
+
+#: columns a block of the fast form's work array (a longer row takes several blocks)
+SBLOCK = 64
+#: the packed particle table's columns (:func:`sph_pack`): 64 bytes a particle
+T_X, T_Z, T_VX, T_VZ, T_RHO, T_M, T_P, T_IRHO = range(8)
+#: the work array's rows: 0-7 the partners' packed rows (their positions, velocities, ...), then
+#: the four terms of each pair
+_S_OUT = 8
+_S_ROWS = 12
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def sph_pack(pts, state, eos, T):
+    """T[k] = (x, z, vx, vz, rho, m, p, 1 / rho) of every particle k, p = p(rho) of the equation
+    of state: the partner data of :func:`sph_rates_fast`, one 64-byte row a particle."""
+    x = pts.r[0]
+    z = pts.r[1]
+    rho = state.rho
+    vx = state.vx
+    vz = state.vz
+    m = state.m
+    n = x.shape[0]
+    if rho.shape[0] != n or vx.shape[0] != n or vz.shape[0] != n or m.shape[0] != n:
+        raise ValueError("sph_pack: the state needs a row for every particle")
+    if T.shape[0] != n or T.shape[1] != 8:
+        raise ValueError("sph_pack: T must be (number of particles, 8)")
+    for k in prange(n):
+        T[k, T_X] = x[k]
+        T[k, T_Z] = z[k]
+        T[k, T_VX] = vx[k]
+        T[k, T_VZ] = vz[k]
+        T[k, T_RHO] = rho[k]
+        T[k, T_M] = m[k]
+        T[k, T_P] = pressure(eos, rho[k])
+        T[k, T_IRHO] = 1.0 / rho[k]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _sph_block(W, n, ti, L, k, viscosity, near):
+    """Columns 0 .. n-1 of W (partner rows gathered, W's rows 0-7) -> their four terms, W's
+    rows _S_OUT ..: V_b (v_ab . g_a), m_b P_ab g_a with the viscous force (two components) and
+    v_ab . r_ab / (r^2 + eta^2); zeros outside the support or for a coincident partner.
+
+    Reads W alone and writes W's result rows; every branch is a select: LLVM vectorises the
+    loop. ``ti`` is particle a's (x, z, vx, vz, rho, p, 1 / rho, R_a), ``L`` the periodic
+    lengths, ``k`` the constants (h, 1 / h, c0, alpha, tensile, 1 / W(h / 1.5), eta^2, the
+    squared support)."""
+    B = SBLOCK
+    xi, zi, vxi, vzi, rhoi, pa, ia, Ra = ti
+    Lx, Lz = L
+    h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2 = k
+    cvis = -2.0 * alpha * c0 * h
+    for c in range(n):
+        if near:  # a literal at each call: no image's far branch in the vector lanes
+            dx, dz = pair_vector_near(xi, zi, W[T_X * B + c], W[T_Z * B + c], Lx, Lz)
+        else:
+            dx, dz = pair_vector(xi, zi, W[T_X * B + c], W[T_Z * B + c], Lx, Lz)
+        rx = -dx  # r_ab = r_a - r_b
+        rz = -dz
+        r2 = rx * rx + rz * rz
+        r = math.sqrt(r2)
+        q = r * hinv
+        f1 = dw_dr_over_r_of_q(q, h)
+        gx = f1 * rx
+        gz = f1 * rz
+        vabx = vxi - W[T_VX * B + c]
+        vabz = vzi - W[T_VZ * B + c]
+        rhob = W[T_RHO * B + c]
+        mb = W[T_M * B + c]
+        pb = W[T_P * B + c]
+        ib = W[T_IRHO * B + c]
+        vr = vabx * rx + vabz * rz
+        prs = (pa + pb) * (ia * ib)
+        # Pi_ab = -alpha c0 h (v_ab . r_ab) / ((r^2 + eta^2) rhobar_ab): one division for Pi and
+        # for the time-step rule's v_ab . r_ab / (r^2 + eta^2)
+        tv = vr / ((r2 + eta2) * (rhoi + rhob))
+        prs += cvis * tv if vr < 0.0 else 0.0
+        if tensile:
+            Rb = (0.01 if pb > 0.0 else -0.2) * pb * (ib * ib)
+            fab = w_of_q(q, h) * wdpinv
+            fab *= fab
+            prs += fab * fab * (Ra + Rb)
+        # m_b P_ab g_a, then the viscous force with m_b / (rho_a rho_b) its scale
+        fx, fz = viscous(
+            viscosity,
+            (mb * prs * gx, mb * prs * gz),
+            (rhoi, vxi, vzi),
+            (rhob, W[T_VX * B + c], W[T_VZ * B + c]),
+            f1 * r2 / (r2 + eta2),
+            mb * (ia * ib),
+        )
+        out = (r2 > supp2) | (r2 == 0.0)  # outside the support (Verlet skin) or coincident
+        W[_S_OUT * B + c] = 0.0 if out else mb * ib * (vabx * gx + vabz * gz)
+        W[(_S_OUT + 1) * B + c] = 0.0 if out else fx
+        W[(_S_OUT + 2) * B + c] = 0.0 if out else fz
+        W[(_S_OUT + 3) * B + c] = 0.0 if out else tv * (rhoi + rhob)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _sph_rows(lo, hi, T, rows, near, par, viscosity, W, out):
+    """:func:`sph_rates_fast` for rows lo .. hi-1 (W the chunk's work array, ``out`` the
+    :class:`SPHRates`). Compiled without reference counting (it allocates nothing), so that the
+    slices of ``idx`` and the inlined helpers add no calls to the loops."""
+    B = SBLOCK
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    drho = out.drho
+    dvx = out.dvx
+    dvz = out.dvz
+    visc = out.visc
+    h = par.h
+    c0 = par.c0
+    alpha = par.alpha
+    tensile = par.tensile
+    eta2 = 0.01 * h * h
+    supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
+    wdpinv = 1.0 / w(h / 1.5, h)
+    hinv = 1.0 / h
+    # no periodic direction: the block loop's copy without the minimum image, whose selects
+    # LLVM otherwise computes in every lane (a division and a rounding a slot)
+    open_box = Lx == 0.0 and Lz == 0.0
+    for a in range(lo, hi):
+        rhoi = T[a, T_RHO]
+        pa = T[a, T_P]
+        ia = T[a, T_IRHO]
+        Ra = (0.01 if pa > 0.0 else -0.2) * pa * (ia * ia) if tensile else 0.0
+        ti = (T[a, T_X], T[a, T_Z], T[a, T_VX], T[a, T_VZ], rhoi, pa, ia, Ra)
+        ad = 0.0
+        axx = 0.0
+        azz = 0.0
+        vm = 0.0
+        e = start[a] + ninner[a]
+        for b0 in range(start[a], e, B):
+            n = min(B, e - b0)
+            gather_cols8(T, idx[b0:], n, W, 0, B, 8)
+            # three copies of the block loop, each with constants LLVM folds: no periodic
+            # direction (no image code), positions within 1.25 periods (the image's selects
+            # alone), and the general image
+            k = (h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
+            if open_box:
+                _sph_block(W, n, ti, (0.0, 0.0), k, viscosity, False)
+            elif near:
+                _sph_block(W, n, ti, (Lx, Lz), k, viscosity, True)
+            else:
+                _sph_block(W, n, ti, (Lx, Lz), k, viscosity, False)
+            for c in range(n):  # in slot order, as the reference
+                ad += W[_S_OUT * B + c]
+                axx -= W[(_S_OUT + 1) * B + c]
+                azz -= W[(_S_OUT + 2) * B + c]
+                vm = max(vm, W[(_S_OUT + 3) * B + c])
+        drho[a] = rhoi * ad
+        dvx[a] = axx
+        dvz[a] = azz
+        visc[a] = vm
+
+
+def sph_rates_fast(T, rows, par, phys, out):
+    """The rates of :func:`sph_rates` (the same sums, every pair from both of its rows, in slot
+    order), the form the scheme uses: each row's partners gathered from the packed table ``T``
+    (:func:`sph_pack`) eight at a time, SBLOCK a block, their terms computed by a vectorised
+    loop (:func:`_sph_block`, 512-bit vectors), then summed in slot order.
+
+    It differs from :func:`sph_rates` in round-off alone: q = r (1 / h) for r / h; (p_a + p_b)
+    (1 / rho_a)(1 / rho_b) for (p_a + p_b) / (rho_a rho_b); m_b (1 / rho_b) for m_b / rho_b;
+    the viscosity's and the time-step rule's divisions by r^2 + eta^2 and by rhobar as one,
+    tv = v_ab . r_ab / ((r^2 + eta^2)(rho_a + rho_b)), Pi_ab = -2 alpha c0 h tv; the tensile
+    term's R_b = +-p_b (1 / rho_b)^2 and f = W(r) (1 / W(h / 1.5)). Every factor symmetric in
+    a and b is computed by commutative operations alone, so the two rows of a pair compute the
+    same P_ab and opposite gradients, and each row's sum does not depend on the threads. Tested
+    against :func:`sph_rates` (tests/test_pairs.py, tests/test_schemes.py). Where every
+    position lies within 1.25 periods of every other (:func:`within_images`, one pass a call)
+    the pair vectors come from :func:`pair_vector_near`, the same numbers without the far
+    branch's division in every lane.
+    """
+    _sph_fast_pass(T, rows, par, phys.viscosity, out)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _sph_fast_pass(T, rows, par, viscosity, out):
+    """:func:`sph_rates_fast` in chunks of rows (:func:`_sph_rows`); the viscosity as a value
+    of its own (Numba cannot compile a parallel loop in a function that takes a tuple of
+    tuples)."""
+    start = rows.start
+    nrow = start.shape[0] - 1
+    nchunk = max(1, min(nrow, 256))
+    per = (nrow + nchunk - 1) // nchunk
+    near = within_images(T[:, T_X], T[:, T_Z], rows.L[0], rows.L[1])
+    for ch in prange(nchunk):
+        wide_vectors()
+        W = np.zeros(_S_ROWS * SBLOCK)
+        _sph_rows(ch * per, min(nrow, (ch + 1) * per), T, rows, near, par, viscosity, W, out)
+
+
+__all__ = [
+    "SPHParams",
+    "SPHPhysics",
+    "SPHRates",
+    "SPHState",
+    "sph_pack",
+    "sph_rates",
+    "sph_rates_fast",
+]

@@ -1,0 +1,265 @@
+"""The per-pair physics as values: equation of state, viscosity, body force and wall rule.
+
+Each piece of physics is a *value*, a named tuple whose fields are its parameters
+(``LinearEOS(c0, rho0)``, ``Laminar(nu)``, ``Gravity(g)``), and each operation on it is a
+*generic*: a function of the value and of plain numbers, whose compiled body is chosen by the
+value's class when Numba types the loop that calls it (``pressure(eos, rho)`` compiles to
+``c0^2 (rho - rho0)`` for a :class:`LinearEOS`). A scheme builds its values once per run, in
+Python, from the case's options; the pair loops of :mod:`engine.numerics.layer` take them as
+arguments, so a loop is compiled, inlined and cached once per combination of value classes, and
+contains only the code of the physics it was given: no branch on a code, no call through a
+pointer. The Riemann solvers are values of the same kind (:mod:`engine.numerics.riemann`).
+
+Adding a piece of physics is one value class, one compiled function registered for it with
+:func:`implements`, and the option that builds the value (docs/design.md, "Adding a Riemann
+solver, a force or a wall rule"). A generic asked for a value class that has no implementation
+fails at compile time with a message naming both.
+
+Why types rather than the alternatives (measured by ``python -m bench.binding``, numbers in
+docs/design.md): a compiled function passed as an argument is a first-class function type,
+which Numba compiles again in every process (its cache does not key such signatures); integer
+codes branch at run time inside every loop and compile every alternative into each of them;
+generated source needs files outside the package and a cache of its own. Named-tuple classes
+are ordinary argument types: cached on disk, and each specialisation holds one alternative.
+
+Generics here (``values`` are the classes that implement them):
+
+* ``pressure(eos, rho)``, ``sound_speed(eos, rho)`` - :class:`LinearEOS`, eq. (7);
+* ``viscous(visc, f, qi, qj, k, s)`` - a pair's momentum term with the viscous force added:
+  :class:`Inviscid` (f unchanged), :class:`Laminar` (Morris et al. 1997);
+* ``acceleration(force, x, z)`` - :class:`Gravity` (constant); :class:`NoForce` has none (the
+  schemes do not call the body-force pass for it);
+* ``wall_state(wall, QL, Qw, n)`` - the state beyond a fluid-boundary face: :class:`FaceStates`
+  (prescribed by the boundary), :class:`OwnState` (the boundary particle's own state).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+from numba import njit
+from numba.core.errors import TypingError
+from numba.extending import overload
+
+
+def implements(table: dict, cls: type):
+    """Decorator: register a compiled function as ``table``'s implementation for values of
+    ``cls`` (one implementation a class and generic)."""
+
+    def register(fn):
+        if cls in table:
+            raise ValueError(f"{cls.__name__} already has an implementation here")
+        table[cls] = fn
+        return fn
+
+    return register
+
+
+def resolve(table: dict, value, generic: str):
+    """The implementation registered in ``table`` for the Numba type ``value`` (a named tuple
+    type), or a typing error naming the generic and the classes it knows. The overloads return
+    its Python function, which Numba then compiles and inlines in place of the generic (one
+    level of inlining: a wrapper calling the compiled function would add a second, which
+    Numba's inliner handles less well)."""
+    cls = getattr(value, "instance_class", None)
+    impl = table.get(cls)
+    if impl is None:
+        known = ", ".join(sorted(c.__name__ for c in table))
+        raise TypingError(f"{generic}: no implementation for {value} (known: {known})")
+    return impl
+
+
+# ---- equation of state -------------------------------------------------------------------------
+
+#: the weakly compressible fluid of eq. (7): p = c0^2 (rho - rho0), sound speed c0
+LinearEOS = namedtuple("LinearEOS", "c0 rho0")
+
+PRESSURE: dict = {}
+SOUND_SPEED: dict = {}
+
+
+def pressure(eos, rho):
+    """p(rho) of the equation of state ``eos`` (compiled code only)."""
+    raise TypeError("pressure() is a compiled generic: call it from a compiled function")
+
+
+def sound_speed(eos, rho):
+    """c(rho) = sqrt(dp / drho) of the equation of state ``eos`` (compiled code only)."""
+    raise TypeError("sound_speed() is a compiled generic: call it from a compiled function")
+
+
+@overload(pressure, inline="always")
+def _pressure(eos, rho):
+    impl = resolve(PRESSURE, eos, "pressure")
+    return impl.py_func
+
+
+@overload(sound_speed, inline="always")
+def _sound_speed(eos, rho):
+    impl = resolve(SOUND_SPEED, eos, "sound_speed")
+    return impl.py_func
+
+
+@implements(PRESSURE, LinearEOS)
+@njit(cache=True, inline="always", error_model="numpy")
+def linear_pressure(eos, rho):
+    """Eq. (7): p = c0^2 (rho - rho0)."""
+    return eos.c0 * eos.c0 * (rho - eos.rho0)
+
+
+@implements(SOUND_SPEED, LinearEOS)
+@njit(cache=True, inline="always", error_model="numpy")
+def linear_sound_speed(eos, rho):
+    """c = c0 for every density."""
+    return eos.c0
+
+
+# ---- viscosity ---------------------------------------------------------------------------------
+
+#: no physical viscosity (the paper's inviscid runs)
+Inviscid = namedtuple("Inviscid", "")
+#: a laminar (Newtonian) viscosity of constant kinematic viscosity nu, Morris et al. 1997
+Laminar = namedtuple("Laminar", "nu")
+
+VISCOUS: dict = {}
+
+
+def viscous(visc, f, qi, qj, k, s):
+    """A pair's momentum term ``f`` (a tuple of dim numbers) with the viscous force added.
+
+    ``qi``, ``qj``: (rho, vx, vz) of the two particles; ``k`` = (r_ij . grad_i W_ij) /
+    (|r_ij|^2 + eta^2), r_ij = r_i - r_j; ``s`` the scheme's scale of the term (what multiplies
+    (mu_i + mu_j) k (v_i - v_j) in ``f``'s units). Compiled code only.
+    """
+    raise TypeError("viscous() is a compiled generic: call it from a compiled function")
+
+
+@overload(viscous, inline="always")
+def _viscous(visc, f, qi, qj, k, s):
+    impl = resolve(VISCOUS, visc, "viscous")
+    return impl.py_func
+
+
+@implements(VISCOUS, Inviscid)
+@njit(cache=True, inline="always", error_model="numpy")
+def inviscid(visc, f, qi, qj, k, s):
+    """No viscous force: ``f`` unchanged (the same numbers, bit for bit)."""
+    return f
+
+
+@implements(VISCOUS, Laminar)
+@njit(cache=True, inline="always", error_model="numpy")
+def laminar(visc, f, qi, qj, k, s):
+    """Morris, Fox and Zhu (J. Comput. Phys. 136, 1997), eq. (8):
+
+        dv_i/dt += sum_j m_j (mu_i + mu_j) / (rho_i rho_j) k_ij (v_i - v_j),
+        k_ij = (r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2),   mu = rho nu,
+
+    an approximation of div(mu grad v) that conserves momentum pair by pair (antisymmetric in
+    i and j) and needs only first derivatives of the kernel. Returns f - s (mu_i + mu_j) k_ij
+    (v_i - v_j) component by component: ``s`` carries the scheme's factors (standard SPH: m_j /
+    (rho_i rho_j), since its sums subtract f; RSPH: 1/2, since its rates are -2 V_i sum V_j f).
+    """
+    rho_i, vx_i, vz_i = qi
+    rho_j, vx_j, vz_j = qj
+    c = s * visc.nu * (rho_i + rho_j) * k
+    return f[0] - c * (vx_i - vx_j), f[1] - c * (vz_i - vz_j)
+
+
+def viscous_dt(visc, h: float) -> float:
+    """The time-step limit of the viscous term, dt <= 0.125 h^2 / nu (Morris et al. 1997,
+    eq. 24); inf without viscosity."""
+    nu = getattr(visc, "nu", 0.0)
+    return 0.125 * h * h / nu if nu > 0.0 else float("inf")
+
+
+# ---- body forces -------------------------------------------------------------------------------
+
+#: no body force
+NoForce = namedtuple("NoForce", "")
+#: a constant acceleration g, a float64 array of dim components (gravity: (0, -9.81) in 2-D;
+#: an array, not a tuple, so that the value can cross into a parallel loop)
+Gravity = namedtuple("Gravity", "g")
+
+ACCELERATION: dict = {}
+
+
+def acceleration(force, x, z):
+    """The body force per unit mass at (x, z), a tuple of dim numbers (compiled code only)."""
+    raise TypeError("acceleration() is a compiled generic: call it from a compiled function")
+
+
+@overload(acceleration, inline="always")
+def _acceleration(force, x, z):
+    impl = resolve(ACCELERATION, force, "acceleration")
+    return impl.py_func
+
+
+@implements(ACCELERATION, Gravity)
+@njit(cache=True, inline="always", error_model="numpy")
+def constant_acceleration(force, x, z):
+    """g everywhere."""
+    return force.g[0], force.g[1]
+
+
+# ---- wall rules --------------------------------------------------------------------------------
+
+#: Q_R at a fluid-boundary face is the state the boundary prescribes there (its face states,
+#: e.g. an exact solution at the pair midpoint): the reconstructing RSPH schemes
+FaceStates = namedtuple("FaceStates", "")
+#: Q_R is the boundary particle's own state (no reconstruction): the constant reconstruction
+OwnState = namedtuple("OwnState", "")
+
+WALL_STATE: dict = {}
+
+
+def wall_state(wall, QL, Qw, n):
+    """Q_R beyond a fluid-boundary face: from the fluid's reconstructed state ``QL``, the
+    wall's data ``Qw`` (the face state or the boundary particle's state, as the rule takes it)
+    and the unit vector ``n`` from the fluid particle to the boundary particle. Tuples of
+    conserved variables (rho, rho u, rho w). Compiled code only."""
+    raise TypeError("wall_state() is a compiled generic: call it from a compiled function")
+
+
+@overload(wall_state, inline="always")
+def _wall_state(wall, QL, Qw, n):
+    impl = resolve(WALL_STATE, wall, "wall_state")
+    return impl.py_func
+
+
+@implements(WALL_STATE, FaceStates)
+@njit(cache=True, inline="always", error_model="numpy")
+def prescribed_state(wall, QL, Qw, n):
+    """The boundary's face state as given."""
+    return Qw
+
+
+@implements(WALL_STATE, OwnState)
+@njit(cache=True, inline="always", error_model="numpy")
+def own_state(wall, QL, Qw, n):
+    """The boundary particle's own state as given."""
+    return Qw
+
+
+#: the wall rules whose data is the boundary's face states (filled at every stage), rather than
+#: the boundary particle's own state
+USES_FACES = (FaceStates,)
+
+__all__ = [
+    "FaceStates",
+    "Gravity",
+    "Inviscid",
+    "Laminar",
+    "LinearEOS",
+    "NoForce",
+    "OwnState",
+    "USES_FACES",
+    "acceleration",
+    "implements",
+    "pressure",
+    "resolve",
+    "sound_speed",
+    "viscous",
+    "viscous_dt",
+    "wall_state",
+]
