@@ -294,17 +294,20 @@ def hllc_dissipation(solver, eos, QL, QR, v0, n):
     f2_R = rho_R * un_R * q_R + p_R
     f3_L = f1_L * ut_L
     f3_R = f1_R * ut_R
-    if s_L >= 0.0:
-        g1, g2, g3 = f1_L, f2_L, f3_L
-    elif s_R <= 0.0:
-        g1, g2, g3 = f1_R, f2_R, f3_R
-    else:
-        inv = 1.0 / (s_R - s_L)
-        g1 = (s_R * f1_L - s_L * f1_R + s_L * s_R * (rho_R - rho_L)) * inv
-        g2 = (s_R * f2_L - s_L * f2_R + s_L * s_R * (rho_R * un_R - rho_L * un_L)) * inv
-        den = rho_L * (s_L - q_L) - rho_R * (s_R - q_R)
-        s_star = (p_R - p_L + rho_L * q_L * (s_L - q_L) - rho_R * q_R * (s_R - q_R)) / den
-        g3 = g1 * (ut_L if s_star >= 0.0 else ut_R)
+    # the fan's fluxes, then the upwind side's outside it: selected by factors, not branches
+    # (branches here, inlined into the pair loops, trip an internal check of Numba's inliner)
+    inv = 1.0 / (s_R - s_L)
+    h1 = (s_R * f1_L - s_L * f1_R + s_L * s_R * (rho_R - rho_L)) * inv
+    h2 = (s_R * f2_L - s_L * f2_R + s_L * s_R * (rho_R * un_R - rho_L * un_L)) * inv
+    den = rho_L * (s_L - q_L) - rho_R * (s_R - q_R)
+    s_star = (p_R - p_L + rho_L * q_L * (s_L - q_L) - rho_R * q_R * (s_R - q_R)) / den
+    h3 = h1 * ((s_star >= 0.0) * ut_L + (s_star < 0.0) * ut_R)
+    on_L = s_L >= 0.0
+    on_R = s_R <= 0.0
+    fan = (s_L < 0.0) & (s_R > 0.0)  # s_R - s_L >= 2 c > 0: exactly one of the three
+    g1 = on_L * f1_L + on_R * f1_R + fan * h1
+    g2 = on_L * f2_L + on_R * f2_R + fan * h2
+    g3 = on_L * f3_L + on_R * f3_R + fan * h3
     d1 = g1 - 0.5 * (f1_L + f1_R)
     d2 = g2 - 0.5 * (f2_L + f2_R)
     d3 = g3 - 0.5 * (f3_L + f3_R)
