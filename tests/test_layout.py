@@ -161,7 +161,7 @@ def test_no_engine_function_takes_more_than_twelve_parameters():
 def test_numerics_and_schemes_name_no_problem():
     # the pair layer and the schemes are written for any flow: no built-in problem's name in
     # their code, no import of a problem module, of the registry or of the case union
-    names = ("vortex", "acoustic_pulse", "blast_wave", "\"reconstruction\"", "taylor_green")
+    names = ("vortex", "acoustic_pulse", "blast_wave", '"reconstruction"', "taylor_green")
     graph = _graph()
     folders = [ROOT / "engine" / "numerics", ROOT / "engine" / "schemes"]
     for p in (q for f in folders for q in f.rglob("*.py")):

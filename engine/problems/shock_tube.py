@@ -35,6 +35,7 @@ import numpy as np
 from pydantic import Field
 
 from ..boundary import Periodic
+from ..form import ui
 from ..numerics.kernel import smoothing_length
 from ..particles import Box, Fluid
 from ..setup import Setup
@@ -51,24 +52,93 @@ class ShockTubeCase(FlowCase):
     max_output: ClassVar[float] = 0.5
 
     problem: Literal["shock_tube"]
-    resolution: int = Field(ge=10, le=5000, description="1 / dx: particles per unit length")
+    resolution: int = Field(
+        ge=10,
+        le=5000,
+        description="1 / dx: particles per unit length",
+        title="Resolution 1/dx",
+        json_schema_extra=ui("problem"),
+    )
     rows: int = Field(
-        24, ge=4, le=200, description="rows of particles across the strip (its width W / dx)"
+        24,
+        ge=4,
+        le=200,
+        description="rows of particles across the strip (its width W / dx)",
+        title="Rows across the strip",
+        json_schema_extra=ui("advanced"),
     )
     outputs: tuple[float, ...] = Field(
         (0.25,),
         min_length=1,
         max_length=50,
         description="output times t_hat = c0 t, strictly increasing",
+        title="Output times",
+        json_schema_extra=ui("outputs", unit="t_hat"),
     )
-    rho_left: float = Field(1.1, ge=0.1, le=10.0, description="rho_L / rho0 (|x| < 1/2)")
-    rho_right: float = Field(1.0, ge=0.1, le=10.0, description="rho_R / rho0 (|x| > 1/2)")
-    u_left: float = Field(0.0, ge=-2.0, le=2.0, description="u_L / c0")
-    u_right: float = Field(0.0, ge=-2.0, le=2.0, description="u_R / c0")
-    w_left: float = Field(0.0, ge=-2.0, le=2.0, description="w_L / c0, the tangential velocity")
-    w_right: float = Field(0.0, ge=-2.0, le=2.0, description="w_R / c0")
-    c0: float = Field(1.0, ge=1e-3, le=1e3, description="speed of sound, m/s")
-    rho0: float = Field(1.0, ge=1e-3, le=1e4, description="reference density, kg/m^2")
+    rho_left: float = Field(
+        1.1,
+        ge=0.1,
+        le=10.0,
+        description="rho_L / rho0 (|x| < 1/2)",
+        title="Density left rho_L",
+        json_schema_extra=ui("problem", unit="rho0"),
+    )
+    rho_right: float = Field(
+        1.0,
+        ge=0.1,
+        le=10.0,
+        description="rho_R / rho0 (|x| > 1/2)",
+        title="Density right rho_R",
+        json_schema_extra=ui("problem", unit="rho0"),
+    )
+    u_left: float = Field(
+        0.0,
+        ge=-2.0,
+        le=2.0,
+        description="u_L / c0",
+        title="Velocity left u_L",
+        json_schema_extra=ui("problem", unit="c0"),
+    )
+    u_right: float = Field(
+        0.0,
+        ge=-2.0,
+        le=2.0,
+        description="u_R / c0",
+        title="Velocity right u_R",
+        json_schema_extra=ui("problem", unit="c0"),
+    )
+    w_left: float = Field(
+        0.0,
+        ge=-2.0,
+        le=2.0,
+        description="w_L / c0, the tangential velocity",
+        title="Tangential velocity left w_L",
+        json_schema_extra=ui("problem", unit="c0"),
+    )
+    w_right: float = Field(
+        0.0,
+        ge=-2.0,
+        le=2.0,
+        description="w_R / c0",
+        title="Tangential velocity right w_R",
+        json_schema_extra=ui("problem", unit="c0"),
+    )
+    c0: float = Field(
+        1.0,
+        ge=1e-3,
+        le=1e3,
+        description="speed of sound, m/s",
+        title="Speed of sound c0",
+        json_schema_extra=ui("problem", unit="m/s"),
+    )
+    rho0: float = Field(
+        1.0,
+        ge=1e-3,
+        le=1e4,
+        description="reference density, kg/m^2",
+        title="Reference density rho0",
+        json_schema_extra=ui("problem", unit="kg/m^2"),
+    )
 
     def case_errors(self) -> list[tuple[str, str]]:
         try:

@@ -35,8 +35,10 @@ from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
+from pydantic.json_schema import SkipJsonSchema
 
 from ..boundary import Periodic
+from ..form import ui
 from ..numerics.kernel import smoothing_length
 from ..numerics.norms import rms
 from ..particles import Box, Fluid
@@ -55,19 +57,62 @@ class TaylorGreenCase(FlowCase):
 
     problem: Literal["taylor_green"]
     resolution: int = Field(
-        ge=10, le=2000, description="L / dx: particles along each side of the periodic square"
+        ge=10,
+        le=2000,
+        description="L / dx: particles along each side of the periodic square",
+        title="Resolution L/dx",
+        json_schema_extra=ui("problem"),
     )
-    reynolds: float = Field(100.0, ge=1.0, le=1e6, description="Re = U L / nu")
+    #: set by reynolds (nu = U L / Re): not in this problem's schema, refused if given
+    viscosity: SkipJsonSchema[float] = 0.0
+    reynolds: float = Field(
+        100.0,
+        ge=1.0,
+        le=1e6,
+        description="Re = U L / nu",
+        title="Reynolds number",
+        json_schema_extra=ui("problem"),
+    )
     outputs: tuple[float, ...] = Field(
         (0.5, 1.0),
         min_length=1,
         max_length=50,
         description="output times t_hat = U t / L, strictly increasing",
+        title="Output times",
+        json_schema_extra=ui("outputs", unit="t_hat"),
     )
-    length: float = Field(1.0, ge=1e-3, le=1e3, description="L, the side of the square, m")
-    speed: float = Field(1.0, ge=1e-3, le=1e3, description="U, the velocity scale, m/s")
-    c0: float = Field(10.0, ge=1e-3, le=1e4, description="speed of sound, m/s")
-    rho0: float = Field(1.0, ge=1e-3, le=1e4, description="reference density, kg/m^2")
+    length: float = Field(
+        1.0,
+        ge=1e-3,
+        le=1e3,
+        description="L, the side of the square, m",
+        title="Box side L",
+        json_schema_extra=ui("problem", unit="m"),
+    )
+    speed: float = Field(
+        1.0,
+        ge=1e-3,
+        le=1e3,
+        description="U, the velocity scale, m/s",
+        title="Velocity scale U",
+        json_schema_extra=ui("problem", unit="m/s"),
+    )
+    c0: float = Field(
+        10.0,
+        ge=1e-3,
+        le=1e4,
+        description="speed of sound, m/s",
+        title="Speed of sound c0",
+        json_schema_extra=ui("problem", unit="m/s"),
+    )
+    rho0: float = Field(
+        1.0,
+        ge=1e-3,
+        le=1e4,
+        description="reference density, kg/m^2",
+        title="Reference density rho0",
+        json_schema_extra=ui("problem", unit="kg/m^2"),
+    )
 
     def case_errors(self) -> list[tuple[str, str]]:
         errs = []
