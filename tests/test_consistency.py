@@ -104,7 +104,7 @@ def test_corrected_forms_are_exact_on_a_disordered_set(rng, nc, degree):
     V = np.full(N, dx * dx)
     out = _rates(N)
     state = RSPHState(np.ones((N, 3)), np.zeros((2, N)), np.ones(N), np.zeros((1, 2, 2)))
-    par = RSPHParams(h, 2, 0, 2 if nc == 2 else 3, 0.01 * h * h)
+    par = RSPHParams(h, 2, 0, 2 if nc == 2 else 3)
     rows = nb.rows()
     recon = Recon(np.zeros((N, 3, 5)), np.zeros((N, 3, 2)))
     stage = make_stage(points(x, z, V), rows, pairs, state, recon, no_faces())

@@ -38,8 +38,8 @@ from engine.numerics.layer.sph import (
 from engine.numerics.muscl import LIMITER_CODES
 from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector, within_images
 from engine.numerics.pairs import INSERTION_MAX, build_pairs, first_owned, sort_inner
-from engine.numerics.physics import FaceStates, Inviscid, LinearEOS
-from engine.numerics.riemann import SPEED_CODES, Rusanov
+from engine.numerics.physics import FaceStates, Inviscid, Laminar, LinearEOS
+from engine.numerics.riemann import HLLC, SPEED_CODES, Rusanov
 from tests.conftest import perturbed_lattice
 
 
@@ -394,6 +394,7 @@ def _scalar_pair_terms(stage, par, phys, F):
             )
 
 
+@pytest.mark.parametrize("physics", ["rusanov", "hllc, viscous"])
 @pytest.mark.parametrize("unwrapped", [False, True])
 @pytest.mark.parametrize("with_faces", [False, True])
 @pytest.mark.parametrize(
@@ -406,7 +407,7 @@ def _scalar_pair_terms(stage, par, phys, F):
     ],
 )
 def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
-    rng, recon, limiter, speed, divergence, with_faces, unwrapped
+    rng, recon, limiter, speed, divergence, with_faces, unwrapped, physics
 ):
     # rows with more owned pairs than two blocks of the vectorised pass (PBLOCK = 64; h = 3.3 dx:
     # up to about 165 a row), a periodic box, a perturbed lattice, random states; with faces,
@@ -431,10 +432,10 @@ def test_vectorised_pair_pass_is_the_scalar_one_bit_for_bit(
     Lm = np.eye(2)[None] + 0.05 * rng.normal(size=(m, 2, 2))
     state = RSPHState(Q, 0.05 * rng.normal(size=(2, m)), rng.uniform(0.5, 1, m), Lm)
     recon_ = Recon(0.01 * rng.normal(size=(m, 3, 5)), rng.normal(size=(m, 3, 2)))
-    par = RSPHParams(
-        h, RECON_CODES[recon], LIMITER_CODES[limiter], DIVERGENCE_CODES[divergence], 0.01 * h * h
-    )
-    phys = RSPHPhysics(Rusanov(SPEED_CODES[speed]), LinearEOS(10.0, 1.0), Inviscid(), FaceStates())
+    par = RSPHParams(h, RECON_CODES[recon], LIMITER_CODES[limiter], DIVERGENCE_CODES[divergence])
+    solver = HLLC() if physics == "hllc, viscous" else Rusanov(SPEED_CODES[speed])
+    visc = Laminar(0.01) if physics == "hllc, viscous" else Inviscid()
+    phys = RSPHPhysics(solver, LinearEOS(10.0, 1.0), visc, FaceStates())
     rows = nb.rows()
     if unwrapped:
         x = x.copy()

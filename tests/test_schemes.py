@@ -208,7 +208,7 @@ def test_rsph_rates_against_oracle(rng, recon, speed):
     out = RSPHRates(*[np.zeros(N) for _ in range(4)])
     state = RSPHState(Q, np.stack([v0x, v0z]), np.ones(N), np.zeros((1, 2, 2)))
     stage = make_stage(pts, rows_of(nb), None, state, Recon(np.zeros((N, 3, 5)), grad), no_faces())
-    par = RSPHParams(h, recon, LIMITER_MINMOD, 0, 0.01 * h * h)
+    par = RSPHParams(h, recon, LIMITER_MINMOD, 0)
     phys = RSPHPhysics(Rusanov(speed), LinearEOS(1.0, 1.0), Inviscid(), OwnState())
     rsph_rates(stage, par, phys, out)
 

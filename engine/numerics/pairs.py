@@ -20,14 +20,15 @@ indices follow the fluid's), and their ids are consecutive: ``pid[ioff[i] + r] =
 k] + (r - k)`` for r >= k, k = first_owned(idx, start[i], start[i] + ninner[i], i) - start[i]
 the first owner slot's offset in the row (:func:`first_owned`). The pair loops use this
 to visit only the owned slots, and the gathers to split a row into its other slots and its owned
-ones, with no test of ``owner`` a slot (1.1 to 1.25 times faster, the same bits: docs/design.md).
+ones, with no test of ``owner`` a slot (faster, the same bits: docs/design.md).
 
 To find the reverse slot, the inner part of every row is sorted by neighbour index when the
 pairs are built; inner membership is symmetric (the same |r_ij| from both sides), so every
 non-owner slot has its owner, i in row j's owned tail. Rows taken in increasing order meet a
 partner j in the order of that tail, so a cursor per partner, found by a binary search at its
 first meeting in a chunk of rows and then advanced by one slot (and checked), finds the others
-without a search (:func:`_build`; 2.1 times faster than a search a slot). Pair ids are stored
+without a search (:func:`_build`; docs/performance.md measures it against a search a slot).
+Pair ids are stored
 per inner slot in the compact numbering ``ioff[i] + r`` (r < ninner[i]): 4 bytes per pair and
 side.
 """

@@ -127,8 +127,8 @@ VISCOUS: dict = {}
 def viscous(visc, f, qi, qj, k, s):
     """A pair's momentum term ``f`` (a tuple of dim numbers) with the viscous force added.
 
-    ``qi``, ``qj``: (rho, vx, vz) of the two particles; ``k`` = (r_ij . grad_i W_ij) /
-    (|r_ij|^2 + eta^2), r_ij = r_i - r_j; ``s`` the scheme's scale of the term (what multiplies
+    ``qi``, ``qj``: (rho, vx, vz) of the two particles; ``k`` = (r_ij . grad_i W_ij) / |r_ij|^2
+    = W'(r) / r, r_ij = r_i - r_j; ``s`` the scheme's scale of the term (what multiplies
     (mu_i + mu_j) k (v_i - v_j) in ``f``'s units). Compiled code only.
     """
     raise TypeError("viscous() is a compiled generic: call it from a compiled function")
@@ -153,12 +153,17 @@ def laminar(visc, f, qi, qj, k, s):
     """Morris, Fox and Zhu (J. Comput. Phys. 136, 1997), eq. (8):
 
         dv_i/dt += sum_j m_j (mu_i + mu_j) / (rho_i rho_j) k_ij (v_i - v_j),
-        k_ij = (r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2),   mu = rho nu,
+        k_ij = (r_ij . grad_i W_ij) / |r_ij|^2 = W'(r_ij) / r_ij,   mu = rho nu,
 
     an approximation of div(mu grad v) that conserves momentum pair by pair (antisymmetric in
-    i and j) and needs only first derivatives of the kernel. Returns f - s (mu_i + mu_j) k_ij
-    (v_i - v_j) component by component: ``s`` carries the scheme's factors (standard SPH: m_j /
-    (rho_i rho_j), since its sums subtract f; RSPH: 1/2, since its rates are -2 V_i sum V_j f).
+    i and j) and needs only first derivatives of the kernel. Morris et al. write the
+    denominator |r_ij|^2 + eta^2, eta = 0.1 h, against r -> 0; the cubic spline's W'(r) / r is
+    finite at 0, so it is left out here: with it the lattice sum of a Fourier mode's Laplacian
+    is 0.987 of -k^2 at any resolution (a decay rate 1.3 % low), without it 0.968, 0.991,
+    0.997, 0.999 at L / dx = 20, 40, 80, 1000 (second order; docs/results.md). Returns f - s
+    (mu_i + mu_j) k_ij (v_i - v_j) component by component: ``s`` carries the scheme's factors
+    (standard SPH: m_j / (rho_i rho_j), since its sums subtract f; RSPH: 1/2, since its rates
+    are -2 V_i sum V_j f).
     """
     rho_i, vx_i, vz_i = qi
     rho_j, vx_j, vz_j = qj

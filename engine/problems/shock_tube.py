@@ -19,8 +19,9 @@ on z: each row of particles is the same 1-D problem, and the strip only gives th
 their neighbours. Output times are t_hat = c0 t (the sound's travel, in units of the tube's
 half-length 1), at most 1/2 divided by the fastest wave speed over c0 (checked).
 
-Diagnostics at each output time, over the fluid particles: ``rho_l1`` (the L1 error of rho over
-the L1 norm of the jump, (1 / 2) integral |rho - rho_exact| dx / |rho_L - rho_R|), ``u_l1``
+Diagnostics at each output time, over the fluid particles: ``rho_rms`` (the RMS error of rho
+over the jump |rho_L - rho_R|), ``rho_l1`` (the L1 error of rho over the L1 norm of the jump,
+(1 / 2) integral |rho - rho_exact| dx / |rho_L - rho_R|), ``u_l1``
 and ``w_l1`` (the velocities' L1 errors in units of c0), ``rho_overshoot`` (the largest
 (rho - max(rho_L, rho_R)) / |rho_L - rho_R|, 0 if none), ``shear_width`` (the width over
 which w goes from 10 % to 90 % of its jump, in units of dx: a shear layer's smearing).
@@ -189,15 +190,16 @@ class Solution:
         r = 0.5 * (rl + rr)
         for _ in range(200):
             v = f(r)
+            if v == 0.0:
+                return r
             if v > 0.0:
                 hi = r
             else:
                 lo = r
-            d = _slope(r, rl) + _slope(r, rr)
-            step = r - v / d
-            r = step if lo < step < hi else 0.5 * (lo + hi)
-            if abs(v) < 1e-15:
-                break
+            step = r - v / (_slope(r, rl) + _slope(r, rr))
+            if abs(step - r) <= 1e-15 * r:
+                return step
+            r = step if lo <= step <= hi else 0.5 * (lo + hi)
         return r
 
     def sample(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -279,8 +281,8 @@ class ShockTube(FlowProblem):
     title = "Barotropic shock tube: the Riemann solvers against the exact solution"
     Case = ShockTubeCase
     resolution_key = "resolution"
-    primary_error = "rho_l1"
-    norms = {"l1": "rho_l1", "shear": "w_l1"}
+    primary_error = "rho_rms"
+    norms = {"rms": "rho_rms", "l1": "rho_l1", "shear": "w_l1"}
     example = {"resolution": 16, "outputs": [0.0, 0.05]}
 
     def build(self, case: ShockTubeCase) -> Setup:
@@ -312,7 +314,9 @@ class ShockTube(FlowProblem):
         # integrals over the strip's length, per unit width: sum V |e| / W
         l1 = float(np.sum(v.V[:f] * np.abs(v.rho[:f] - rho_e)) / width)
         top = max(case.rho_left, case.rho_right) * case.rho0
+        rms = float(np.sqrt(np.sum(v.V[:f] * (v.rho[:f] - rho_e) ** 2) / np.sum(v.V[:f])))
         obs = {
+            "rho_rms": rms / jump if jump > 0 else rms,
             "rho_l1": 0.5 * l1 / jump if jump > 0 else l1,
             "u_l1": float(np.sum(v.V[:f] * np.abs(v.vx[:f] - u_e)) / width / case.c0),
             "w_l1": float(np.sum(v.V[:f] * np.abs(v.vz[:f] - w_e)) / width / case.c0),
@@ -333,6 +337,7 @@ class ShockTube(FlowProblem):
             extent=(-1.0, 0.0, 1.0, W),
             fields={"rho_error": "(rho - rho_exact) / |rho_L - rho_R|"},
             observables={
+                "rho_rms": "RMS error of rho over the strip, in units of the jump",
                 "rho_l1": "L1 error of rho over the tube, in units of the jump",
                 "u_l1": "L1 error of u, in units of c0",
                 "w_l1": "L1 error of the tangential velocity w, in units of c0",
@@ -358,7 +363,7 @@ class ShockTube(FlowProblem):
             time_label="t_hat",
             convergence_axis="resolution",
             resolution_label=r"$1/\Delta x$",
-            error_label=r"$L_1$ error of $\rho$ / jump",
+            error_label=r"RMS error of $\rho$ / jump",
             has_exact=True,
             reference_order=1.0,
         )

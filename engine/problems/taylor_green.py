@@ -165,9 +165,9 @@ class TaylorGreen(FlowProblem):
     title = "Taylor-Green vortex: the decay of a viscous flow in a periodic box"
     Case = TaylorGreenCase
     resolution_key = "resolution"
-    primary_error = "v_l1"
-    norms = {"l1": "v_l1", "decay": "decay_rate_error"}
-    example = {"resolution": 16, "outputs": [0.0, 0.05]}
+    primary_error = "v_l2_rms"
+    norms = {"rms": "v_l2_rms", "l1": "v_l1", "decay": "decay_rate_error"}
+    example = {"resolution": 20, "outputs": [0.0, 0.05]}
 
     def build(self, case: TaylorGreenCase) -> Setup:
         x, z = lattice(case)
@@ -266,7 +266,7 @@ class TaylorGreen(FlowProblem):
             time_label="t_hat",
             convergence_axis="resolution",
             resolution_label=r"$L/\Delta x$",
-            error_label=r"$L_1$ error of $|v|$",
+            error_label=r"RMS error of $v$ / $U e^{bt}$",
             has_exact=True,
             reference_order=2.0,
         )

@@ -135,9 +135,7 @@ class RSPH(Scheme):
         self._recon = RECON_CODES[o.reconstruction]
         self._divergence = DIVERGENCE_CODES[o.divergence]
         h = p.h
-        self.par = RSPHParams(
-            h, self._recon, LIMITER_CODES[o.limiter], self._divergence, VISCOUS_ETA * h * h
-        )
+        self.par = RSPHParams(h, self._recon, LIMITER_CODES[o.limiter], self._divergence)
         # the physics, once: with MUSCL or WENO a boundary particle's Q_R is the state its
         # boundary prescribes at the face, with the constant reconstruction its own state
         wall = OwnState() if self._recon == RECON_CONSTANT else FaceStates()
@@ -429,8 +427,5 @@ class RSPH(Scheme):
             "momentum_z": float(self.Pz[:f].sum()),
         }
 
-
-#: eta^2 / h^2 of the viscous term's denominator (Morris et al. 1997: eta = 0.1 h)
-VISCOUS_ETA = 0.01
 
 __all__ = ["DIVERGENCE_CODES", "RECON_CODES", "RSPH", "BlowUp"]

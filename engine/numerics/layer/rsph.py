@@ -121,8 +121,8 @@ def make_stage(pts, rows, pairs, state, recon, faces) -> Stage:
 
 
 #: the discretisation: h, the reconstruction's and the limiter's codes, the divergence form's
-#: code, eta2 = (0.1 h)^2 of the viscous term's denominator
-RSPHParams = namedtuple("RSPHParams", "h recon limiter divergence eta2")
+#: code
+RSPHParams = namedtuple("RSPHParams", "h recon limiter divergence")
 #: the physics (values of engine.numerics.physics and engine.numerics.riemann): riemann the
 #: solver, eos the equation of state, viscosity, wall the wall rule
 RSPHPhysics = namedtuple("RSPHPhysics", "riemann eos viscosity wall")
@@ -215,13 +215,6 @@ def _primitive(Q, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def viscous_k(d2, f1, eta2):
-    """k_ij = (r_ij . grad_i W_ij) / (|r_ij|^2 + eta^2) = f1 |r_ij|^2 / (|r_ij|^2 + eta^2) of
-    the viscous term (:func:`engine.numerics.physics.laminar`), f1 = W'(r) / r."""
-    return f1 * d2 / (d2 + eta2)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def _pair_flux(i, j, face, dx, dz, r, stage, par, phys):
     """(F_ij . G_ij, with the viscous force in its momentum rows, and (v0_j - v0_i) . G_ij)
     of one pair: eqs. (5), (6), (10)."""
@@ -237,7 +230,8 @@ def _pair_flux(i, j, face, dx, dz, r, stage, par, phys):
     vbz = 0.5 * (v0z[i] + v0z[j])
     ph = max(phi[i], phi[j]) if j < nrow else phi[i]
     fr, fx, fz = flux_dot(phys.riemann, phys.eos, QL, QR, (vbx, vbz), (gx, gz), (nx, nz), ph)
-    k = viscous_k(r * r, dw_dr_over_r(r, par.h), par.eta2)
+    # k_ij = (r_ij . grad_i W_ij) / |r_ij|^2 = W'(r) / r (engine.numerics.physics.laminar)
+    k = dw_dr_over_r(r, par.h)
     fx, fz = viscous(
         phys.viscosity, (fx, fz), _primitive(stage.Q, i), _primitive(stage.Q, j), k, 0.5
     )
@@ -416,7 +410,7 @@ def _block_geometry(W, c, h, renorm, la, lb, lc, ld):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _block_terms(W, c, QL, QR, v0i, qi, g, phys, eta2, supp2):
+def _block_terms(W, c, QL, QR, v0i, qi, g, phys, supp2):
     """Column c's four terms into W's result rows: the solver's flux of the midpoint states
     (Q_L, then Q_R, or the wall rule's state if the partner is a face), the viscous force,
     zeros outside the support. ``v0i`` and ``qi`` (rho, vx, vz) are particle i's."""
@@ -447,7 +441,7 @@ def _block_terms(W, c, QL, QR, v0i, qi, g, phys, eta2, supp2):
     )
     rho_j = W[_W_Q * B + c]
     qj = (rho_j, W[(_W_Q + 1) * B + c] / rho_j, W[(_W_Q + 2) * B + c] / rho_j)
-    fx, fz = viscous(phys.viscosity, (fx, fz), qi, qj, viscous_k(d2, f1, eta2), 0.5)
+    fx, fz = viscous(phys.viscosity, (fx, fz), qi, qj, f1, 0.5)  # k_ij = W'(r) / r
     fv = (vxj - vxi) * gx + (vzj - vzi) * gz
     out = (d2 > supp2) | (d2 == 0.0)  # outside the support (Verlet skin) or coincident
     W[_W_OUT * B + c] = 0.0 if out else fr
@@ -485,7 +479,6 @@ def _pair_block(i, n, p0, W, F, stage, par, phys, supp2):
     :func:`_pair_flux`, so the terms are bit-identical to the scalar pass.
     """
     h = par.h
-    eta2 = par.eta2
     limiter = par.limiter
     renorm = par.divergence == DIV_RENORMALISED
     Q = stage.Q
@@ -533,7 +526,7 @@ def _pair_block(i, n, p0, W, F, stage, par, phys, supp2):
                     W[(_W_REC + 4) * B + c], W[(_W_REC + 5) * B + c], dx, dz, q2, limiter
                 ),
             )
-            _block_terms(W, c, QL, QR, v0i, qi, g, phys, eta2, supp2)
+            _block_terms(W, c, QL, QR, v0i, qi, g, phys, supp2)
     else:
         ci00 = C[i, 0, 0]
         ci01 = C[i, 0, 1]
@@ -565,7 +558,7 @@ def _pair_block(i, n, p0, W, F, stage, par, phys, supp2):
                 W[(_W_Q + 1) * B + c] + _weno_partner(W, R + 5 * B, c, hx, hz),
                 W[(_W_Q + 2) * B + c] + _weno_partner(W, R + 10 * B, c, hx, hz),
             )
-            _block_terms(W, c, QL, QR, v0i, qi, g, phys, eta2, supp2)
+            _block_terms(W, c, QL, QR, v0i, qi, g, phys, supp2)
     for c in range(n):
         p = p0 + c
         F[p, 0] = W[_W_OUT * B + c]
@@ -830,7 +823,7 @@ def _pair_rows_scalar(lo, hi, stage, par, riemann, eos, viscosity, wall, F):
                 F[p, 7] = vbz
                 if width > 8:
                     # the viscous force of the pair, summed apart (rsph_fit_divergence)
-                    k = viscous_k(d2, dw_dr_over_r(rr_, h), par.eta2)
+                    k = dw_dr_over_r(rr_, h)  # k_ij of the viscous term
                     tx, tz = viscous(
                         phys.viscosity, (0.0, 0.0), _primitive(Q, i), _primitive(Q, j), k, 0.5
                     )

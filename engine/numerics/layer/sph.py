@@ -80,7 +80,7 @@ def _pair_terms(a, b, r_ab, state, par, eos, viscosity, k):
         (prs * gx, prs * gz),
         (rho[a], vx[a], vz[a]),
         (rho[b], vx[b], vz[b]),
-        f1 * r2 / (r2 + eta2),
+        f1,  # k_ab = (r_ab . grad_a W_ab) / r_ab^2 = W'(r) / r
         1.0 / (rho[a] * rho[b]),
     )
     return vabx * gx + vabz * gz, fx, fz, dot_rr2
@@ -241,7 +241,7 @@ def _sph_block(W, n, ti, L, k, viscosity, near):
             (mb * prs * gx, mb * prs * gz),
             (rhoi, vxi, vzi),
             (rhob, W[T_VX * B + c], W[T_VZ * B + c]),
-            f1 * r2 / (r2 + eta2),
+            f1,  # k_ab = W'(r) / r
             mb * (ia * ib),
         )
         out = (r2 > supp2) | (r2 == 0.0)  # outside the support (Verlet skin) or coincident
