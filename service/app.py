@@ -60,6 +60,7 @@ from .errors import (
     install,
     invalid,
 )
+from .guard import Guard, read_limited, require_json
 from .schemas import (
     RESULTS_REL,
     FileInfo,
@@ -72,6 +73,7 @@ from .schemas import (
     Status,
     StatusInfo,
     inline_refs,
+    normal_numbers,
     status_info,
 )
 from .settings import Settings, get_settings
@@ -147,15 +149,30 @@ def _info(request: Request, job: Any) -> StatusInfo:
     return status_info(job, _links(request, job))
 
 
-def _require_results(svc: jobs.Service, job: Any, digest: tuple[str, ...] = ()) -> Path:
+def _require_results(
+    svc: jobs.Service, job: Any, digest: tuple[str, ...] = (), need: str = "result.json"
+) -> Path:
     """The job's result folder, or 404 naming the job's status.
 
     Its files are checked against the record of the finish first (sizes; SHA-256 of
-    result.json and of the names in ``digest``): a damaged job is failed, saying so.
+    result.json and of the names in ``digest``): a damaged file is never served, and is
+    restored or recomputed (:func:`service.jobs.check_files`); ``need`` is the file the route
+    cannot answer without (result.json for the results; none for a listing).
     """
     folder = svc.job_dir(job.id)
     if job.status == "successful":
         job = jobs.check_files(svc, job, digest)
+    damaged = job.damaged_files() if job.status == "successful" else {}
+    if job.status == "successful" and need in damaged:
+        raise Problem(
+            404,
+            "No results",
+            f"job {job.id}: {job.message}",
+            type=RESULT_NOT_READY,
+            jobStatus=job.status,
+            progress=job.progress,
+            damaged=damaged,
+        )
     if job.status != "successful" or not (folder / "result.json").is_file():
         state = job.status if job.status != "successful" else "successful but its files are gone"
         detail = f"job {job.id} is {state}"
@@ -175,12 +192,13 @@ def _require_results(svc: jobs.Service, job: Any, digest: tuple[str, ...] = ()) 
 
 
 def _job_files(job: Any, folder: Path) -> list[Path]:
-    """The job's result files: those recorded at its finish (else, for a job of an earlier
-    version, those in its folder)."""
+    """The job's result files: those recorded at its finish and not damaged (else, for a job
+    of an earlier version, those in its folder)."""
     recorded = job.files_manifest()
     if recorded is None:
         return files.list_files(folder)
-    return [folder / name for name in sorted(recorded)]
+    damaged = job.damaged_files()
+    return [folder / name for name in sorted(recorded) if name not in damaged]
 
 
 def _file_infos(request: Request, job: Any, folder: Path) -> list[FileInfo]:
@@ -214,7 +232,7 @@ def _process(request: Request, problem: str) -> ProcessSummary:
 
 def execute_schema(problem: str) -> dict[str, Any]:
     """JSON schema of the execute request of one process (inputs from the engine's model)."""
-    inputs = inline_refs(case_schema(problem))
+    inputs = normal_numbers(inline_refs(case_schema(problem)))
     inputs["properties"] = {**inputs["properties"]}
     inputs["properties"]["problem"] = {**inputs["properties"]["problem"], "default": problem}
     inputs["required"] = [r for r in inputs.get("required", []) if r != "problem"]
@@ -225,6 +243,7 @@ def execute_schema(problem: str) -> dict[str, Any]:
             "inputs": inputs,
             "response": {"type": "string", "enum": ["document"], "default": "document"},
             "outputs": {"type": "object", "description": "ignored: every output is written"},
+            "subscriber": {"type": "object", "description": "ignored: no callbacks are made"},
         },
         "required": ["inputs"],
         "additionalProperties": False,
@@ -242,17 +261,19 @@ def processes(request: Request) -> list[str]:
     return request.app.state.processes
 
 
-@public.get("/health", response_model=Health, tags=["service"])
-def health(svc: ServiceDep) -> Health:
-    """Liveness; no token needed. ``workers`` counts worker processes seen within one lease."""
-    alive = svc.store.workers_alive(svc.settings.lease_seconds)
-    return Health(
-        status="ok",
-        version=engine.__version__,
-        workers=len(alive),
-        queued=svc.store.count_queue(),
-        running=svc.store.count("running"),
-    )
+@public.get(
+    "/health",
+    response_model=Health,
+    tags=["service"],
+    responses={503: {"model": Health, "description": "degraded: the reasons are listed"}},
+)
+def health(svc: ServiceDep) -> JSONResponse:
+    """Whether the service can do its work; no token needed. ``degraded`` (503) with the reasons
+    when the job database fails its check, when no worker has reported within one lease
+    (WENOSPH_LEASE_SECONDS), or when the data directory is not writable; ``workers`` counts the
+    worker processes seen within one lease."""
+    h = jobs.health(svc)
+    return JSONResponse(jsonable_encoder(h), status_code=200 if h.status == "ok" else 503)
 
 
 @api.get("/", tags=["service"])
@@ -298,7 +319,7 @@ def get_process(request: Request, process_id: str) -> Process:
             f"unknown process {process_id!r}; one of {', '.join(processes(request))}",
             type=NO_SUCH_PROCESS,
         )
-    schema = inline_refs(case_schema(process_id))
+    schema = normal_numbers(inline_refs(case_schema(process_id)))
     required = set(schema.get("required", []))
     inputs = {
         key: {
@@ -324,24 +345,14 @@ def get_process(request: Request, process_id: str) -> Process:
     )
 
 
-async def _read_body(request: Request) -> bytes:
-    """The request body, refused with 413 once it exceeds jobs.MAX_BODY (never read whole)."""
-    too_large = Problem(413, "Request too large", f"the body exceeds {jobs.MAX_BODY} bytes")
-    declared = request.headers.get("content-length", "")
-    if declared.isdigit() and int(declared) > jobs.MAX_BODY:
-        raise too_large
-    chunks, size = [], 0
-    async for chunk in request.stream():
-        size += len(chunk)
-        if size > jobs.MAX_BODY:
-            raise too_large
-        chunks.append(chunk)
-    return b"".join(chunks)
+def client_of(request: Request) -> str:
+    """The client a rate limit counts: its address (a proxy in front shows as one client)."""
+    return request.client.host if request.client else ""
 
 
 def _execute_route(problem: str):
     def execute(request: Request, svc: ServiceDep, body: bytes) -> JSONResponse:
-        job = jobs.submit(svc, problem, body)
+        job = jobs.submit(svc, problem, body, client_of(request))
         info = _info(request, job)
         return JSONResponse(
             jsonable_encoder(info),
@@ -350,7 +361,8 @@ def _execute_route(problem: str):
         )
 
     async def route(request: Request, svc: ServiceDep) -> JSONResponse:
-        body = await _read_body(request)
+        require_json(request)  # 415: a browser sends no JSON to another site without asking
+        body = await read_limited(request, jobs.MAX_BODY)
         # validation, the budget and the insert are blocking work: keep them off the event loop
         return await run_in_threadpool(execute, request, svc, body)
 
@@ -448,7 +460,10 @@ def get_results(request: Request, svc: ServiceDep, job: JobDep) -> dict[str, Any
     404 with the job's status (``jobStatus``) while the job is not successful."""
     folder = _require_results(svc, job)
     data = json.loads((folder / "result.json").read_text())
+    job = svc.store.get(job.id) or job  # as the check left it
     infos = _file_infos(request, job, folder)
+    if job.damaged_files():
+        data["damaged"] = job.damaged_files()
     data["jobID"] = job.id
     data["files"] = [i.model_dump() for i in infos]
     data["links"] = [
@@ -459,17 +474,19 @@ def get_results(request: Request, svc: ServiceDep, job: JobDep) -> dict[str, Any
 
 @api.get("/jobs/{job_id}/files", response_model=list[FileInfo], tags=["jobs"])
 def list_job_files(request: Request, svc: ServiceDep, job: JobDep) -> list[FileInfo]:
-    return _file_infos(request, job, _require_results(svc, job))
+    """The job's files that are whole (a damaged one is left out until it is restored)."""
+    folder = _require_results(svc, job, need="")
+    return _file_infos(request, svc.store.get(job.id) or job, folder)
 
 
 @api.get("/jobs/{job_id}/files/{name}", tags=["jobs"], response_class=FileResponse)
 def get_file(svc: ServiceDep, job: JobDep, name: str) -> FileResponse:
     """One of the job's own files (names as listed by ``/jobs/{jobID}/files``)."""
-    folder = _require_results(svc, job)
+    folder = _require_results(svc, job, need=name)
     match = [p for p in _job_files(job, folder) if p.name == name]
     if match:
         # the file itself whole (SHA-256 once, then while it stays untouched)
-        folder = _require_results(svc, job, (name,))
+        folder = _require_results(svc, job, (name,), need=name)
     if not match:
         raise Problem(404, "No such file", f"job {job.id} has no file {name!r}", type=NO_SUCH_JOB)
     p = match[0]
@@ -517,6 +534,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     from . import web
 
     web.install(app)
+    # outermost: the Host header, the base URL and the origin of state-changing requests
+    app.add_middleware(Guard, allowed_hosts=settings.host_names(), base_url=settings.base_url)
     return app
 
 

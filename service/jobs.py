@@ -5,9 +5,11 @@ Kept apart from the routes (which stay thin) and from the store (which knows onl
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,7 +20,7 @@ from engine import problems as registry
 from engine.cost import estimate
 from wenosph.output import files
 
-from .errors import QUEUE_FULL, SIZE_LIMIT, Problem, invalid
+from .errors import QUEUE_FULL, RATE_LIMIT, SIZE_LIMIT, Problem, invalid
 from .settings import Settings
 from .store import Job, JobCreate, Store
 
@@ -26,6 +28,16 @@ log = logging.getLogger("wenosph.api")
 
 MAX_BODY = 1 << 20  # bytes of an execute request
 EXECUTE_KEYS = ("inputs", "outputs", "response", "subscriber")
+#: keys of one JSON object of a request: a case has at most 35, a study's parts fewer; an object
+#: with more is refused before validation, so that validation's work stays a small multiple of
+#: the body's size
+MAX_KEYS = 100
+#: items of one JSON array of a request (output times: 50, a study's values: far fewer)
+MAX_ITEMS = 1000
+#: ':' and ',' bytes of a whole body, counted before it is parsed: a study of 12 series of
+#: every key, with labels full of colons, has fewer than 2,000 of each
+MAX_BODY_KEYS = 5000
+MAX_BODY_COMMAS = 20000
 
 
 @dataclass
@@ -39,10 +51,18 @@ class Service:
     _verified: dict[Path, tuple[int, int, int]] = field(default_factory=dict, init=False)
 
     def __post_init__(self) -> None:
+        from .auth import LoginLimiter
+
         self.settings.jobs_dir.mkdir(parents=True, exist_ok=True)
         self.settings.tmp_dir.mkdir(parents=True, exist_ok=True)
         self.store = Store(self.settings.db_path)  # DatabaseDamaged if it is
         self.orphans = self.report_orphans()
+        self.secret = secret_key(self.settings.data_dir)
+        s = self.settings
+        self.logins = LoginLimiter(
+            s.login_attempts, s.login_backoff_seconds, s.login_backoff_max_seconds
+        )
+        self.submissions = RateLimiter(s.submit_burst, s.submit_per_minute / 60.0)
 
     def report_orphans(self) -> list[str]:
         """Result folders that no job row names (the database was replaced or deleted): logged
@@ -102,6 +122,143 @@ class Service:
             log.warning("job %s failed: its worker was lost on its last attempt", j)
 
 
+def secret_key(data_dir: Path) -> bytes:
+    """The data directory's secret key (``secret.key``, 32 random bytes, mode 0600), made on
+    first use: it signs the web forms' CSRF tokens, so they outlive a restart of the API."""
+    import os
+    import secrets
+
+    path = Path(data_dir) / "secret.key"
+    try:
+        key = path.read_bytes()
+        if len(key) == 32:
+            return key
+    except FileNotFoundError:
+        pass
+    key = secrets.token_bytes(32)
+    tmp = path.with_name(f".secret.key.{os.getpid()}")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    try:
+        os.write(fd, key)
+    finally:
+        os.close(fd)
+    try:
+        os.link(tmp, path)  # the first process to get here wins; the others read its key
+    except FileExistsError:
+        key = path.read_bytes()
+    finally:
+        tmp.unlink(missing_ok=True)
+    return key
+
+
+class RateLimiter:
+    """A token bucket per client: ``burst`` requests at once, then ``rate`` a second.
+
+    In memory of the API process; at most ``clients`` clients remembered (the least recently
+    seen forgotten first, which only ever gives a client a full bucket again).
+    """
+
+    def __init__(self, burst: int, rate: float, clients: int = 10_000):
+        from collections import OrderedDict
+        from threading import Lock
+
+        self.burst, self.rate, self.clients = burst, rate, clients
+        self._buckets: OrderedDict[str, tuple[float, float]] = OrderedDict()
+        self._lock = Lock()
+
+    def take(self, client: str, now: float | None = None) -> float:
+        """Take one request from the client's bucket: 0 if allowed, else the seconds to wait."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            level, then = self._buckets.pop(client, (float(self.burst), now))
+            level = min(float(self.burst), level + (now - then) * self.rate)
+            wait = 0.0
+            if level >= 1.0:
+                level -= 1.0
+            else:
+                wait = (1.0 - level) / self.rate
+            self._buckets[client] = (level, now)
+            while len(self._buckets) > self.clients:
+                self._buckets.popitem(last=False)
+        return wait
+
+
+#: seconds an integrity check of the database stands for /health (it reads the whole file)
+INTEGRITY_SECONDS = 30.0
+
+
+def _database_problem(svc: Service) -> str | None:
+    """Why the job database cannot be used, or None: SQLite's quick check (at most every
+    INTEGRITY_SECONDS) and a read of the job table (every time)."""
+    from sqlalchemy import text
+
+    now = time.monotonic()
+    try:
+        with svc.store.write() as c:
+            c.execute(text("SELECT count(*) FROM job")).one()
+        cached = getattr(svc, "_integrity", None)
+        if cached is None or now - cached[0] > INTEGRITY_SECONDS:
+            with svc.store.write() as c:
+                rows = [r[0] for r in c.execute(text("PRAGMA quick_check")).all()]
+            cached = (now, None if rows == ["ok"] else rows[0][:200])
+            svc._integrity = cached  # type: ignore[attr-defined]
+        return f"the job database failed its check: {cached[1]}" if cached[1] else None
+    except Exception as e:  # malformed, unreadable, locked past the busy timeout, gone
+        svc._integrity = None  # type: ignore[attr-defined]
+        return f"the job database failed its check: {type(e).__name__}: {str(e)[:200]}"
+
+
+def _data_dir_problem(svc: Service) -> str | None:
+    """Why the data directory cannot take new results, or None (a file is made and removed)."""
+    import os
+
+    for folder in (svc.settings.jobs_dir, svc.settings.tmp_dir):
+        probe = folder / f".health.{os.getpid()}"
+        try:
+            fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            os.close(fd)
+            probe.unlink()
+        except OSError as e:
+            return f"the data directory is not writable: {folder.name}/: {e.strerror or e}"
+    return None
+
+
+def health(svc: Service) -> Any:
+    """The service's health (GET /health): ``degraded`` with the reasons, else ``ok``."""
+    import engine
+
+    from .schemas import Health
+
+    reasons = []
+    db = _database_problem(svc)
+    queued = running = None
+    workers = 0
+    if db:
+        reasons.append(db)
+    else:
+        try:
+            workers = len(svc.store.workers_alive(svc.settings.lease_seconds))
+            queued, running = svc.store.count_queue(), svc.store.count("running")
+        except Exception as e:
+            reasons.append(f"the job database failed a read: {type(e).__name__}")
+        if not workers:
+            reasons.append(
+                "no worker has reported within the lease "
+                f"({svc.settings.lease_seconds:g} s, WENOSPH_LEASE_SECONDS): queued jobs wait"
+            )
+    disk = _data_dir_problem(svc)
+    if disk:
+        reasons.append(disk)
+    return Health(
+        status="degraded" if reasons else "ok",
+        reasons=reasons,
+        version=engine.__version__,
+        workers=workers,
+        queued=queued,
+        running=running,
+    )
+
+
 def parse_execute(process: str, body: bytes) -> Any:
     """Validate an OGC execute request ``{"inputs": {...}}`` into an engine case.
 
@@ -111,8 +268,25 @@ def parse_execute(process: str, body: bytes) -> Any:
         raise Problem(413, "Request too large", f"the body exceeds {MAX_BODY} bytes")
     if not body.strip():
         raise invalid([("body", 'empty; send a JSON object {"inputs": {...}}')])
+    # before parsing (C-speed counts): no case has this many keys or items, and parsing and
+    # validating that many would cost a thousand times a case's work
+    colons, commas = body.count(b":"), body.count(b",")
+    if colons > MAX_BODY_KEYS or commas > MAX_BODY_COMMAS:
+        raise invalid(
+            [
+                (
+                    "body",
+                    f"{colons} ':' and {commas} ',': more keys or items than any case has "
+                    f"(at most {MAX_BODY_KEYS} and {MAX_BODY_COMMAS}; a study has at most a "
+                    "few hundred keys)",
+                )
+            ]
+        )
     try:
-        data = json.loads(body, parse_int=_parse_int)
+        # the bounded conversion only where a long integer literal is (a C-speed search): the
+        # decoder's own integers are faster than a Python hook called for each
+        long_int = b"0" * (MAX_INT_DIGITS + 1) in body.translate(_DIGITS_AS_ZERO)
+        data = json.loads(body, parse_int=_parse_int) if long_int else json.loads(body)
     except UnicodeDecodeError:
         raise invalid([("body", "not UTF-8 text")], "Malformed JSON") from None
     except json.JSONDecodeError as e:
@@ -122,6 +296,9 @@ def parse_execute(process: str, body: bytes) -> Any:
         raise invalid([("body", "JSON nested too deeply")], "Malformed JSON") from None
     if not isinstance(data, dict):
         raise invalid([("body", f'must be a JSON object {{"inputs": {{...}}}}, got {_kind(data)}')])
+    shape = shape_errors(data)
+    if shape:
+        raise invalid(shape)
     errors = [
         (k, f"unknown key; allowed keys: {', '.join(EXECUTE_KEYS)}")
         for k in data
@@ -133,9 +310,15 @@ def parse_execute(process: str, body: bytes) -> Any:
         errors.append(("inputs", f"must be an object of case keys, got {_kind(data['inputs'])}"))
     if data.get("response", "document") != "document":
         errors.append(("response", "only 'document' is supported (results are references)"))
+    for key in ("outputs", "subscriber"):
+        if key in data and not isinstance(data[key], dict):
+            errors.append((key, f"must be an object (it is ignored), got {_kind(data[key])}"))
     if errors:
         raise invalid(errors)
     inputs = dict(data["inputs"])
+    kinds = type_errors(process, inputs)
+    if kinds:
+        raise invalid(kinds)
     if inputs.get("problem", process) != process:
         raise invalid([("inputs.problem", f"must be {process!r} for this process, or omitted")])
     inputs["problem"] = process
@@ -148,6 +331,9 @@ def parse_execute(process: str, body: bytes) -> Any:
 #: longest integer literal converted: beyond, int() costs quadratic time and Python refuses
 #: 4300 digits; no case key is near 30 digits (budgets and bounds refuse far less)
 MAX_INT_DIGITS = 30
+#: every digit as "0" and every other byte as " ": a run of MAX_INT_DIGITS + 1 zeros is a
+#: long integer literal (or a long digit run inside a string, which only costs the hook)
+_DIGITS_AS_ZERO = bytes(48 if 48 <= b <= 57 else 32 for b in range(256))
 
 
 def _parse_int(literal: str) -> int | float:
@@ -156,6 +342,110 @@ def _parse_int(literal: str) -> int | float:
     if len(literal.lstrip("-")) > MAX_INT_DIGITS:
         return -math.inf if literal.startswith("-") else math.inf
     return int(literal)
+
+
+def _path(parent: str, key: Any) -> str:
+    if isinstance(key, int):
+        return f"{parent}[{key}]"
+    return f"{parent}.{key}" if parent else str(key)
+
+
+def shape_errors(data: Any, limit: int = 20) -> list[tuple[str, str]]:
+    """What no case may hold, found in one pass over the parsed body (linear in its size):
+    objects of more than MAX_KEYS keys, arrays of more than MAX_ITEMS items, and subnormal
+    numbers (0 < |x| < 2.2e-308: no key is meaningful there, and arithmetic on them is slow
+    and loses precision). Each error names its field (dotted path); at most ``limit``."""
+    errors: list[tuple[str, str]] = []
+    stack: list[tuple[str, Any]] = [("", data)]
+    while stack and len(errors) < limit:
+        where, node = stack.pop()
+        if isinstance(node, dict):
+            if len(node) > MAX_KEYS:
+                errors.append(
+                    (where or "body", f"an object of {len(node)} keys; at most {MAX_KEYS}")
+                )
+                continue
+            stack.extend((_path(where, k), v) for k, v in reversed(node.items()))
+        elif isinstance(node, list):
+            if len(node) > MAX_ITEMS:
+                errors.append((where, f"an array of {len(node)} items; at most {MAX_ITEMS}"))
+                continue
+            stack.extend((_path(where, k), v) for k, v in reversed(list(enumerate(node))))
+        elif isinstance(node, float) and node != 0.0 and abs(node) < sys.float_info.min:
+            errors.append(
+                (
+                    where,
+                    f"{node!r} is subnormal; a number must be 0 or of magnitude at least "
+                    f"{sys.float_info.min!r}",
+                )
+            )
+    return errors
+
+
+_JSON_TYPES = {bool: "boolean", str: "string", list: "array", dict: "object", type(None): "null"}
+
+
+def _json_type(v: Any) -> str:
+    if isinstance(v, float):
+        return "integer" if v.is_integer() else "number"
+    return "integer" if type(v) is int else _JSON_TYPES.get(type(v), "unknown")
+
+
+def _allows(schema: dict[str, Any], v: Any) -> bool | None:
+    """Whether ``v``'s JSON type is one the schema names (None: the schema names none, or
+    ``v`` is a non-finite number, an integer of too many digits say, which the case's
+    validation refuses by name)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    branches = schema.get("anyOf") or schema.get("oneOf") or [schema]
+    types = {b.get("type") for b in branches if isinstance(b, dict)} - {None}
+    if not types:
+        return None
+    t = _json_type(v)
+    return t in types or (t == "integer" and "number" in types)
+
+
+@functools.cache
+def _input_properties(process: str) -> dict[str, Any]:
+    from engine import case_schema
+
+    from .schemas import inline_refs
+
+    return inline_refs(case_schema(process)).get("properties", {})
+
+
+def type_errors(process: str, inputs: dict[str, Any]) -> list[tuple[str, str]]:
+    """Each input whose JSON type is not one its published schema allows (a boolean for a
+    number, say, which pydantic's lax mode would take as 0 or 1), and each such item of an
+    array input: the case's schema is the contract, strictly."""
+    props = _input_properties(process)
+    errors: list[tuple[str, str]] = []
+    for key, v in inputs.items():
+        prop = props.get(key)
+        if prop is None:
+            continue  # an unknown key: the case's validation names it
+        if _allows(prop, v) is False:
+            errors.append((f"inputs.{key}", f"must be of type {_types(prop)}, got {_kind(v)}"))
+            continue
+        if isinstance(v, list):
+            items = next(
+                (b.get("items") for b in prop.get("anyOf", [prop]) if b.get("type") == "array"),
+                None,
+            )
+            for k, item in enumerate(v if isinstance(items, dict) else ()):
+                if _allows(items, item) is False:
+                    errors.append(
+                        (
+                            f"inputs.{key}[{k}]",
+                            f"must be of type {_types(items)}, got {_kind(item)}",
+                        )
+                    )
+    return errors
+
+
+def _types(schema: dict[str, Any]) -> str:
+    branches = schema.get("anyOf") or [schema]
+    return " or ".join(str(b.get("type")) for b in branches if b.get("type"))
 
 
 def _kind(v: Any) -> str:
@@ -219,12 +509,36 @@ def check_budget(case: Any, settings: Settings) -> None:
         )
 
 
-def submit(svc: Service, process: str, body: bytes) -> Job:
-    """Validate, check the budgets, answer from an identical earlier job or queue a new one."""
+def submit(svc: Service, process: str, body: bytes, client: str = "") -> Job:
+    """Validate, check the budgets, answer from an identical earlier job or queue a new one.
+
+    Every submission that passes validation takes one from ``client``'s rate limit first
+    (WENOSPH_SUBMIT_BURST, WENOSPH_SUBMIT_PER_MINUTE: 429 beyond), whatever it then becomes, a
+    queued job, one attached to an identical job, or one answered from an earlier job's files;
+    queued and attached jobs count toward WENOSPH_MAX_QUEUED (503 beyond).
+    """
     if process not in process_names():
         raise KeyError(process)
     case = parse_execute(process, body)
     check_budget(case, svc.settings)
+    wait = svc.submissions.take(client)
+    if wait > 0:
+        retry = max(1, math.ceil(wait))
+        raise Problem(
+            429,
+            "Too many submissions",
+            f"this client submitted more than {svc.settings.submit_burst} jobs at once or "
+            f"{svc.settings.submit_per_minute:g} a minute (WENOSPH_SUBMIT_BURST, "
+            f"WENOSPH_SUBMIT_PER_MINUTE); retry in {retry} s",
+            type=RATE_LIMIT,
+            headers={"Retry-After": str(retry)},
+            limit={
+                "name": "submissions",
+                "burst": svc.settings.submit_burst,
+                "perMinute": svc.settings.submit_per_minute,
+                "retryAfter": retry,
+            },
+        )
     spec_hash = case_hash(case)
     new = JobCreate(
         process=process,
@@ -241,13 +555,13 @@ def submit(svc: Service, process: str, body: bytes) -> Job:
     # already queued or running takes the new job as a follower (no second computation)
     job = svc.store.create_queued(new, svc.settings.max_queued, attach=svc.settings.reuse)
     if job is None:
-        queued = svc.store.count_queue()
+        queued = svc.store.count("accepted")
         retry = max(1, math.ceil(svc.settings.poll_seconds * 10))
         raise Problem(
             503,
             "Queue full",
-            f"{queued} jobs are waiting, the limit is {svc.settings.max_queued} "
-            "(WENOSPH_MAX_QUEUED); retry later",
+            f"{queued} jobs are waiting (queued, or attached to an identical job), the limit is "
+            f"{svc.settings.max_queued} (WENOSPH_MAX_QUEUED); retry later",
             type=QUEUE_FULL,
             headers={"Retry-After": str(retry)},
             limit={"name": "queued", "limit": svc.settings.max_queued, "queued": queued},
@@ -257,6 +571,8 @@ def submit(svc: Service, process: str, body: bytes) -> Job:
 
 def settle(store: Store, jobs_dir: Path, job: Job, src: Job) -> None:
     """A follower takes its finished source's outcome: a copy of its files, or its failure."""
+    if src.status == "successful" and src.damaged_files():
+        return  # the next look hands the case on (resolve)
     if src.status == "successful":
         dst = jobs_dir / job.id
         try:
@@ -294,6 +610,7 @@ def resolve(svc: Service, job: Job) -> Job:
         src is None
         or src.status == "dismissed"
         or (src.status == "failed" and src.message.startswith("damaged: "))
+        or (src.status == "successful" and src.damaged_files())
     ):
         why = f"job {job.attached_to}, which ran the identical case, gave no result"
         svc.store.detach_followers(job.attached_to, why)
@@ -308,8 +625,8 @@ def resolve(svc: Service, job: Job) -> Job:
     return shown
 
 
-def damage(svc: Service, job: Job, digest: tuple[str, ...] | str = ()) -> str | None:
-    """What is wrong with a successful job's files, or None: each recorded file present with
+def damage(svc: Service, job: Job, digest: tuple[str, ...] | str = ()) -> dict[str, str]:
+    """What is wrong with a successful job's files, by file: each recorded file present with
     its recorded size, result.json (and the names in ``digest``, or ``"all"``) with its
     recorded SHA-256. A job finished before manifests were recorded: result.json must parse."""
     folder = svc.job_dir(job.id)
@@ -318,28 +635,179 @@ def damage(svc: Service, job: Job, digest: tuple[str, ...] | str = ()) -> str | 
         try:
             json.loads((folder / "result.json").read_text())
         except (OSError, ValueError) as e:
-            return f"result.json is unreadable ({type(e).__name__})"
-        return None
-    wanted = "all" if digest == "all" else ("result.json", *digest)
-    todo = wanted if wanted == "all" else tuple(n for n in wanted if not svc.verified(folder / n))
-    problems = files.check_manifest(folder, recorded, todo)
-    if not problems:
-        for name in recorded if todo == "all" else todo:
-            svc.mark_verified(folder / name)
-    return "; ".join(problems) or None
+            return {"result.json": f"result.json is unreadable ({type(e).__name__})"}
+        return {}
+    wanted = set(recorded) if digest == "all" else {"result.json", *digest}
+    out: dict[str, str] = {}
+    for name, want in sorted(recorded.items()):
+        p = folder / name
+        try:
+            size = p.stat().st_size
+        except OSError:
+            out[name] = f"{name} is missing"
+            continue
+        if size != want["size"]:
+            out[name] = f"{name} has {size} bytes, {want['size']} were written"
+        elif name in wanted and not svc.verified(p):
+            if files.sha256_file(p) != want["sha256"]:
+                out[name] = f"{name} has changed since it was written (SHA-256 differs)"
+            else:
+                svc.mark_verified(p)
+    return out
 
 
 def check_files(svc: Service, job: Job, digest: tuple[str, ...] | str = ()) -> Job:
-    """The job as it is if its files are whole; else marked damaged (failed, never reused)."""
-    problem = damage(svc, job, digest)
-    if problem is None:
+    """The job as it is now, its files checked (:func:`damage`).
+
+    A damaged file is never served. It is restored at once from an intact copy (another job of
+    the same case whose file is whole: hard-linked in, its record taken), else it is recorded
+    as damaged, for this job and every job sharing that stored file, and the case is queued to
+    be recomputed (or an identical job already queued or running is waited for): when that job
+    ends its file replaces the damaged one (:func:`repair_from`). The job's other files are
+    served meanwhile; it stays successful. A job of an earlier version without a record of its
+    files is failed, saying so, if its result.json is unreadable.
+    """
+    if job.status != "successful":
         return job
-    log.error("job %s: result files damaged: %s", job.id, problem)
-    msg = (
-        f"damaged: its result files changed after it finished ({problem}); they are not served "
-        "and never reused: submit the case again to compute it anew"
+    problems = damage(svc, job, digest)
+    known = job.damaged_files()
+    if not problems and not known:
+        return job
+    if job.files_manifest() is None:
+        msg = (
+            f"damaged: its result files changed after it finished ({problems['result.json']}); "
+            "they are not served and never reused: submit the case again to compute it anew"
+        )
+        log.error("job %s: %s", job.id, msg)
+        return svc.store.mark_damaged(job.id, msg) or job
+    damaged = {n: dict(known.get(n, {})) for n in {*known, *problems}}
+    for name, why in problems.items():
+        if name not in known:
+            log.error("job %s: result file damaged: %s", job.id, why)
+        damaged[name]["reason"] = why
+    for name in sorted(damaged):
+        restored = _restore(svc, job, name)
+        if restored is not None:
+            job = restored
+            del damaged[name]
+    if not damaged:
+        return svc.store.get(job.id) or job
+    repair = _recompute(svc, job, damaged)
+    for rec in damaged.values():
+        rec["repair"] = repair
+    names = ", ".join(sorted(damaged))
+    how = f"being recomputed by job {repair}" if repair else "to be recomputed (queue full)"
+    reasons = "; ".join(rec["reason"] for _, rec in sorted(damaged.items()))
+    msg = f"successful; damaged: {names} ({reasons}): not served, {how}; its other files are served"
+    marked = svc.store.set_damaged(job.id, damaged, msg) or job
+    # every job sharing a damaged stored file (hard links of one file) is damaged the same way
+    for other in svc.store.find_successful(job.spec_hash):
+        if other.id == job.id:
+            continue
+        shared = {
+            n: rec
+            for n, rec in damaged.items()
+            if n not in other.damaged_files() and _same_file(svc, job, other, n)
+        }
+        if shared:
+            svc.store.set_damaged(other.id, {**other.damaged_files(), **shared}, msg)
+    return marked
+
+
+def _same_file(svc: Service, a: Job, b: Job, name: str) -> bool:
+    try:
+        return (svc.job_dir(a.id) / name).samefile(svc.job_dir(b.id) / name)
+    except OSError:
+        return False
+
+
+def _restore(svc: Service, job: Job, name: str) -> Job | None:
+    """Restore a damaged file of ``job`` from an intact copy of another job of the same case
+    (checked whole: size and SHA-256); the restored job, or None if there is no such copy."""
+    mine = svc.job_dir(job.id) / name
+    for other in svc.store.find_successful(job.spec_hash):
+        if other.id == job.id or name in other.damaged_files():
+            continue
+        record = (other.files_manifest() or {}).get(name)
+        theirs = svc.job_dir(other.id) / name
+        if record is None or _same_file(svc, job, other, name):
+            continue
+        try:
+            whole = theirs.stat().st_size == record["size"] and (
+                svc.verified(theirs) or files.sha256_file(theirs) == record["sha256"]
+            )
+        except OSError:
+            continue
+        if whole and _link_into(theirs, mine):
+            log.warning("job %s: %s restored from job %s", job.id, name, other.id)
+            return svc.store.replace_file(job.id, name, record, other.id)
+    return None
+
+
+def _link_into(src: Path, dst: Path) -> bool:
+    """Put ``src``'s file at ``dst`` (a hard link, else a copy), atomically."""
+    import os
+    import shutil
+
+    tmp = dst.with_name(f".{dst.name}.restore")
+    try:
+        tmp.unlink(missing_ok=True)
+        try:
+            os.link(src, tmp)
+        except OSError:
+            shutil.copy2(src, tmp)
+        os.replace(tmp, dst)
+        return True
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        return False
+
+
+def _recompute(svc: Service, job: Job, damaged: dict[str, dict[str, Any]]) -> str | None:
+    """The job that recomputes ``job``'s case to restore its damaged files: one already queued
+    or running for the case, else a new queued one (None while the queue is full)."""
+    repair = next((r.get("repair") for r in damaged.values() if r.get("repair")), None)
+    if repair:
+        current = svc.store.get(repair)
+        if current is not None and current.status in ("accepted", "running"):
+            return repair
+    active = svc.store.active_of(job.spec_hash)
+    if active is not None:
+        return active.id
+    new = JobCreate(
+        process=job.process,
+        name=job.name,
+        spec=job.spec,
+        spec_hash=job.spec_hash,
+        max_attempts=svc.settings.max_attempts,
     )
-    return svc.store.mark_damaged(job.id, msg) or job
+    created = svc.store.create_queued(new, svc.settings.max_queued, attach=False)
+    if created is None:
+        return None
+    names = ", ".join(sorted(damaged))
+    svc.store.note(
+        created.id, f"queued: recomputes the case of job {job.id}, whose {names} was damaged"
+    )
+    log.warning("job %s: its case is recomputed by job %s (damaged: %s)", job.id, created.id, names)
+    return created.id
+
+
+def repair_from(store: Store, jobs_dir: Path, src: Job) -> list[str]:
+    """Jobs of ``src``'s case with damaged files take ``src``'s (just finished, recorded whole)
+    copies of them: hard links, their records replaced. Returns the repaired jobs' ids."""
+    src = store.get(src.id) or src
+    recorded = src.files_manifest() or {}
+    if src.status != "successful" or src.damaged_files():
+        return []
+    repaired = []
+    for job in store.damaged_of(src.spec_hash):
+        if job.id == src.id:
+            continue
+        for name in sorted(job.damaged_files()):
+            if name in recorded and _link_into(jobs_dir / src.id / name, jobs_dir / job.id / name):
+                store.replace_file(job.id, name, recorded[name], src.id)
+                repaired.append(job.id)
+    return sorted(set(repaired))
 
 
 def _reuse(svc: Service, new: JobCreate) -> Job | None:
@@ -351,7 +819,8 @@ def _reuse(svc: Service, new: JobCreate) -> Job | None:
     import uuid
 
     for src in svc.store.find_successful(new.spec_hash):
-        if check_files(svc, src, "all").status != "successful":
+        src = check_files(svc, src, "all")
+        if src.status != "successful" or src.damaged_files():
             continue
         job_id = uuid.uuid4().hex
         try:

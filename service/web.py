@@ -26,11 +26,11 @@ import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-from urllib.parse import parse_qs, urlencode
+from typing import Annotated, Any
+from urllib.parse import urlencode
 
 import jinja2
-from fastapi import APIRouter, FastAPI, Request
+from fastapi import APIRouter, FastAPI, Query, Request
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 from starlette.concurrency import run_in_threadpool
 from starlette.types import ASGIApp, Receive, Scope, Send
@@ -42,12 +42,15 @@ from wenosph.output import files
 
 from . import auth, docs, events, jobs
 from .errors import Problem
+from .guard import read_limited
 from .schemas import inline_refs, status_info
 from .store import FINAL, STATUSES
 
 HERE = Path(__file__).resolve().parent
 STATIC = {"style.css": "text/css", "live.js": "text/javascript", "pages.js": "text/javascript"}
 PAGE_SIZE = 20
+#: largest offset of the job list (as GET /jobs; SQLite's integers are 64-bit)
+MAX_OFFSET = 1_000_000_000
 
 env = jinja2.Environment(
     loader=jinja2.FileSystemLoader(HERE / "templates"),
@@ -79,15 +82,76 @@ env.filters["size"] = _size
 
 
 def render(request: Request, name: str, status_code: int = 200, **ctx: Any) -> HTMLResponse:
+    """A page; every form on it carries the CSRF token (``_csrf.html``) of the browser's CSRF
+    cookie, which is set here if the browser has none yet."""
     ctx.setdefault("title", "wenosph")
+    cookie, new = auth.csrf_cookie(request)
     html = env.get_template(name).render(
         request=request,
         token_required=auth.token_required(request),
         logged_in=auth.token_required(request) and auth.authorized(request),
         version=engine.__version__,
+        csrf_field=auth.CSRF_FIELD,
+        csrf_token=auth.csrf_token(request, cookie),
         **ctx,
     )
-    return HTMLResponse(html, status_code=status_code, headers={"Cache-Control": "no-store"})
+    r = HTMLResponse(html, status_code=status_code, headers={"Cache-Control": "no-store"})
+    if new:
+        r.set_cookie(
+            auth.CSRF_COOKIE,
+            cookie,
+            httponly=True,
+            samesite="strict",
+            secure=auth.secure(request),
+            path="/ui/",
+        )
+    return r
+
+
+#: bytes of the login form's body (a token and a path)
+LOGIN_BODY = 16 * 1024
+#: fields of one form post (a process has at most 35 inputs)
+MAX_FORM_FIELDS = 200
+#: characters of one field's value (a study's base case, the longest, is a few hundred)
+MAX_FIELD_CHARS = 16 * 1024
+
+
+class Form(dict):
+    """A form's fields ({name: [values]}); ``too_long``: the fields whose value was over
+    MAX_FIELD_CHARS, by their length (left undecoded)."""
+
+    too_long: dict[str, int]
+
+
+def parse_form(body: bytes) -> Form:
+    """An urlencoded body's fields in one pass: more than MAX_FORM_FIELDS is 413, and a value
+    longer than MAX_FIELD_CHARS is not decoded (its work and memory stay bounded)."""
+    from urllib.parse import unquote_plus
+
+    form, form.too_long = Form(), {}
+    text = body.decode("utf-8", "replace")
+    if text.count("&") + text.count(";") >= MAX_FORM_FIELDS:
+        raise Problem(413, "Request too large", f"the form has more than {MAX_FORM_FIELDS} fields")
+    for pair in text.split("&"):
+        if not pair:
+            continue
+        name, _, value = pair.partition("=")
+        name = unquote_plus(name[:200])
+        if len(value) > MAX_FIELD_CHARS:  # its decoded text is at least a third of this
+            decoded_min = len(value) // 3
+            if decoded_min > MAX_FIELD_CHARS or len(unquote_plus(value)) > MAX_FIELD_CHARS:
+                form.too_long[name] = max(decoded_min, MAX_FIELD_CHARS + 1)
+                continue
+        form.setdefault(name, []).append(unquote_plus(value))
+    return form
+
+
+async def read_form(request: Request, limit: int) -> Form:
+    """A form post's fields, its body read while it streams and refused past ``limit`` (413),
+    and its CSRF token checked (403): every state-changing form goes through here."""
+    form = parse_form(await read_limited(request, limit))
+    auth.check_csrf(request, form)
+    return form
 
 
 class NeedLogin(Exception):
@@ -340,30 +404,43 @@ def login_form(request: Request, next: str = "/ui/") -> Response:
 
 @router.post("/login")
 async def login(request: Request) -> Response:
-    form = parse_qs((await request.body()).decode("utf-8", "replace"))
+    """A new session for the right token; wrong ones back off per client (429)."""
+    svc = _svc(request)
+    client = request.client.host if request.client else ""
+    wait = svc.logins.wait(client)
+    if wait > 0:
+        raise auth.too_many(wait)
+    form = await read_form(request, LOGIN_BODY)
     token = form.get("token", [""])[-1]
     nxt = auth.safe_next(form.get("next", ["/ui/"])[-1])
     if not auth.token_required(request):
         return RedirectResponse(nxt, status_code=303)
-    if not auth.same_origin(request) or not auth.check_token(request, token):
-        return render(
-            request, "login.html", 401, title="Log in", next=nxt, error="wrong token; try again"
-        )
+    if not auth.check_token(request, token):
+        backoff = svc.logins.failed(client)
+        error = "wrong token; try again"
+        if backoff > 0:
+            error += f" in {max(1, math.ceil(backoff))} s"
+        return render(request, "login.html", 401, title="Log in", next=nxt, error=error)
+    svc.logins.succeeded(client)
     r = RedirectResponse(nxt, status_code=303)
-    secret = request.app.state.service.settings.token.get_secret_value()
+    auth.end_session(request)  # a session is one login: a new login never keeps an old cookie
     r.set_cookie(
         auth.COOKIE,
-        auth.session_value(secret),
+        await run_in_threadpool(auth.new_session, request),
+        max_age=int(svc.settings.session_seconds),
         httponly=True,
         samesite="strict",
-        secure=request.url.scheme == "https",
+        secure=auth.secure(request),
         path="/",
     )
     return r
 
 
 @router.post("/logout")
-def logout(request: Request) -> Response:
+async def logout(request: Request) -> Response:
+    """End this session (its row is deleted: the cookie no longer opens anything)."""
+    await read_form(request, LOGIN_BODY)
+    auth.end_session(request)
     r = RedirectResponse("/ui/login" if auth.token_required(request) else "/ui/", status_code=303)
     r.delete_cookie(auth.COOKIE, path="/")
     return r
@@ -374,7 +451,7 @@ def job_list(
     request: Request,
     status: str = "",
     process: str = "",
-    offset: int = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0,
 ) -> Response:
     _guard(request)
     svc = _svc(request)
@@ -382,7 +459,6 @@ def job_list(
     names = request.app.state.processes
     statuses = [status] if status in STATUSES else []
     procs = [process] if process in names else []
-    offset = max(0, offset)
     rows, total = svc.store.jobs(statuses, procs, PAGE_SIZE, offset)
     rows = [jobs.resolve(svc, j) for j in rows]
     query = {k: v for k, v in (("status", status), ("process", process)) if v}
@@ -434,12 +510,14 @@ def job_page(request: Request, job_id: str) -> Response:
     folder = svc.job_dir(job.id)
     result: dict[str, Any] = {}
     listing: list[Path] = []
-    if job.status == "successful" and (folder / "result.json").is_file():
-        try:
-            result = json.loads((folder / "result.json").read_text())
-            listing = files.list_files(folder)
-        except (OSError, ValueError):
-            result, listing = {}, []
+    damaged = job.damaged_files() if job.status == "successful" else {}
+    if job.status == "successful":
+        listing = [p for p in files.list_files(folder) if p.name not in damaged]
+        if "result.json" not in damaged and (folder / "result.json").is_file():
+            try:
+                result = json.loads((folder / "result.json").read_text())
+            except (OSError, ValueError):
+                result = {}
     table = result.get("table") or []
     columns = list(dict.fromkeys(k for r in table for k in r))
     summary = {
@@ -487,8 +565,8 @@ async def dismiss(request: Request, job_id: str) -> Response:
     _guard(request)
     if not auth.same_origin(request):
         raise Problem(403, "Forbidden", "a form of another site cannot dismiss jobs here")
+    form = await read_form(request, LOGIN_BODY)
     job = _job(request, job_id)
-    form = parse_qs((await request.body()).decode("utf-8", "replace"))
     if form.get("confirm", [""])[-1] != "yes":  # without the page's script: ask on a page
         folder = _svc(request).job_dir(job.id)
         listing = files.list_files(folder) if folder.is_dir() else []
@@ -510,12 +588,13 @@ def job_file(request: Request, job_id: str, name: str) -> Response:
     if not auth.authorized(request):
         raise auth.unauthorized()
     job = _job(request, job_id)
-    if job.status == "successful":
-        job = jobs.check_files(_svc(request), job, (name,))  # never serve a damaged file
     folder = _svc(request).job_dir(job.id)
+    listed = job.status == "successful" and any(p.name == name for p in files.list_files(folder))
+    if listed:
+        job = jobs.check_files(_svc(request), job, (name,))  # never serve a damaged file
     match = (
         [p for p in files.list_files(folder) if p.name == name]
-        if job.status == "successful"
+        if listed and job.status == "successful" and name not in job.damaged_files()
         else []
     )
     if not match:
@@ -571,10 +650,7 @@ async def submit(request: Request, process: str) -> Response:
     _known_process(request, process)
     if not auth.same_origin(request):
         raise Problem(403, "Forbidden", "a form of another site cannot submit jobs here")
-    body = await request.body()
-    if len(body) > jobs.MAX_BODY:
-        raise Problem(413, "Request too large", f"the body exceeds {jobs.MAX_BODY} bytes")
-    form = parse_qs(body.decode("utf-8", "replace"), keep_blank_values=True)
+    form = await read_form(request, jobs.MAX_BODY)
     fields = form_fields(process)
     for f in fields:
         if f.name in form:  # an input that was hidden was not sent: it keeps its default
@@ -583,6 +659,12 @@ async def submit(request: Request, process: str) -> Response:
     inputs: dict[str, Any] = {}
     for f in fields:
         if not f.applies:
+            continue
+        if f.name in form.too_long or len(f.value) > MAX_FIELD_CHARS:  # not parsed, not shown
+            f.errors.append(
+                f"longer than {MAX_FIELD_CHARS} characters; a case's value is far shorter"
+            )
+            f.value = ""
             continue
         present, value, error = _parse(f, f.value)
         if error:
@@ -604,8 +686,9 @@ async def submit(request: Request, process: str) -> Response:
     if general or any(f.errors for f in fields):
         return _form(request, process, fields, general, 422)
     try:
-        job = await run_in_threadpool(jobs.submit, _svc(request), process, request_body)
-    except Problem as p:  # over a budget, or the queue is full
+        client = request.client.host if request.client else ""
+        job = await run_in_threadpool(jobs.submit, _svc(request), process, request_body, client)
+    except Problem as p:  # over a budget, the queue is full, or too many submissions
         _place_errors(p, fields, general)
         return _form(request, process, fields, general, p.status)
     return RedirectResponse(f"/ui/jobs/{job.id}", status_code=303)
