@@ -2,7 +2,9 @@
 
     python -m bench.versus /path/to/other/checkout [--resolution 80] [--rounds 4]
 
-For each scheme (standard SPH, MUSCL, WENO, and adaptive WENO when the other checkout has it)
+For each scheme (standard SPH, MUSCL, WENO, and, when the other checkout has the plug-in layout,
+the constant reconstruction, the adaptive and the Eulerian WENO, the sensor-scaled dissipation
+with the renormalised divergence, degree 3 with the corrected divergence)
 each round runs the vortex to t_hat 0.05 in a fresh
 process with each checkout on PYTHONPATH in turn, the order alternating from round to round
 (ABBA; both engines take the same case keys for these schemes); the minimum per-step time of the
@@ -37,8 +39,26 @@ SCHEMES = {
     "MUSCL": {"reconstruction": "muscl"},
     "WENO": {"reconstruction": "weno"},
 }
-#: schemes the older checkout must also know (the engine before the redesign has no adaptive WENO)
-OPTIONAL = {"WENO adaptive": {"reconstruction": "weno", "weno_stencils": "adaptive"}}
+#: schemes the older checkout must also know (the engine before the redesign has no adaptive WENO,
+#: no divergence forms, no sensor)
+OPTIONAL = {
+    "WENO adaptive": {"reconstruction": "weno", "weno_stencils": "adaptive"},
+    "constant": {"reconstruction": "constant"},
+    "WENO Eulerian": {"reconstruction": "weno", "transport": "eulerian"},
+    "WENO adaptive, sensor, renormalised": {
+        "reconstruction": "weno",
+        "weno_stencils": "adaptive",
+        "riemann_dissipation": "sensor",
+        "divergence": "renormalised",
+    },
+    "WENO degree 3, corrected3, sensor": {
+        "reconstruction": "weno",
+        "degree": 3,
+        "weno_stencils": "adaptive",
+        "riemann_dissipation": "sensor",
+        "divergence": "corrected3",
+    },
+}
 
 
 def per_step(checkout: Path, spec: dict, resolution: int) -> float:
@@ -59,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("other", type=Path, help="the other checkout's root folder")
     ap.add_argument("--resolution", type=int, default=80)
     ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--only", nargs="+", default=None, help="these schemes' labels alone")
     args = ap.parse_args(argv)
     if args.rounds < 1 or args.resolution < 4:
         ap.error("--rounds must be >= 1 and --resolution >= 4")
@@ -72,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     schemes = dict(SCHEMES)
     if (args.other / "engine" / "numerics" / "weno.py").is_file():
         schemes.update(OPTIONAL)  # the other checkout has the plug-in layout and its options
+    if args.only:
+        schemes = {k: v for k, v in schemes.items() if k in args.only}
     for label, spec in schemes.items():
         times: dict[str, list[float]] = {"other": [], "this": []}
         for k in range(args.rounds):

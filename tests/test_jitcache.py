@@ -92,3 +92,31 @@ def test_a_change_in_an_inlined_helper_recompiles_the_kernel(tmp_path):
     helper.write_text(HELPER.format(v="2.0"))
     assert run() == (2.0, 0, 1)  # the helper changed: recompiled
     assert run() == (2.0, 1, 0)  # and cached again
+
+
+BOUND = """
+import engine
+from engine.numerics.layer import rsph
+spec = {"problem": "shock_tube", "resolution": 16, "outputs": [0.01], "reconstruction": "muscl",
+        "riemann": "hllc", "viscosity": 1e-4}
+engine.run(engine.load_case(spec))
+k = rsph._pair_terms_vector
+print(sum(k.stats.cache_hits.values()), sum(k.stats.cache_misses.values()),
+      [str(t) for t in k.signatures[0][2:6]])
+"""
+
+
+def test_a_loop_bound_to_its_physics_is_loaded_from_the_cache():
+    """A pair loop specialised on physics values (HLLC, laminar viscosity) is an ordinary cached
+    signature: a second process loads it from the cache the first one left, compiling nothing
+    (a first-class function argument would be compiled again in every process)."""
+    env = dict(os.environ, PYTHONPATH=str(ENGINE.parent))
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", BOUND], env=env, capture_output=True, text=True, check=True
+        ).stdout.split(maxsplit=2)
+        for _ in range(2)
+    ]
+    hits, misses, types = runs[1]
+    assert int(hits) >= 1 and int(misses) == 0, runs
+    assert "HLLC" in types and "Laminar" in types, types
