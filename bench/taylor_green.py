@@ -1,7 +1,7 @@
 """wenosph's schemes on PySPH's Taylor-Green vortex: errors, decay rate, orders and cost per case.
 
     python -m bench.taylor_green [--schemes sph weno weno-hllc best] [--re 100 1000]
-        [--nx 25 50 100] [--tf 1.0] [--json tg.json] [--pysph-json pysph_taylor_green.json]
+        [--nx 25 50 100] [--tf 1.0] [--json tg.json] [--jsonl tg.jsonl] [--pysph-json pysph_taylor_green.json]
 
 The same case as ``bench/pysph_taylor_green.py`` runs in PySPH (its example's set-up: periodic
 unit square, U = rho0 = 1, c0 = 10 U, nu = U L / Re, the lattice at dx / 2; wenosph's
@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 
@@ -32,6 +33,11 @@ SCHEMES = {
     "muscl": {"reconstruction": "muscl"},
     "weno": {"reconstruction": "weno"},
     "weno-hllc": {"reconstruction": "weno", "riemann": "hllc"},
+    "weno-central": {
+        "reconstruction": "weno",
+        "transport": "eulerian",
+        "riemann_dissipation": "none",
+    },
     "best": {
         "reconstruction": "weno",
         "weno_stencils": "adaptive",
@@ -51,6 +57,7 @@ LABELS = {
     "muscl": "RSPH MUSCL",
     "weno": "RSPH WENO",
     "weno-hllc": "RSPH WENO, HLLC",
+    "weno-central": "RSPH WENO Eulerian, central flux",
     "best": "RSPH WENO adaptive, sensor, renormalised",
     "best-hllc": "the same with HLLC",
 }
@@ -64,7 +71,18 @@ def run_case(name: str, nx: int, re: float, tf: float, outputs: int) -> dict:
     spec = {"problem": "taylor_green", "resolution": nx, "reynolds": re, "outputs": times}
     spec.update(SCHEMES[name])
     t0 = time.perf_counter()
-    r = engine.run(engine.load_case(spec))
+    try:
+        r = engine.run(engine.load_case(spec))
+    except engine.RunFailed as e:
+        # a run that blows up is a result, not a crash of the study
+        return {
+            "code": "wenosph",
+            "scheme": name,
+            "label": LABELS[name],
+            "re": re,
+            "nx": nx,
+            "status": f"failed: {e}",
+        }
     wall = time.perf_counter() - t0
     rows = r.table
     exact = 8.0 * math.pi**2 / re
@@ -80,6 +98,7 @@ def run_case(name: str, nx: int, re: float, tf: float, outputs: int) -> dict:
         "label": LABELS[name],
         "re": re,
         "nx": nx,
+        "status": "ok",
         "particles": nx * nx,
         "steps": steps,
         "l1": last["v_l1"],
@@ -94,7 +113,7 @@ def run_case(name: str, nx: int, re: float, tf: float, outputs: int) -> dict:
 
 def _orders(cases: list[dict]) -> None:
     groups: dict = {}
-    for c in cases:
+    for c in _ok(cases):
         groups.setdefault((c["code"], c["scheme"], c["re"]), []).append(c)
     for group in groups.values():
         group.sort(key=lambda c: c["nx"])
@@ -128,6 +147,10 @@ def _pysph_cases(path: str, nx: list[int], re: list[float]) -> list[dict]:
     return out
 
 
+def _ok(cases: list[dict]) -> list[dict]:
+    return [c for c in cases if c.get("status", "ok") == "ok"]
+
+
 def markdown(cases: list[dict]) -> str:
     head = (
         "| code, scheme | Re | nx | l1 at tf | l1 order | decay rate error | p_l1_mean |"
@@ -136,6 +159,9 @@ def markdown(cases: list[dict]) -> str:
     lines = [head]
     key = sorted(cases, key=lambda c: (c["re"], c["code"] != "wenosph", c["label"], c["nx"]))
     for c in key:
+        if c.get("status", "ok") != "ok":
+            lines.append(f"| {c['label']} | {c['re']:g} | {c['nx']} | {c['status']} |||||")
+            continue
         lines.append(
             f"| {c['label']} | {c['re']:g} | {c['nx']} | {c['l1']:.3g} | "
             f"{c.get('l1_order', math.nan):.2f} | {100 * c['decay_rate_rel_err']:+.1f} % | "
@@ -152,6 +178,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tf", type=float, default=1.0)
     ap.add_argument("--outputs", type=int, default=20)
     ap.add_argument("--json", default=None, help="write the cases here")
+    ap.add_argument(
+        "--jsonl",
+        default=None,
+        help="append each case to this file as it finishes; cases already in it are not rerun",
+    )
     ap.add_argument("--pysph-json", default=None, help="PySPH's cases to print beside")
     ap.add_argument(
         "--from-json", default=None, help="take wenosph's cases from this file (no runs)"
@@ -162,11 +193,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.from_json:
         cases = [c for c in json.loads(open(args.from_json).read()) if c["code"] == "wenosph"]
     else:
+        done = {}
+        if args.jsonl and os.path.exists(args.jsonl):
+            for line in open(args.jsonl):
+                if line.strip():
+                    c = json.loads(line)
+                    done[(c["scheme"], c["re"], c["nx"])] = c
         for re in args.re:
             for name in args.schemes:
                 for nx in args.nx:
+                    if (name, re, nx) in done:
+                        cases.append(done[(name, re, nx)])
+                        continue
                     c = run_case(name, nx, re, args.tf, args.outputs)
                     print(json.dumps(c), flush=True, file=sys.stderr)
+                    if args.jsonl:
+                        with open(args.jsonl, "a") as f:
+                            f.write(json.dumps(c) + "\n")
                     cases.append(c)
     if args.pysph_json:
         cases += _pysph_cases(args.pysph_json, args.nx, args.re)
@@ -191,7 +234,7 @@ def figure(cases: list[dict], path: str) -> None:
     fig, axes = plt.subplots(1, len(res), figsize=(5.2 * len(res), 4.2), squeeze=False)
     for ax, re in zip(axes[0], res, strict=True):
         groups: dict = {}
-        for c in cases:
+        for c in _ok(cases):
             if c["re"] == re:
                 groups.setdefault(c["label"], []).append(c)
         for label, group in sorted(groups.items()):

@@ -289,7 +289,8 @@ class RSPH(Scheme):
         states at the pair midpoints, or the boundary particles' own states."""
         t0 = time.perf_counter()
         pts = self.particles.points()
-        if self._faces_version != self.lists.version:
+        fresh = self._faces_version != self.lists.version
+        if fresh:
             start = face_offsets(rows)
             nface = int(start[-1])
             self.faces = Faces(start, np.empty((nface, 3)))
@@ -297,7 +298,10 @@ class RSPH(Scheme):
             self._zm = np.empty(nface)
             self._jf = np.empty(nface, np.int64)
             self._faces_version = self.lists.version
-        face_midpoints(pts, rows, self.faces.start, self._xm, self._zm, self._jf)
+        if fresh or self._face_data:
+            # the midpoints move with the particles; the faces' boundary particles change only
+            # with the rows
+            face_midpoints(pts, rows, self.faces.start, self._xm, self._zm, self._jf)
         Qf = self.faces.Q
         if self._face_data:
             rho, vx, vz = self.boundary.face_states(t, self._xm, self._zm)
