@@ -1,7 +1,8 @@
 """wenosph's schemes on PySPH's Taylor-Green vortex: errors, decay rate, orders and cost per case.
 
     python -m bench.taylor_green [--schemes sph weno weno-hllc best] [--re 100 1000]
-        [--nx 25 50 100] [--tf 1.0] [--json tg.json] [--jsonl tg.jsonl] [--pysph-json pysph_taylor_green.json]
+        [--nx 25 50 100] [--tf 1.0] [--json tg.json] [--jsonl tg.jsonl]
+        [--pysph-json pysph_taylor_green.json] [--figure taylor_green.png]
 
 The same case as ``bench/pysph_taylor_green.py`` runs in PySPH (its example's set-up: periodic
 unit square, U = rho0 = 1, c0 = 10 U, nu = U L / Re, the lattice at dx / 2; wenosph's
@@ -38,6 +39,21 @@ SCHEMES = {
         "transport": "eulerian",
         "riemann_dissipation": "none",
     },
+    "eulerian-sensor": {
+        "reconstruction": "weno",
+        "weno_stencils": "adaptive",
+        "riemann_dissipation": "sensor",
+        "divergence": "renormalised",
+        "transport": "eulerian",
+    },
+    "eulerian-sensor-hllc": {
+        "reconstruction": "weno",
+        "weno_stencils": "adaptive",
+        "riemann_dissipation": "sensor",
+        "divergence": "renormalised",
+        "transport": "eulerian",
+        "riemann": "hllc",
+    },
     "best": {
         "reconstruction": "weno",
         "weno_stencils": "adaptive",
@@ -58,6 +74,8 @@ LABELS = {
     "weno": "RSPH WENO",
     "weno-hllc": "RSPH WENO, HLLC",
     "weno-central": "RSPH WENO Eulerian, central flux",
+    "eulerian-sensor": "RSPH WENO adaptive, sensor, renormalised, Eulerian",
+    "eulerian-sensor-hllc": "the same Eulerian with HLLC",
     "best": "RSPH WENO adaptive, sensor, renormalised",
     "best-hllc": "the same with HLLC",
 }
@@ -147,6 +165,15 @@ def _pysph_cases(path: str, nx: list[int], re: list[float]) -> list[dict]:
     return out
 
 
+def _read_cases(path: str) -> list[dict]:
+    """The cases of a --json file (one list) or a --jsonl file (a case a line)."""
+    text = open(path).read()
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return [json.loads(line) for line in text.splitlines() if line.strip()]
+
+
 def _ok(cases: list[dict]) -> list[dict]:
     return [c for c in cases if c.get("status", "ok") == "ok"]
 
@@ -185,13 +212,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--pysph-json", default=None, help="PySPH's cases to print beside")
     ap.add_argument(
-        "--from-json", default=None, help="take wenosph's cases from this file (no runs)"
+        "--from-json",
+        default=None,
+        help="take wenosph's cases from this --json or --jsonl file (no runs)",
     )
     ap.add_argument("--figure", default=None, help="draw l1 against nx, one panel a Re (PNG)")
     args = ap.parse_args(argv)
     cases = []
     if args.from_json:
-        cases = [c for c in json.loads(open(args.from_json).read()) if c["code"] == "wenosph"]
+        cases = [c for c in _read_cases(args.from_json) if c["code"] == "wenosph"]
     else:
         done = {}
         if args.jsonl and os.path.exists(args.jsonl):

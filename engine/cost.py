@@ -7,8 +7,9 @@ reconstruction study) costs its particle count times the factor of one fit per p
 
 The factors are the time per particle-step of each scheme over standard SPH's, measured side by
 side in one process (``python -m bench.cost_factors``: the vortex at R/dx = 40, one thread, 3
-interleaved rounds, medians) and rounded (MUSCL 3.3 and WENO 13.1 from a measurement at R/dx =
-80, as Table 1 of docs/results.md measures them). Measured: constant 1.0, MUSCL 3.1 (Eulerian
+interleaved rounds, medians) and rounded up (MUSCL 3.3 and WENO 13.1, above the per-step
+ratios of Table 1 in docs/results.md at R/dx 80, 2.7-2.8 and 11.5-11.8, so that an estimate
+errs long). Measured: constant 1.0, MUSCL 3.1 (Eulerian
 2.3), WENO 12 (Eulerian 7.9: its matrices are inverted once, docs/design.md), WENO with MLS fits
 60 (Eulerian too), WENO with ALE shifting 12.5; one fit per particle of the reconstruction study
 1.8 (corrected SPH) and 5.4 (MLS). A periodic box costs about twice the vortex's per particle-step

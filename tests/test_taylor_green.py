@@ -4,8 +4,8 @@ u = -U e^{bt} cos(kx) sin(kz), w = U e^{bt} sin(kx) cos(kz), b = -2 nu k^2
 (engine/problems/taylor_green.py). The viscous term is checked where nothing else dissipates:
 on the fixed lattice (Eulerian transport) with the central flux (no Riemann dissipation), its
 decay rate is the viscous term's alone. The Riemann schemes' own dissipation at this Mach
-number (U / c0 = 0.1) is a result, not a check: docs/results.md, "Viscosity: the Taylor-Green
-vortex".
+number (U / c0 = 0.1) is a result, not a check: docs/results.md, "Beyond the paper: viscosity -
+the Taylor-Green vortex, beside PySPH".
 """
 
 from __future__ import annotations
