@@ -34,6 +34,7 @@ SCHEMES = {
     "muscl": {"reconstruction": "muscl"},
     "weno": {"reconstruction": "weno"},
     "weno-hllc": {"reconstruction": "weno", "riemann": "hllc"},
+    "weno-eulerian": {"reconstruction": "weno", "transport": "eulerian"},
     "weno-central": {
         "reconstruction": "weno",
         "transport": "eulerian",
@@ -73,6 +74,7 @@ LABELS = {
     "muscl": "RSPH MUSCL",
     "weno": "RSPH WENO",
     "weno-hllc": "RSPH WENO, HLLC",
+    "weno-eulerian": "RSPH WENO Eulerian",
     "weno-central": "RSPH WENO Eulerian, central flux",
     "eulerian-sensor": "RSPH WENO adaptive, sensor, renormalised, Eulerian",
     "eulerian-sensor-hllc": "the same Eulerian with HLLC",
