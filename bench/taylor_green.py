@@ -12,7 +12,9 @@ fitted over [0.1, tf] from outputs every tf / ``--outputs`` and its error agains
 the time per particle-step (the time loop's seconds over particles x steps; two evaluations of
 the rates a step, one thread unless NUMBA_NUM_THREADS says otherwise). With ``--pysph-json``
 (the JSON ``bench/pysph_taylor_green.py`` writes) PySPH's cases are printed in the same table,
-for the same nx and Re. Nothing is asserted; docs/results.md quotes the table.
+for the same nx and Re. A run that blows up is a row with its status, left out of the orders
+and the figure; ``--jsonl`` appends each case as it finishes and skips the cases already in it,
+so that a long study resumes. Nothing is asserted; docs/results.md quotes the tables.
 """
 
 from __future__ import annotations
@@ -77,9 +79,9 @@ LABELS = {
     "weno-eulerian": "RSPH WENO Eulerian",
     "weno-central": "RSPH WENO Eulerian, central flux",
     "eulerian-sensor": "RSPH WENO adaptive, sensor, renormalised, Eulerian",
-    "eulerian-sensor-hllc": "the same Eulerian with HLLC",
+    "eulerian-sensor-hllc": "RSPH WENO adaptive, sensor, renormalised, Eulerian, HLLC",
     "best": "RSPH WENO adaptive, sensor, renormalised",
-    "best-hllc": "the same with HLLC",
+    "best-hllc": "RSPH WENO adaptive, sensor, renormalised, HLLC",
 }
 
 
@@ -223,12 +225,15 @@ def main(argv: list[str] | None = None) -> int:
     cases = []
     if args.from_json:
         cases = [c for c in _read_cases(args.from_json) if c["code"] == "wenosph"]
+        for c in cases:
+            c["label"] = LABELS.get(c["scheme"], c["label"])
     else:
         done = {}
         if args.jsonl and os.path.exists(args.jsonl):
             for line in open(args.jsonl):
                 if line.strip():
                     c = json.loads(line)
+                    c["label"] = LABELS.get(c["scheme"], c["label"])
                     done[(c["scheme"], c["re"], c["nx"])] = c
         for re in args.re:
             for name in args.schemes:
@@ -255,30 +260,44 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def figure(cases: list[dict], path: str) -> None:
-    """The l1 error at tf against nx, a panel a Reynolds number, a line a code and scheme."""
+    """The l1 error at tf against nx, a panel a Reynolds number, a line a code and scheme (one
+    colour each across the panels, PySPH's dashed), the legend below the panels."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    res = sorted({c["re"] for c in cases})
-    fig, axes = plt.subplots(1, len(res), figsize=(5.2 * len(res), 4.2), squeeze=False)
+    ok = _ok(cases)
+    res = sorted({c["re"] for c in ok})
+    labels = sorted({c["label"] for c in ok}, key=lambda s: (s.startswith("PySPH"), s))
+    colours = dict(zip(labels, plt.get_cmap("tab20").colors, strict=False))
+    fig, axes = plt.subplots(1, len(res), figsize=(5.6 * len(res), 5.6), squeeze=False)
     for ax, re in zip(axes[0], res, strict=True):
-        groups: dict = {}
-        for c in _ok(cases):
-            if c["re"] == re:
-                groups.setdefault(c["label"], []).append(c)
-        for label, group in sorted(groups.items()):
-            group.sort(key=lambda c: c["nx"])
-            style = "--" if group[0]["code"] == "PySPH" else "-"
-            nx = [c["nx"] for c in group]
-            ax.loglog(nx, [c["l1"] for c in group], style, marker="o", label=label)
+        for label in labels:
+            group = sorted(
+                (c for c in ok if c["re"] == re and c["label"] == label), key=lambda c: c["nx"]
+            )
+            if not group:
+                continue
+            pysph = group[0]["code"] == "PySPH"
+            ax.loglog(
+                [c["nx"] for c in group],
+                [c["l1"] for c in group],
+                "--" if pysph else "-",
+                marker="s" if pysph else "o",
+                color=colours[label],
+                label=label,
+            )
+        nxs = sorted({c["nx"] for c in ok})
+        ax.set_xticks(nxs, [str(n) for n in nxs])
+        ax.minorticks_off()
         ax.set_title(f"Taylor-Green vortex, Re = {re:g}, t = 1")
         ax.set_xlabel("nx (particles along L)")
         ax.set_ylabel("l1 error of |v|")
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
+        ax.grid(True, which="major", alpha=0.3)
+    handles, names = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.2, 1, 1))
     fig.savefig(path, dpi=110)
 
 
