@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -146,3 +147,33 @@ def test_profile_step_lists_the_kernels_with_their_speed_up(capsys):
     assert all(a >= 0 and b >= 0 for a, b in rows.values())
     with pytest.raises(SystemExit):
         profile_step.main(["--rounds", "0"])
+
+
+def test_taylor_green_tables_keep_a_blown_up_run_out_of_the_orders(tmp_path):
+    """bench.taylor_green: a failed run is a row with its status; the orders are taken between
+    the successful resolutions (with their nx ratio), and a --jsonl file reads back."""
+    from bench import taylor_green as tg
+
+    def case(nx, l1, status="ok"):
+        c = {"code": "wenosph", "scheme": "weno", "label": "RSPH WENO", "re": 100.0, "nx": nx}
+        if status != "ok":
+            return {**c, "status": status}
+        return {
+            **c,
+            "status": "ok",
+            "l1": l1,
+            "p_l1_mean": 0.1,
+            "decay_rate_rel_err": 0.02,
+            "us_per_particle_step": 5.0,
+        }
+
+    cases = [case(25, 0.04), case(50, 0.0, "failed: exploding state"), case(100, 0.0025)]
+    path = tmp_path / "tg.jsonl"
+    path.write_text("".join(json.dumps(c) + "\n" for c in cases))
+    read = tg._read_cases(str(path))
+    assert read == cases
+    tg._orders(read)
+    assert read[2]["l1_order"] == pytest.approx(2.0)  # log(16) / log(4), over the failed 50
+    table = tg.markdown(read)
+    assert "failed: exploding state" in table
+    assert "| RSPH WENO | 100 | 100 | 0.0025 | 2.00 | +2.0 % |" in table
