@@ -5,10 +5,11 @@ speed is c0 at every density), whose Riemann problem has an exact solution (Toro
 with the isothermal wave curves): across a shock from a state K to the star state,
 u_* = u_K -/+ c0 (rho_* - rho_K) / sqrt(rho_* rho_K); across a rarefaction,
 u_* = u_K -/+ c0 ln(rho_* / rho_K) (- on the left, + on the right); rho_* solves the two curves'
-intersection (Newton on the monotone function), and inside a fan u -/+ c0 = x / t with the
-Riemann invariant u +/- c0 ln(rho) constant. The tangential velocity w is carried by the
-contact: w_L behind it (x / t < u_*), w_R ahead. That is the shear layer the HLLC solver keeps
-and Rusanov's smears.
+intersection, and inside a fan u -/+ c0 = x / t with the Riemann invariant u +/- c0 ln(rho)
+constant. The planar solution is the blast wave's oracle
+(:func:`engine.problems.blast_reference.star_state` and ``riemann_sample``). The tangential
+velocity w is carried by the contact: w_L behind it (x / t < u_*), w_R ahead. That is the shear
+layer the HLLC solver keeps and Rusanov's smears.
 
 Particles fill the periodic strip [-1, 1) x [0, W) on a lattice (dx = 1 / resolution, W =
 ``rows`` dx); the state is (rho_L, u_L, w_L) on |x| < 1/2 and (rho_R, u_R, w_R) outside, so
@@ -42,6 +43,7 @@ from ..particles import Box, Fluid
 from ..setup import Setup
 from ..spec import FlowCase, step_estimate
 from .base import Description, FlowProblem, FlowView, PlotSpec
+from .blast_reference import riemann_sample, star_state
 
 
 class ShockTubeCase(FlowCase):
@@ -162,8 +164,9 @@ class Solution:
 
     def __init__(self, rl: float, ul: float, wl: float, rr: float, ur: float, wr: float):
         self.rl, self.ul, self.wl, self.rr, self.ur, self.wr = rl, ul, wl, rr, ur, wr
-        self.rs = self._star_density()
-        self.us = 0.5 * (ul - _curve(self.rs, rl) + ur + _curve(self.rs, rr))
+        # the star state of the planar problem (the Lax curves in ln rho, Newton):
+        # engine/problems/blast_reference.py, the blast wave's oracle
+        self.rs, self.us = star_state(rl, ul, rr, ur, 1.0)
         self.fastest = max(abs(s) for s in self.wave_speeds())
 
     def wave_speeds(self) -> list[float]:
@@ -176,73 +179,14 @@ class Solution:
                 out += [uk + sign, self.us + sign]
         return out
 
-    def _star_density(self) -> float:
-        rl, ul, rr, ur = self.rl, self.ul, self.rr, self.ur
-        # f(rho) = f_L(rho) + f_R(rho) + u_R - u_L, increasing in rho: Newton from the mean,
-        # safeguarded by bisection (rho in (0, inf))
-        lo, hi = 1e-12, 10.0 * max(rl, rr) + 10.0 * abs(ur - ul) + 10.0
-
-        def f(r):
-            return _curve(r, rl) + _curve(r, rr) + ur - ul
-
-        if f(lo) > 0.0:
-            raise ValueError("the two rarefactions leave a vacuum: no star state")
-        r = 0.5 * (rl + rr)
-        for _ in range(200):
-            v = f(r)
-            if v == 0.0:
-                return r
-            if v > 0.0:
-                hi = r
-            else:
-                lo = r
-            step = r - v / (_slope(r, rl) + _slope(r, rr))
-            if abs(step - r) <= 1e-15 * r:
-                return step
-            r = step if lo <= step <= hi else 0.5 * (lo + hi)
-        return r
-
     def sample(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rho, u, w) at the similarity coordinate s = x / t (x from the discontinuity)."""
+        """(rho, u, w) at the similarity coordinate s = x / t (x from the discontinuity): the
+        planar solution of :func:`engine.problems.blast_reference.riemann_sample`, and w carried
+        by the contact."""
         s = np.asarray(s, dtype=np.float64)
-        rho = np.empty_like(s)
-        u = np.empty_like(s)
-        rs, us = self.rs, self.us
-        sides = (("L", self.rl, self.ul, -1.0), ("R", self.rr, self.ur, 1.0))
-        for side, rk, uk, sign in sides:
-            part = s < us if side == "L" else s >= us
-            ss = s[part]
-            if rs > rk:  # a shock of speed (rho_* u_* - rho_K u_K) / (rho_* - rho_K)
-                S = (rs * us - rk * uk) / (rs - rk)
-                outside = ss < S if side == "L" else ss > S
-                rho[part] = np.where(outside, rk, rs)
-                u[part] = np.where(outside, uk, us)
-            else:  # a rarefaction: head u_K + sign c, tail u_* + sign c
-                head, tail = uk + sign, us + sign
-                if side == "L":
-                    outside, inside = ss < head, ss > tail
-                else:
-                    outside, inside = ss > head, ss < tail
-                # in the fan u + sign c = s (c = 1), rho from the Riemann invariant
-                uf = ss - sign
-                rf = rk * np.exp(sign * (uf - uk))
-                rho[part] = np.where(outside, rk, np.where(inside, rs, rf))
-                u[part] = np.where(outside, uk, np.where(inside, us, uf))
-        w = np.where(s < us, self.wl, self.wr)
+        rho, u = riemann_sample(self.rl, self.ul, self.rr, self.ur, 1.0, s)
+        w = np.where(s < self.us, self.wl, self.wr)
         return rho, u, w
-
-
-def _curve(r: float, rk: float) -> float:
-    """The isothermal wave curve f_K(rho): the velocity change across the wave (c = 1)."""
-    if r > rk:
-        return (r - rk) / math.sqrt(r * rk)
-    return math.log(r / rk)
-
-
-def _slope(r: float, rk: float) -> float:
-    if r > rk:
-        return (r + rk) / (2.0 * r * math.sqrt(r * rk))
-    return 1.0 / r
 
 
 def solve(case: ShockTubeCase) -> Solution:
