@@ -19,7 +19,11 @@ Kinds:
   of (x, z, t) gives, e.g. an exact solution;
 * :class:`MovingDummies` - dummies carried along given trajectories (path lines of the flow), with
   the state's velocity as their transport velocity;
-* :class:`Open` - nothing (free surface-less open space: the fluid alone).
+* :class:`SolidWalls` - layers of wall particles whose state follows the fluid at every stage
+  (Adami, Hu and Adams 2012: :mod:`engine.numerics.walls`), free-slip or no-slip, fixed or in
+  rigid motion; the schemes compute their state (``follows_fluid``), the boundary gives their
+  geometry and kinematics;
+* :class:`Open` - nothing (open space: the fluid alone, every surface free).
 """
 
 from __future__ import annotations
@@ -56,6 +60,8 @@ class Boundary:
     count: int = 0
     #: whether their positions change with time
     moving: bool = False
+    #: whether their state follows the fluid's (solid walls: the scheme computes it each stage)
+    follows_fluid: bool = False
 
     def __init__(self, box: Box | None = None):
         self.box = box or Box()
@@ -163,3 +169,135 @@ class MovingDummies(FixedDummies):
 
     def _velocity0(self, vx, vz):
         return vx, vz
+
+
+#: (t) -> (offset, velocity, acceleration) of a rigid wall, each (dim,): where the wall is
+#: relative to its position at t = 0, and how it moves
+RigidMotion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A half-plane that bounds the fluid: the points r with (r - point) . normal >= 0 are on
+    the fluid's side (``normal`` a unit vector into the fluid)."""
+
+    point: tuple[float, float]
+    normal: tuple[float, float]
+
+
+class SolidWalls(Boundary):
+    """Solid walls of particles whose state follows the fluid (Adami, Hu and Adams 2012).
+
+    The scheme computes the wall particles' state at every stage from the fluid's
+    (:func:`engine.numerics.walls.adami_states`): pressure extrapolated with the body force and
+    the wall's acceleration, velocity mirrored in the wall (``slip`` "free") or reflected
+    through it (``slip`` "no"). The RSPH schemes take the fluid-wall faces as the mirrored
+    one-sided Riemann problem (:class:`~engine.numerics.physics.WallMirror`).
+
+    Parameters
+    ----------
+    x, z, V : (nb,) positions at t = 0 and volumes of the wall particles.
+    normals : (2, nb) unit normals into the fluid (a corner particle's: the bisector).
+    slip : "free" or "no".
+    planes : the half-planes whose intersection is the region the fluid may occupy (for the
+        no-penetration check, :meth:`penetration`; a convex container).
+    motion : the walls' rigid motion (:data:`RigidMotion`); None for walls at rest.
+    box : periodic directions, if any (the walls close the others).
+    """
+
+    follows_fluid = True
+
+    def __init__(
+        self,
+        x,
+        z,
+        V,
+        normals,
+        slip: str = "free",
+        planes: tuple[Plane, ...] = (),
+        motion: RigidMotion | None = None,
+        box: Box | None = None,
+    ):
+        super().__init__(box)
+        self.x0 = np.array(x, dtype=np.float64)
+        self.z0 = np.array(z, dtype=np.float64)
+        self.V = np.array(V, dtype=np.float64)
+        self.count = self.x0.size
+        self.normals = np.array(normals, dtype=np.float64).reshape(2, -1)
+        if (
+            self.z0.shape != (self.count,)
+            or self.V.shape != (self.count,)
+            or self.normals.shape != (2, self.count)
+        ):
+            raise ValueError("x, z, V and normals (2, nb) of the walls must have one length")
+        norm = np.hypot(self.normals[0], self.normals[1])
+        if self.count and not np.allclose(norm, 1.0, atol=1e-12):
+            raise ValueError("the walls' normals must be unit vectors")
+        if slip not in ("free", "no"):
+            raise ValueError(f"slip must be 'free' or 'no', got {slip!r}")
+        self.slip = slip
+        self.planes = tuple(planes)
+        self.motion = motion
+        self.moving = motion is not None
+        self._kt: float | None = None
+        self._kin = None
+
+    def initial_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.x0, self.z0
+
+    def _rigid(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.motion is None:
+            z2 = np.zeros(2)
+            return z2, z2, z2
+        return tuple(np.asarray(a, dtype=np.float64).reshape(2) for a in self.motion(t))
+
+    def positions(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        if self.motion is None:
+            return self.x0, self.z0
+        off, _, _ = self._rigid(t)
+        return self.x0 + off[0], self.z0 + off[1]
+
+    def kinematics(self, t: float):
+        """The walls' :class:`~engine.numerics.walls.WallKinematics` at time t."""
+        from .numerics.walls import WallKinematics
+
+        if self._kt != t or self._kin is None:
+            _, v, a = self._rigid(t)
+            ones = np.ones(self.count)
+            self._kin = WallKinematics(
+                self.normals,
+                np.ascontiguousarray(np.outer(v, ones)),
+                np.ascontiguousarray(np.outer(a, ones)),
+            )
+            self._kt = t
+        return self._kin
+
+    def face_data(self, t: float) -> np.ndarray:
+        """(nb, 3): each wall particle's normal and normal velocity (n_x, n_z, v_w . n), the data
+        of the mirrored wall state (:class:`~engine.numerics.physics.WallMirror`)."""
+        kin = self.kinematics(t)
+        out = np.empty((self.count, 3))
+        out[:, 0] = kin.n[0]
+        out[:, 1] = kin.n[1]
+        out[:, 2] = kin.v[0] * kin.n[0] + kin.v[1] * kin.n[1]
+        return out
+
+    def state(self, t: float, x: np.ndarray, z: np.ndarray) -> BoundaryState:
+        raise TypeError(
+            "SolidWalls' state follows the fluid: the scheme computes it (Scheme.sync)"
+        )
+
+    def face_states(self, t, x, z):
+        raise TypeError("SolidWalls prescribe no face states: the wall rule mirrors the fluid")
+
+    def penetration(self, x: np.ndarray, z: np.ndarray, t: float = 0.0) -> float:
+        """How far the deepest of the points (x, z) lies beyond the planes (0 if none does), the
+        planes moved with the walls to time t."""
+        off = self._rigid(t)[0]
+        depth = 0.0
+        for pl in self.planes:
+            d = (x - pl.point[0] - off[0]) * pl.normal[0] + (z - pl.point[1] - off[1]) * pl.normal[1]
+            if d.size:
+                depth = max(depth, float(-d.min()))
+        return depth
+

@@ -24,13 +24,18 @@ are ordinary argument types: cached on disk, and each specialisation holds one a
 
 Generics here (``values`` are the classes that implement them):
 
-* ``pressure(eos, rho)``, ``sound_speed(eos, rho)`` - :class:`LinearEOS`, eq. (7);
+* ``pressure(eos, rho)``, ``sound_speed(eos, rho)``, ``density(eos, p)`` (the inverse) -
+  :class:`LinearEOS`, eq. (7);
 * ``viscous(visc, f, qi, qj, k, s)`` - a pair's momentum term with the viscous force added:
   :class:`Inviscid` (f unchanged), :class:`Laminar` (Morris et al. 1997);
-* ``acceleration(force, x, z)`` - :class:`Gravity` (constant); :class:`NoForce` has none (the
+* ``acceleration(force, x, z)`` - :class:`Gravity` (constant), :class:`NoForce` (zero; the
   schemes do not call the body-force pass for it);
 * ``wall_state(wall, QL, Qw, n)`` - the state beyond a fluid-boundary face: :class:`FaceStates`
-  (prescribed by the boundary), :class:`OwnState` (the boundary particle's own state).
+  (prescribed by the boundary), :class:`OwnState` (the boundary particle's own state),
+  :class:`WallMirror` (a solid wall: the fluid's state mirrored in it); and
+  ``face_velocity(wall, v0i, v0j)`` the face's transport velocity under that rule;
+* ``ghost_velocity(slip, vf, vw, n)`` - a solid wall particle's velocity from the fluid's
+  extrapolated to it: :class:`FreeSlip`, :class:`NoSlip`.
 """
 
 from __future__ import annotations
@@ -112,6 +117,28 @@ def linear_pressure(eos, rho):
 def linear_sound_speed(eos, rho):
     """c = c0 for every density."""
     return eos.c0
+
+
+DENSITY: dict = {}
+
+
+def density(eos, p):
+    """rho(p), the inverse of :func:`pressure` (compiled code only): the density a wall particle
+    takes from the pressure extrapolated to it (engine.numerics.walls)."""
+    raise TypeError("density() is a compiled generic: call it from a compiled function")
+
+
+@overload(density, inline="always")
+def _density(eos, p):
+    impl = resolve(DENSITY, eos, "density")
+    return impl.py_func
+
+
+@implements(DENSITY, LinearEOS)
+@njit(cache=True, inline="always", error_model="numpy")
+def linear_density(eos, p):
+    """rho = rho0 + p / c0^2, eq. (7) inverted."""
+    return eos.rho0 + p / (eos.c0 * eos.c0)
 
 
 # ---- viscosity ---------------------------------------------------------------------------------
@@ -207,6 +234,13 @@ def constant_acceleration(force, x, z):
     return force.g[0], force.g[1]
 
 
+@implements(ACCELERATION, NoForce)
+@njit(cache=True, inline="always", error_model="numpy")
+def no_acceleration(force, x, z):
+    """Zero (the wall pass asks every force; the rates' body-force pass is not run for it)."""
+    return 0.0, 0.0
+
+
 # ---- wall rules --------------------------------------------------------------------------------
 
 #: Q_R at a fluid-boundary face is the state the boundary prescribes there (its face states,
@@ -246,12 +280,123 @@ def own_state(wall, QL, Qw, n):
     return Qw
 
 
+#: Q_R is the mirror image of Q_L in the wall (solid walls, engine.boundary.SolidWalls): the
+#: one-sided Riemann problem of a wall (Zhang, Hu and Adams, J. Comput. Phys. 340, 2017): the
+#: same density, the velocity's component along the wall normal reflected about the wall's
+WallMirror = namedtuple("WallMirror", "")
+
+
+@implements(WALL_STATE, WallMirror)
+@njit(cache=True, inline="always", error_model="numpy")
+def mirrored_state(wall, QL, Qw, n):
+    """Q_R = (rho_L, rho_L v_R), v_R = v_L - 2 ((v_L - v_w) . n_w) n_w, from ``Qw`` = (n_w,x,
+    n_w,z, v_w . n_w): the wall's unit normal (into the fluid) and normal velocity at the wall
+    particle. The solution of this Riemann problem has the wall's normal velocity at the
+    contact, so that a flux taken relative to the wall (:func:`face_velocity`) carries no mass
+    through it, and its pressure is the fluid's plus rho c (v_L - v_w) . n for a fluid moving
+    into the wall (the acoustic impedance of the Rusanov and HLLC fluxes)."""
+    rho = QL[0]
+    ux = QL[1] / rho
+    uz = QL[2] / rho
+    nwx = Qw[0]
+    nwz = Qw[1]
+    d = 2.0 * (ux * nwx + uz * nwz - Qw[2])
+    return rho, rho * (ux - d * nwx), rho * (uz - d * nwz)
+
+
+FACE_VELOCITY: dict = {}
+
+
+def face_velocity(wall, v0i, v0j):
+    """The transport velocity of a fluid-boundary face (tuples of dim numbers): the mean of the
+    two particles' (a boundary that prescribes the flow: the pair's own rule, eq. 10), or the
+    wall's (a solid wall: the face moves with it, and no mass crosses it). Compiled code only."""
+    raise TypeError("face_velocity() is a compiled generic: call it from a compiled function")
+
+
+@overload(face_velocity, inline="always")
+def _face_velocity(wall, v0i, v0j):
+    impl = resolve(FACE_VELOCITY, wall, "face_velocity")
+    return impl.py_func
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def mean_velocity(wall, v0i, v0j):
+    """(v0_i + v0_j) / 2, as a fluid pair's."""
+    return 0.5 * (v0i[0] + v0j[0]), 0.5 * (v0i[1] + v0j[1])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def wall_velocity(wall, v0i, v0j):
+    """v0_j, the wall particle's."""
+    return v0j[0], v0j[1]
+
+
+implements(FACE_VELOCITY, FaceStates)(mean_velocity)
+implements(FACE_VELOCITY, OwnState)(mean_velocity)
+implements(FACE_VELOCITY, WallMirror)(wall_velocity)
+
 #: the wall rules whose data is the boundary's face states (filled at every stage), rather than
 #: the boundary particle's own state
 USES_FACES = (FaceStates,)
+#: the wall rules whose data is the boundary's own per-particle rows (engine.boundary.
+#: SolidWalls.face_data: normal and normal velocity)
+USES_WALL_DATA = (WallMirror,)
+
+# ---- wall particles' velocity (solid walls) ----------------------------------------------------
+
+#: the free-slip wall: a wall particle's velocity is the fluid's mirrored in the wall
+FreeSlip = namedtuple("FreeSlip", "")
+#: the no-slip wall: the fluid's velocity reflected through the wall's (zero at the wall)
+NoSlip = namedtuple("NoSlip", "")
+
+GHOST_VELOCITY: dict = {}
+
+
+def ghost_velocity(slip, vf, vw, n):
+    """A wall particle's velocity from the fluid's velocity ``vf`` extrapolated to it, the
+    wall's velocity ``vw`` and its unit normal ``n`` (tuples of dim numbers; Adami, Hu and
+    Adams, J. Comput. Phys. 231, 2012). Compiled code only."""
+    raise TypeError("ghost_velocity() is a compiled generic: call it from a compiled function")
+
+
+@overload(ghost_velocity, inline="always")
+def _ghost_velocity(slip, vf, vw, n):
+    impl = resolve(GHOST_VELOCITY, slip, "ghost_velocity")
+    return impl.py_func
+
+
+@implements(GHOST_VELOCITY, FreeSlip)
+@njit(cache=True, inline="always", error_model="numpy")
+def free_slip(slip, vf, vw, n):
+    """vf - 2 ((vf - vw) . n) n: the tangential velocity the fluid's, the normal one reflected
+    about the wall's (no shear at the wall, no flow through it)."""
+    d = 2.0 * ((vf[0] - vw[0]) * n[0] + (vf[1] - vw[1]) * n[1])
+    return vf[0] - d * n[0], vf[1] - d * n[1]
+
+
+@implements(GHOST_VELOCITY, NoSlip)
+@njit(cache=True, inline="always", error_model="numpy")
+def no_slip(slip, vf, vw, n):
+    """2 vw - vf: the velocity's linear extrapolation through the wall vanishes relative to it
+    at the wall (Adami et al. 2012, eq. 22)."""
+    return 2.0 * vw[0] - vf[0], 2.0 * vw[1] - vf[1]
+
+
+#: the wall particles' velocity rule of each ``slip`` option
+SLIP_RULES = {"free": FreeSlip, "no": NoSlip}
 
 __all__ = [
+    "DENSITY",
     "FaceStates",
+    "FreeSlip",
+    "NoSlip",
+    "SLIP_RULES",
+    "USES_WALL_DATA",
+    "WallMirror",
+    "density",
+    "face_velocity",
+    "ghost_velocity",
     "Gravity",
     "Inviscid",
     "Laminar",

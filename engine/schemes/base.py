@@ -27,8 +27,10 @@ from typing import TYPE_CHECKING, ClassVar
 import numba
 import numpy as np
 
-from ..numerics.physics import Gravity, Inviscid, Laminar, NoForce
+from ..boundary import BoundaryState
+from ..numerics.physics import SLIP_RULES, Gravity, Inviscid, Laminar, NoForce
 from ..numerics.update import axpy
+from ..numerics.walls import FluidState, WallRows, WallState, adami_states, wall_rows
 from ..particles import NeighbourLists, ParticleSet
 from .options import riemann_solver
 
@@ -85,6 +87,15 @@ class Scheme(ABC):
         self.lists = NeighbourLists(
             self.particles, self.radius_factor, self.moving, options.verlet_skin
         )
+        if self.boundary.follows_fluid:
+            b = self.boundary
+            self._slip = SLIP_RULES[b.slip]()
+            self._walls = WallState(*(np.zeros(b.count) for _ in range(4)))
+            self._wall_rows_version = -1
+            self._wrows = None
+            # the wall pass's support: the rows' radius, so that every wall particle that is a
+            # member of a fluid particle's stencil has a state (engine.numerics.walls)
+            self._hw = 0.5 * self.radius_factor * setup.h
         self.timings = Timings()
         self.fallbacks = 0
         self.nchunk = max(1, 8 * numba.get_num_threads())
@@ -116,8 +127,13 @@ class Scheme(ABC):
     def transport(self) -> tuple[np.ndarray, np.ndarray]: ...
 
     @abstractmethod
-    def set_boundary(self, t: float) -> None:
-        """Copy the boundary's state at time t into the scheme's arrays of particles nf..n-1."""
+    def set_boundary(self, bs: BoundaryState) -> None:
+        """Copy a boundary state into the scheme's arrays of particles nf..n-1."""
+
+    @abstractmethod
+    def wall_fluid(self) -> FluidState:
+        """The fluid's current primitive state as the wall pass reads it (every particle's
+        rows; only the fluid's are read)."""
 
     @abstractmethod
     def compute_rates(self, t: float, rows: Rows) -> None:
@@ -188,9 +204,36 @@ class Scheme(ABC):
             x, z = b.positions(t)
             p.x[f:] = x
             p.z[f:] = z
-        self.set_boundary(t)
+        if b.follows_fluid:
+            self.set_boundary(self.wall_state(t))
+        else:
+            self.set_boundary(b.state(t, p.x[f:], p.z[f:]))
         self._synced = t
         self.timings.boundary += time.perf_counter() - t0
+
+    def wall_state(self, t: float) -> BoundaryState:
+        """The solid walls' state at time t from the fluid's now (engine.numerics.walls)."""
+        b = self.boundary
+        self.refresh()  # the fluid's primitive state from its conserved one
+        rows = self.lists.rows()
+        if self._wall_rows_version != self.lists.version:
+            self._wrows = WallRows(*wall_rows(rows.start, rows.idx, self.nf, b.count))
+            self._wall_rows_version = self.lists.version
+        kin = b.kinematics(t)
+        out = self._walls
+        adami_states(
+            self.particles.points(),
+            self._wrows,
+            rows.L,
+            self._hw,
+            self.wall_fluid(),
+            self.eos,
+            self.force,
+            self._slip,
+            kin,
+            out,
+        )
+        return BoundaryState(b.V, out.rho, out.vx, out.vz, kin.v[0], kin.v[1])
 
     def rates(self, t: float) -> list[np.ndarray]:
         """D(U) at time t: boundary placed, neighbour rows refreshed, then the scheme's rates."""

@@ -47,6 +47,7 @@ from ..numerics.layer.rsph import (
     RSPHState,
     face_midpoints,
     face_offsets,
+    hydrostatic_slopes,
     make_stage,
     particle_fluxes,
     renormalisation,
@@ -57,7 +58,15 @@ from ..numerics.layer.rsph import (
 from ..numerics.muscl import LIMITER_CODES, sph_gradients
 from ..numerics.operators import grad_partition_vec
 from ..numerics.pairs import build_pairs
-from ..numerics.physics import USES_FACES, FaceStates, OwnState, viscous_dt
+from ..numerics.physics import (
+    USES_FACES,
+    USES_WALL_DATA,
+    FaceStates,
+    OwnState,
+    WallMirror,
+    viscous_dt,
+)
+from ..numerics.walls import FluidState
 from ..numerics.weno import (
     REUSE_NONE,
     REUSE_READ,
@@ -135,12 +144,24 @@ class RSPH(Scheme):
         self._recon = RECON_CODES[o.reconstruction]
         self._divergence = DIVERGENCE_CODES[o.divergence]
         h = p.h
-        self.par = RSPHParams(h, self._recon, LIMITER_CODES[o.limiter], self._divergence)
-        # the physics, once: with MUSCL or WENO a boundary particle's Q_R is the state its
-        # boundary prescribes at the face, with the constant reconstruction its own state
-        wall = OwnState() if self._recon == RECON_CONSTANT else FaceStates()
+        # under a body force the constant reconstruction extrapolates each state to the face
+        # with the hydrostatic gradient (well-balanced: still water stays still), a linear
+        # reconstruction the pair passes evaluate like WENO's coefficients (hydrostatic_slopes)
+        self._hydrostatic = self._recon == RECON_CONSTANT and self.forced
+        recon = RECON_WENO if self._hydrostatic else self._recon
+        self.par = RSPHParams(h, recon, LIMITER_CODES[o.limiter], self._divergence)
+        # the physics, once: at a solid wall Q_R is the fluid's state mirrored in it; else, with
+        # MUSCL or WENO a boundary particle's Q_R is the state its boundary prescribes at the
+        # face, with the constant reconstruction its own state
+        if self.boundary.follows_fluid:
+            wall = WallMirror()
+        elif self._recon == RECON_CONSTANT:
+            wall = OwnState()
+        else:
+            wall = FaceStates()
         self.physics = RSPHPhysics(self.riemann, self.eos, self.viscosity, wall)
         self._face_data = isinstance(wall, USES_FACES)
+        self._wall_data = isinstance(wall, USES_WALL_DATA)
         # each particle's dissipation factor (riemann_dissipation) and renormalisation matrix
         self.phi = np.ones(n) if o.riemann_dissipation != "none" else np.zeros(n)
         self.L = np.zeros((f if self._divergence == DIV_RENORMALISED else 1, 2, 2))
@@ -206,10 +227,9 @@ class RSPH(Scheme):
     def transport(self):
         return self.v0x, self.v0z
 
-    def set_boundary(self, t):
+    def set_boundary(self, bs):
         p = self.particles
         f = p.nf
-        bs = self.boundary.state(t, p.x[f:], p.z[f:])
         p.V[f:] = bs.V
         self.m[f:] = bs.rho * bs.V
         self.Px[f:] = self.m[f:] * bs.vx
@@ -219,6 +239,10 @@ class RSPH(Scheme):
         self.Q[f:, 2] = bs.rho * bs.vz
         self.v0x[f:] = bs.v0x
         self.v0z[f:] = bs.v0z
+
+    def wall_fluid(self):
+        Q = self.Q
+        return FluidState(Q[:, 0], Q[:, 1], Q[:, 2], True)
 
     def refresh(self):
         """Q and v0 of the fluid particles from (V, m, P)."""
@@ -303,7 +327,9 @@ class RSPH(Scheme):
             # with the rows
             face_midpoints(pts, rows, self.faces.start, self._xm, self._zm, self._jf)
         Qf = self.faces.Q
-        if self._face_data:
+        if self._wall_data:
+            np.take(self.boundary.face_data(t), self._jf - self.nf, axis=0, out=Qf)
+        elif self._face_data:
             rho, vx, vz = self.boundary.face_states(t, self._xm, self._zm)
             Qf[:, 0] = rho
             np.multiply(rho, vx, out=Qf[:, 1])
@@ -369,6 +395,8 @@ class RSPH(Scheme):
             )
         elif self._recon == RECON_MUSCL:
             sph_gradients(pts, self.Q, rows, self.h, self.grad)
+        elif self._hydrostatic:
+            hydrostatic_slopes(self.Q, self.force, self.eos, pts, self.h, self.C)
 
     def compute_rates(self, t, rows):
         self._half_pairs(rows)

@@ -24,6 +24,7 @@ from ..numerics.layer.forces import add_body_force
 from ..numerics.layer.sph import SPHParams, SPHPhysics, SPHRates, SPHState, sph_pack, sph_rates_fast
 from ..numerics.physics import viscous_dt
 from ..numerics.update import axpy
+from ..numerics.walls import FluidState
 from .base import Scheme
 
 
@@ -99,15 +100,17 @@ class SPH(Scheme):
     def transport(self):
         return self.vx, self.vz
 
-    def set_boundary(self, t):
+    def set_boundary(self, bs):
         p = self.particles
         f = p.nf
-        bs = self.boundary.state(t, p.x[f:], p.z[f:])
         self.rho[f:] = bs.rho
         self.vx[f:] = bs.vx
         self.vz[f:] = bs.vz
         self.mass[f:] = bs.rho * bs.V
         p.V[f:] = bs.V
+
+    def wall_fluid(self):
+        return FluidState(self.rho, self.vx, self.vz, False)
 
     def compute_rates(self, t, rows):
         t0 = time.perf_counter()

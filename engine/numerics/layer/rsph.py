@@ -49,7 +49,7 @@ from ..kernel import dw_dr_over_r
 from ..muscl import limit
 from ..neighbours import EDGE2, pair_vector
 from ..pairs import first_owned
-from ..physics import viscous, wall_state
+from ..physics import acceleration, face_velocity, sound_speed, viscous, wall_state
 from ..riemann import flux_dot, flux_tensor, physical_tensor
 from ..simd import gather_cols8
 
@@ -215,6 +215,14 @@ def _primitive(Q, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _face_transport(i, j, face, v0x, v0z, wall):
+    """The pair's transport velocity: (v0_i + v0_j) / 2, or at a face the wall rule's."""
+    if face >= 0:
+        return face_velocity(wall, (v0x[i], v0z[i]), (v0x[j], v0z[j]))
+    return 0.5 * (v0x[i] + v0x[j]), 0.5 * (v0z[i] + v0z[j])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _pair_flux(i, j, face, dx, dz, r, stage, par, phys):
     """(F_ij . G_ij, with the viscous force in its momentum rows, and (v0_j - v0_i) . G_ij)
     of one pair: eqs. (5), (6), (10)."""
@@ -226,8 +234,7 @@ def _pair_flux(i, j, face, dx, dz, r, stage, par, phys):
     nx = dx / r
     nz = dz / r
     QL, QR = _pair_states(i, j, face, dx, dz, (nx, nz), stage, par, phys.wall)
-    vbx = 0.5 * (v0x[i] + v0x[j])
-    vbz = 0.5 * (v0z[i] + v0z[j])
+    vbx, vbz = _face_transport(i, j, face, v0x, v0z, phys.wall)
     ph = max(phi[i], phi[j]) if j < nrow else phi[i]
     fr, fx, fz = flux_dot(phys.riemann, phys.eos, QL, QR, (vbx, vbz), (gx, gz), (nx, nz), ph)
     # k_ij = (r_ij . grad_i W_ij) / |r_ij|^2 = W'(r) / r (engine.numerics.physics.laminar)
@@ -319,6 +326,30 @@ def _rates_rows(lo, hi, stage, par, riemann, eos, viscosity, wall, out):
         dm[i] = -2.0 * V[i] * am
         dPx[i] = -2.0 * V[i] * ax
         dPz[i] = -2.0 * V[i] * az
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def hydrostatic_slopes(Q, force, eos, pts, h, C):
+    """C[i] (nrow, 3, nc): the hydrostatic reconstruction of the constant scheme under a body
+    force g: Q_i extrapolated to the pair midpoint with the hydrostatic density gradient
+    grad rho = rho g / c^2 (dp = c^2 drho = rho g . dr), the velocity kept, as linear
+    coefficients in the basis x / h (the pair passes evaluate them as WENO's).
+
+    In still water (the exponential profile of dp/dz = -rho g) the two sides of every face then
+    agree to O((g dx / c^2)^2), so the solver's dissipation, which acts on their difference,
+    leaves the water still: a well-balanced scheme (docs/design.md, "Walls, gravity and the
+    free surface")."""
+    x = pts.r[0]
+    z = pts.r[1]
+    for i in prange(C.shape[0]):
+        gx, gz = acceleration(force, x[i], z[i])
+        c = sound_speed(eos, Q[i, 0])
+        s = h / (c * c)
+        for k in range(3):
+            C[i, k, 0] = Q[i, k] * gx * s
+            C[i, k, 1] = Q[i, k] * gz * s
+            for m in range(2, C.shape[2]):
+                C[i, k, m] = 0.0
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -429,12 +460,13 @@ def _block_terms(W, c, QL, QR, v0i, qi, g, phys, supp2):
     vxi, vzi = v0i
     vxj = W[_W_V0 * B + c]
     vzj = W[(_W_V0 + 1) * B + c]
+    fvx, fvz = face_velocity(phys.wall, v0i, (vxj, vzj))
     fr, fx, fz = flux_dot(
         phys.riemann,
         phys.eos,
         QL,
         (rr, mxr, mzr),
-        (0.5 * (vxi + vxj), 0.5 * (vzi + vzj)),
+        (fvx if isf else 0.5 * (vxi + vxj), fvz if isf else 0.5 * (vzi + vzj)),
         (gx, gz),
         (nx, nz),
         W[_W_PH * B + c],
@@ -813,8 +845,7 @@ def _pair_rows_scalar(lo, hi, stage, par, riemann, eos, viscosity, wall, F):
             if tensor:
                 n = (dx / rr_, dz / rr_)
                 QL, QR = _pair_states(i, j, face, dx, dz, n, stage, par, phys.wall)
-                vbx = 0.5 * (v0x[i] + v0x[j])
-                vbz = 0.5 * (v0z[i] + v0z[j])
+                vbx, vbz = _face_transport(i, j, face, v0x, v0z, phys.wall)
                 ph = max(phi[i], phi[j]) if j < nrow else phi[i]
                 t = flux_tensor(phys.riemann, phys.eos, QL, QR, (vbx, vbz), n, ph)
                 for c in range(6):
@@ -1115,6 +1146,7 @@ __all__ = [
     "make_stage",
     "face_midpoints",
     "face_offsets",
+    "hydrostatic_slopes",
     "particle_fluxes",
     "renormalisation",
     "rsph_fit_divergence",
