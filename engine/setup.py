@@ -30,6 +30,9 @@ class Setup:
     boundary: Boundary = field(default_factory=Boundary)
     #: a constant body force per unit mass (gx, gz), e.g. gravity (0, -g); none by default
     gravity: tuple[float, float] = (0.0, 0.0)
+    #: whether the fluid has a free surface: the schemes then find its particles at every stage
+    #: (engine.numerics.surface) for the transport velocity and the reconstruction
+    free_surface: bool = False
 
     def __post_init__(self) -> None:
         n = np.asarray(self.x).shape[0]

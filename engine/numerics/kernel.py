@@ -33,6 +33,17 @@ SUPPORT = 2.0
 H_OVER_DX = 2.0
 
 
+def w_array(r, h: float):
+    """W(r) of an array of distances (NumPy, for diagnostics: the compiled loops use :func:`w`)."""
+    import numpy as np
+
+    q = np.asarray(r, dtype=np.float64) / h
+    ad = 10.0 / (7.0 * math.pi * h * h)
+    inner = ad * (1.0 - 1.5 * q * q + 0.75 * q**3)
+    outer = 0.25 * ad * np.clip(2.0 - q, 0.0, None) ** 3
+    return np.where(q <= 1.0, inner, outer)
+
+
 def smoothing_length(dx: float) -> float:
     """h = 2 dx: the one place the ratio of the smoothing length to the spacing is set."""
     return H_OVER_DX * dx

@@ -33,7 +33,8 @@ Generics here (``values`` are the classes that implement them):
 * ``wall_state(wall, QL, Qw, n)`` - the state beyond a fluid-boundary face: :class:`FaceStates`
   (prescribed by the boundary), :class:`OwnState` (the boundary particle's own state),
   :class:`WallMirror` (a solid wall: the fluid's state mirrored in it); and
-  ``face_velocity(wall, v0i, v0j)`` the face's transport velocity under that rule;
+  ``face_velocity(wall, v0i, v0j)`` and ``face_mass(wall, f)`` the face's transport velocity
+  and mass flux under that rule;
 * ``ghost_velocity(slip, vf, vw, n)`` - a solid wall particle's velocity from the fluid's
   extrapolated to it: :class:`FreeSlip`, :class:`NoSlip`.
 """
@@ -336,6 +337,40 @@ implements(FACE_VELOCITY, FaceStates)(mean_velocity)
 implements(FACE_VELOCITY, OwnState)(mean_velocity)
 implements(FACE_VELOCITY, WallMirror)(wall_velocity)
 
+FACE_MASS: dict = {}
+
+
+def face_mass(wall, f):
+    """A fluid-boundary face's mass flux ``f`` under the wall rule: as computed (a boundary
+    that prescribes the flow lets mass through it), or 0 (a solid wall is impermeable; the
+    mirrored state cancels the normal part of the central mass flux, and this the tangential
+    velocity's share across an oblique pair, which only cancels over a symmetric row of wall
+    particles). Compiled code only."""
+    raise TypeError("face_mass() is a compiled generic: call it from a compiled function")
+
+
+@overload(face_mass, inline="always")
+def _face_mass(wall, f):
+    impl = resolve(FACE_MASS, wall, "face_mass")
+    return impl.py_func
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def open_face(wall, f):
+    """The mass flux as computed."""
+    return f
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def closed_face(wall, f):
+    """No mass through the face."""
+    return 0.0 * f
+
+
+implements(FACE_MASS, FaceStates)(open_face)
+implements(FACE_MASS, OwnState)(open_face)
+implements(FACE_MASS, WallMirror)(closed_face)
+
 #: the wall rules whose data is the boundary's face states (filled at every stage), rather than
 #: the boundary particle's own state
 USES_FACES = (FaceStates,)
@@ -395,6 +430,7 @@ __all__ = [
     "USES_WALL_DATA",
     "WallMirror",
     "density",
+    "face_mass",
     "face_velocity",
     "ghost_velocity",
     "Gravity",

@@ -52,12 +52,14 @@ class PlotSpec:
 
     kind: ``map`` (fluid particles coloured by ``field``), ``line`` (``field`` along
     ``axis`` = 0 of the other coordinate, within half a spacing, with the exact solution if the
-    problem has one) or ``radial`` (``field`` of every fluid particle against its distance
-    from the origin, with the exact solution).
+    problem has one), ``radial`` (``field`` of every fluid particle against its distance
+    from the origin, with the exact solution) or ``profile`` (``field`` of every fluid particle
+    against its ``axis`` coordinate, e.g. pressure against height, with the exact solution
+    along the middle of the extent).
     """
 
     stem: str
-    kind: Literal["map", "line", "radial"]
+    kind: Literal["map", "line", "radial", "profile"]
     field: str
     label: str
     cmap: str = "viridis"

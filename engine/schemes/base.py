@@ -29,6 +29,7 @@ import numpy as np
 
 from ..boundary import BoundaryState
 from ..numerics.physics import SLIP_RULES, Gravity, Inviscid, Laminar, NoForce
+from ..numerics.surface import SCAN_SPACINGS, detect_surface, new_surface
 from ..numerics.update import axpy
 from ..numerics.walls import FluidState, WallRows, WallState, adami_states, wall_rows
 from ..particles import NeighbourLists, ParticleSet
@@ -96,6 +97,10 @@ class Scheme(ABC):
             # the wall pass's support: the rows' radius, so that every wall particle that is a
             # member of a fluid particle's stencil has a state (engine.numerics.walls)
             self._hw = 0.5 * self.radius_factor * setup.h
+        #: the free surface's particles and normals of the latest stage (None without one)
+        self.surface = new_surface(nf) if setup.free_surface else None
+        self._scan = SCAN_SPACINGS * setup.h / 2.0  # the scan length, 1.33 dx (h = 2 dx)
+        self.surface_count = 0  # surface particles summed over stages
         self.timings = Timings()
         self.fallbacks = 0
         self.nchunk = max(1, 8 * numba.get_num_threads())
@@ -158,7 +163,7 @@ class Scheme(ABC):
     #: (everything else is recomputed from them at the next stage): see :meth:`state_arrays`
     state_keys: ClassVar[tuple[str, ...]] = ()
     #: counters summed over the run that its results report (saved with the state)
-    counter_keys: ClassVar[tuple[str, ...]] = ("fallbacks",)
+    counter_keys: ClassVar[tuple[str, ...]] = ("fallbacks", "surface_count")
 
     # ---- shared -------------------------------------------------------------------------
     D: list[np.ndarray]
@@ -239,6 +244,9 @@ class Scheme(ABC):
         """D(U) at time t: boundary placed, neighbour rows refreshed, then the scheme's rates."""
         self.sync(t)
         rows = self.lists.rows()
+        if self.surface is not None:
+            detect_surface(self.particles.points(), rows, self.h, self._scan, self.surface)
+            self.surface_count += int(self.surface.flag.sum())
         self.compute_rates(t, rows)
         self.timings.stages += 1
         return self.D
@@ -250,8 +258,12 @@ class Scheme(ABC):
             axpy(u, u0, d, dt, f)
 
     def stats(self) -> dict[str, float]:
-        """Scheme-specific counts for the run's summary (none by default)."""
-        return {}
+        """Scheme-specific counts for the run's summary: the mean share of fluid particles on
+        the free surface, where there is one."""
+        if self.surface is None:
+            return {}
+        stages = max(self.timings.stages, 1)
+        return {"surface_fraction": self.surface_count / (stages * max(self.nf, 1))}
 
     def timing_dict(self) -> dict[str, float]:
         tm = self.timings

@@ -104,6 +104,16 @@ class SchemeOptions(BaseModel):
         title="Artificial viscosity alpha",
         json_schema_extra=ui("scheme", when={"scheme": ["sph"]}),
     )
+    density_diffusion: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="delta of the delta-SPH density diffusion (SPH; Molteni and Colagrossi 2009 "
+        "with the hydrostatic correction of Fourtakas et al. 2019): 0.1 as DualSPHysics runs "
+        "free-surface flows, 0 (off) for the paper's cases",
+        title="Density diffusion delta",
+        json_schema_extra=ui("scheme", when={"scheme": ["sph"]}),
+    )
     tensile: bool = Field(
         True,
         description="Monaghan's tensile correction (SPH)",
@@ -151,6 +161,14 @@ class SchemeOptions(BaseModel):
         "inviscid",
         title="Kinematic viscosity",
         json_schema_extra=ui("problem", unit="m^2/s"),
+    )
+    well_balanced: bool = Field(
+        True,
+        description="under gravity, the constant reconstruction extrapolates each state to the "
+        "face with the hydrostatic gradient rho g / c0^2, so that still water stays still (off: "
+        "the paper's first-order states, whose dissipation drives a current in still water)",
+        title="Well-balanced constant reconstruction",
+        json_schema_extra=ui("advanced", when={**RSPH, "reconstruction": ["constant"]}),
     )
     riemann_dissipation: Literal["full", "sensor", "none"] = Field(
         "full",
@@ -283,8 +301,11 @@ class SchemeOptions(BaseModel):
     def label(self) -> str:
         """A short human label: 'standard SPH (alpha = 0.05)', 'RSPH WENO, Eulerian', ..."""
         if self.scheme == "sph":
-            return f"standard SPH (alpha = {self.alpha:g})"
+            dd = f", delta = {self.density_diffusion:g}" if self.density_diffusion > 0 else ""
+            return f"standard SPH (alpha = {self.alpha:g}{dd})"
         tr = "" if self.transport == "lagrangian" else f", {self.transport.capitalize()}"
+        if self.reconstruction == "constant" and not self.well_balanced:
+            tr += ", not well-balanced"
         return f"RSPH {RECONSTRUCTIONS[self.reconstruction]}{tr}"
 
 

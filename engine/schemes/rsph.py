@@ -66,6 +66,7 @@ from ..numerics.physics import (
     WallMirror,
     viscous_dt,
 )
+from ..numerics.surface import LAMBDA_INTERIOR, drop_sparse_gradients, project_tangential
 from ..numerics.walls import FluidState
 from ..numerics.weno import (
     REUSE_NONE,
@@ -121,7 +122,7 @@ class RSPH(Scheme):
 
     name = "rsph"
     state_keys = ("m", "Px", "Pz", "shift_x", "shift_z")
-    counter_keys = ("fallbacks", "flagged")
+    counter_keys = ("fallbacks", "flagged", "surface_count")
 
     def __init__(self, setup, options):
         super().__init__(setup, options)
@@ -147,7 +148,7 @@ class RSPH(Scheme):
         # under a body force the constant reconstruction extrapolates each state to the face
         # with the hydrostatic gradient (well-balanced: still water stays still), a linear
         # reconstruction the pair passes evaluate like WENO's coefficients (hydrostatic_slopes)
-        self._hydrostatic = self._recon == RECON_CONSTANT and self.forced
+        self._hydrostatic = self._recon == RECON_CONSTANT and self.forced and o.well_balanced
         recon = RECON_WENO if self._hydrostatic else self._recon
         self.par = RSPHParams(h, recon, LIMITER_CODES[o.limiter], self._divergence)
         # the physics, once: at a solid wall Q_R is the fluid's state mirrored in it; else, with
@@ -295,18 +296,23 @@ class RSPH(Scheme):
             k = -o.regularisation * self.h * self.fluid.c0 / o.cfl
             self.shift_x *= k
             self.shift_z *= k
-            return
-        speed = np.hypot(self.Px[:f], self.Pz[:f])
-        np.divide(speed, self.m[:f], out=speed)
-        k = -o.shift_coefficient * self.h
-        self.shift_x *= k * speed
-        self.shift_z *= k * speed
+        else:
+            speed = np.hypot(self.Px[:f], self.Pz[:f])
+            np.divide(speed, self.m[:f], out=speed)
+            k = -o.shift_coefficient * self.h
+            self.shift_x *= k * speed
+            self.shift_z *= k * speed
+        if self.surface is not None:
+            # no component normal to the free surface in its layer (Lind et al. 2012, Sun et
+            # al. 2017): grad C points into the fluid there, and would carry particles out
+            project_tangential(self.surface, LAMBDA_INTERIOR, self.shift_x, self.shift_z)
 
     def stats(self) -> dict[str, float]:
+        out = super().stats()
         if self._recon == RECON_WENO and self._stencils == STENCILS_ADAPTIVE:
             stages = max(self.timings.stages, 1)
-            return {"weno_flagged_fraction": self.flagged / (stages * max(self.nf, 1))}
-        return {}
+            out["weno_flagged_fraction"] = self.flagged / (stages * max(self.nf, 1))
+        return out
 
     def _fill_faces(self, t, rows) -> None:
         """The wall rule's data at every fluid-boundary face of the rows: the boundary's
@@ -322,7 +328,8 @@ class RSPH(Scheme):
             self._zm = np.empty(nface)
             self._jf = np.empty(nface, np.int64)
             self._faces_version = self.lists.version
-        if fresh or self._face_data:
+        own_hydrostatic = self._hydrostatic and not (self._face_data or self._wall_data)
+        if fresh or self._face_data or own_hydrostatic:
             # the midpoints move with the particles; the faces' boundary particles change only
             # with the rows
             face_midpoints(pts, rows, self.faces.start, self._xm, self._zm, self._jf)
@@ -336,6 +343,20 @@ class RSPH(Scheme):
             np.multiply(rho, vz, out=Qf[:, 2])
         else:
             np.take(self.Q, self._jf, axis=0, out=Qf)
+            if own_hydrostatic:
+                # the boundary particle's state carried to the face as the fluid's is
+                # (hydrostatic_slopes), so that the two sides of a still face agree
+                p = self.particles
+                g = self.force.g
+                c0 = self.fluid.c0
+                up = np.zeros(self._xm.size)
+                for k, (mid, pos) in enumerate(((self._xm, p.x), (self._zm, p.z))):
+                    d = mid - pos[self._jf]
+                    period = p.box.lengths[k]
+                    if period > 0.0:
+                        d -= period * np.round(d / period)
+                    up += g[k] * d
+                Qf *= (1.0 + up / (c0 * c0))[:, None]
         self.timings.boundary += time.perf_counter() - t0
 
     def _half_pairs(self, rows) -> None:
@@ -395,6 +416,10 @@ class RSPH(Scheme):
             )
         elif self._recon == RECON_MUSCL:
             sph_gradients(pts, self.Q, rows, self.h, self.grad)
+            if self.surface is not None:
+                # a surface particle with too few members for a gradient (lambda <=
+                # LAMBDA_SURFACE) falls back to its own state
+                self.fallbacks += drop_sparse_gradients(self.surface, self.grad)
         elif self._hydrostatic:
             hydrostatic_slopes(self.Q, self.force, self.eos, pts, self.h, self.C)
 

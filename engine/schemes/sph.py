@@ -21,7 +21,16 @@ import numpy as np
 from numba import njit
 
 from ..numerics.layer.forces import add_body_force
-from ..numerics.layer.sph import SPHParams, SPHPhysics, SPHRates, SPHState, sph_pack, sph_rates_fast
+from ..numerics.layer.sph import (
+    DensityDiffusion,
+    SPHParams,
+    SPHPhysics,
+    SPHRates,
+    SPHState,
+    density_diffusion,
+    sph_pack,
+    sph_rates_fast,
+)
 from ..numerics.physics import viscous_dt
 from ..numerics.update import axpy
 from ..numerics.walls import FluidState
@@ -88,6 +97,12 @@ class SPH(Scheme):
         self.par = SPHParams(p.h, self.fluid.c0, o.alpha, o.tensile)
         self.physics = SPHPhysics(self.eos, self.viscosity)
         self.T = np.empty((p.x.shape[0], 8))  # the packed table (sph_pack)
+        g = self.force.g if self.forced else np.zeros(p.dim)
+        self.diffusion = (
+            DensityDiffusion(o.density_diffusion, p.h, self.fluid.c0, self.fluid.rho0, g)
+            if o.density_diffusion > 0.0
+            else None
+        )
         self._ones = np.ones(f)
 
     @property
@@ -121,6 +136,8 @@ class SPH(Scheme):
         pts = p.points()
         sph_pack(pts, state, self.eos, self.T)
         sph_rates_fast(self.T, rows, self.par, self.physics, self._out)
+        if self.diffusion is not None:
+            density_diffusion(pts, self.rho, rows, self.nf, self.diffusion, self.D[0])
         if self.forced:
             _, dvx, dvz = self.D
             add_body_force(self.force, pts, self._ones, dvx, dvz)

@@ -181,6 +181,51 @@ def _resolution(case) -> str:
     return f"{key} = {getattr(case, key)}"
 
 
+def coordinate_profile(
+    runs: list[tuple[str, Any, Any]], field: str, label: str, axis: str = "z", title: str = ""
+) -> Figure:
+    """``field`` of every fluid particle against its ``axis`` coordinate (the field on the
+    horizontal axis, the coordinate upwards for ``z``), for several runs, with the exact
+    solution along the middle of the problem's extent."""
+    fig = new_figure((5.2, 4.8))
+    ax = fig.add_subplot()
+    case0, snap0 = runs[0][1], runs[0][2]
+    problem = registry.get(case0.problem)
+    desc = problem.describe(case0)
+    L = desc.length_scale
+    lo = hi = 0.0
+    for k, (lab, case, snap) in enumerate(runs):
+        f = snap.fields
+        fluid = f["kind"] == 0 if "kind" in f else np.ones(f[field].shape, bool)
+        c = f[axis][fluid]
+        if c.size:
+            lo, hi = (min(lo, float(c.min())), max(hi, float(c.max()))) if k else (float(c.min()), float(c.max()))
+        ax.plot(
+            f[field][fluid],
+            c / L,
+            _MARKERS[k % len(_MARKERS)],
+            ms=1.5,
+            alpha=0.5,
+            mec="none",
+            label=lab or run_label(case),
+        )
+    cc = np.linspace(lo, hi, 401)
+    x0, z0, x1, z1 = desc.extent
+    other = np.full_like(cc, 0.5 * (x0 + x1) if axis == "z" else 0.5 * (z0 + z1))
+    ex = problem.exact(case0, other, cc, snap0.time) if axis == "z" else problem.exact(case0, cc, other, snap0.time)
+    if field in ex:
+        ax.plot(ex[field], cc / L, "k-", lw=1.0, label="exact")
+    ax.set_xlabel(label)
+    ax.set_ylabel(rf"${_tex(desc.length_label, axis)}$")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, markerscale=4)
+    ax.set_title(
+        title or f"{field} against {axis} at {desc.time_label} = {snap0.t_hat:g}, {_resolution(case0)}",
+        fontsize=9,
+    )
+    return fig
+
+
 def radial_profile(
     runs: list[tuple[str, Any, Any]],
     field: str,
@@ -308,6 +353,8 @@ def figure(case: Any, snap: Any, spec: Any) -> Figure:
         return line_profile([(run_label(case), case, snap)], spec.field, spec.label, spec.axis)
     if spec.kind == "radial":
         return radial_profile([(run_label(case), case, snap)], spec.field, spec.label)
+    if spec.kind == "profile":
+        return coordinate_profile([(run_label(case), case, snap)], spec.field, spec.label, spec.axis)
     raise ValueError(f"unknown plot kind {spec.kind!r}")
 
 

@@ -49,7 +49,14 @@ from ..kernel import dw_dr_over_r
 from ..muscl import limit
 from ..neighbours import EDGE2, pair_vector
 from ..pairs import first_owned
-from ..physics import acceleration, face_velocity, sound_speed, viscous, wall_state
+from ..physics import (
+    acceleration,
+    face_mass,
+    face_velocity,
+    sound_speed,
+    viscous,
+    wall_state,
+)
 from ..riemann import flux_dot, flux_tensor, physical_tensor
 from ..simd import gather_cols8
 
@@ -237,6 +244,8 @@ def _pair_flux(i, j, face, dx, dz, r, stage, par, phys):
     vbx, vbz = _face_transport(i, j, face, v0x, v0z, phys.wall)
     ph = max(phi[i], phi[j]) if j < nrow else phi[i]
     fr, fx, fz = flux_dot(phys.riemann, phys.eos, QL, QR, (vbx, vbz), (gx, gz), (nx, nz), ph)
+    if face >= 0:
+        fr = face_mass(phys.wall, fr)
     # k_ij = (r_ij . grad_i W_ij) / |r_ij|^2 = W'(r) / r (engine.numerics.physics.laminar)
     k = dw_dr_over_r(r, par.h)
     fx, fz = viscous(
@@ -471,6 +480,7 @@ def _block_terms(W, c, QL, QR, v0i, qi, g, phys, supp2):
         (nx, nz),
         W[_W_PH * B + c],
     )
+    fr = face_mass(phys.wall, fr) if isf else fr
     rho_j = W[_W_Q * B + c]
     qj = (rho_j, W[(_W_Q + 1) * B + c] / rho_j, W[(_W_Q + 2) * B + c] / rho_j)
     fx, fz = viscous(phys.viscosity, (fx, fz), qi, qj, f1, 0.5)  # k_ij = W'(r) / r
@@ -850,6 +860,9 @@ def _pair_rows_scalar(lo, hi, stage, par, riemann, eos, viscosity, wall, F):
                 t = flux_tensor(phys.riemann, phys.eos, QL, QR, (vbx, vbz), n, ph)
                 for c in range(6):
                     F[p, c] = t[c]
+                if face >= 0:
+                    F[p, 0] = face_mass(phys.wall, t[0])
+                    F[p, 1] = face_mass(phys.wall, t[1])
                 F[p, 6] = vbx
                 F[p, 7] = vbz
                 if width > 8:

@@ -349,7 +349,59 @@ def _sph_fast_pass(T, rows, par, viscosity, out):
         _sph_rows(ch * per, min(nrow, (ch + 1) * per), T, rows, near, par, viscosity, W, out)
 
 
+#: the delta-SPH density diffusion (Molteni and Colagrossi 2009, with the hydrostatic correction
+#: of Fourtakas et al. 2019): delta the coefficient, h, c0, rho0, and the body force g (an
+#: array of dim components; zero without one)
+DensityDiffusion = namedtuple("DensityDiffusion", "delta h c0 rho0 g")
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def density_diffusion(pts, rho, rows, nf, dd, drho):
+    """drho_a/dt += delta h c0 2 sum_b V_b (rho_ba - rho_ba^H) (r_ab . grad_a W_ab) / |r_ab|^2
+    over the fluid partners b (b < nf), in place, r_ab = r_a - r_b, rho_ba = rho_b - rho_a.
+
+    The Laplacian of Brookshaw (1985) of the density, so delta h c0 nabla^2 rho: the diffusive
+    term of Molteni and Colagrossi (2009), which damps the density noise of standard SPH. Its
+    hydrostatic part rho_ba^H = rho0 g . (r_b - r_a) / c0^2 (the density difference of still
+    water, linear equation of state) is taken out, as Fourtakas et al. (Comput. Fluids 190,
+    2019) do, so that still water is not diffused out of balance. Boundary particles do not
+    enter (their density is a construct of the wall: DualSPHysics' choice for its fluid-only
+    diffusion). V_b = m_b / rho_b is the particle volume.
+    """
+    x = pts.r[0]
+    z = pts.r[1]
+    V = pts.V
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    h = dd.h
+    gx = dd.g[0]
+    gz = dd.g[1]
+    k = 2.0 * dd.delta * dd.h * dd.c0
+    kh = dd.rho0 / (dd.c0 * dd.c0)
+    supp2 = 4.0 * h * h * EDGE2
+    for a in prange(start.shape[0] - 1):
+        acc = 0.0
+        for s in range(start[a], start[a] + ninner[a]):
+            b = idx[s]
+            if b >= nf:
+                continue
+            dx, dz = pair_vector(x[a], z[a], x[b], z[b], Lx, Lz)  # r_b - r_a
+            r2 = dx * dx + dz * dz
+            if r2 > supp2 or r2 == 0.0:
+                continue
+            # r_ab . grad_a W_ab / r^2 = W'(r) / r
+            f = dw_dr_over_r(math.sqrt(r2), h)
+            dr = rho[b] - rho[a] - kh * (gx * dx + gz * dz)
+            acc -= V[b] * dr * f
+        drho[a] += k * acc
+
+
 __all__ = [
+    "DensityDiffusion",
+    "density_diffusion",
     "SPHParams",
     "SPHPhysics",
     "SPHRates",

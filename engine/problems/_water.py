@@ -1,0 +1,161 @@
+"""What the problems of water in a tank share: their keys, the hydrostatic state, the probes and
+the mechanical energy budget.
+
+Water here is the weakly compressible fluid of eq. (7), p = c0^2 (rho - rho0), with c0 a multiple
+of the problem's gravity-wave speed sqrt(g H) (10 by default: density varies by about 1 %, the
+usual choice of SPH for free-surface flow, Monaghan 1994), under gravity g, inside the solid walls
+of a rectangular tank (:class:`engine.geometry.Tank`: free-slip or no-slip, Adami et al. 2012).
+
+The hydrostatic state of a layer of depth H (surface at z = H) solves dp/dz = -rho g with the
+equation of state exactly: rho(z) = rho0 exp(g (H - z) / c0^2), p = c0^2 (rho - rho0) =
+rho0 g (H - z) (1 + O(g H / c0^2)): the start of still water that stays still (the linear
+profile p = rho0 g (H - z) differs by 0.5 % at the bottom at c0 = 10 sqrt(g H) and starts an
+oscillation of that size).
+
+Probes (Shepard averages over the fluid within the kernel support of the probe point, each
+fluid pressure carried to the probe with the hydrostatic gradient as the wall particles' is,
+Adami et al. 2012 eq. 27): pressure at a point; the free-surface elevation at an abscissa, the
+top of the fluid there (the highest particle within dx of it, plus dx / 2).
+
+The mechanical energy (per unit span, J/m): kinetic K = sum m v^2 / 2, potential P = sum m g z
+(the mass's height), compressive C = sum m e(rho), e(rho) = c0^2 (ln(rho / rho0) + rho0 / rho
+- 1) the specific elastic energy of eq. (7) (de = p / rho^2 drho); the dissipated energy is
+E(0) - (K + P + C) (artificial and physical viscosity, the Riemann solver's dissipation, and at
+the walls the work of the wall force on moving walls, zero here).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from ..form import ui
+from ..geometry import Tank, wall_layers
+from ..numerics.kernel import w_array
+from ..particles import Fluid
+from ..spec import FlowCase
+
+G_EARTH = 9.81
+
+
+class WaterCase(FlowCase):
+    """Keys of every water-in-a-tank case: gravity, density, sound speed ratio and the walls."""
+
+    gravity: float = Field(
+        G_EARTH,
+        gt=0.0,
+        le=1e3,
+        description="g, the acceleration of gravity (along -z), m/s^2",
+        title="Gravity g",
+        json_schema_extra=ui("problem", unit="m/s^2"),
+    )
+    rho0: float = Field(
+        1000.0,
+        ge=1e-3,
+        le=1e5,
+        description="reference density of the water, kg/m^2 (per unit span)",
+        title="Reference density rho0",
+        json_schema_extra=ui("problem", unit="kg/m^2"),
+    )
+    sound_speed_ratio: float = Field(
+        10.0,
+        ge=2.0,
+        le=100.0,
+        description="c0 / sqrt(g H), H the problem's depth: 10 keeps density variations near 1 % "
+        "(the usual weakly compressible choice)",
+        title="Sound speed c0 / sqrt(g H)",
+        json_schema_extra=ui("problem"),
+    )
+    slip: Literal["free", "no"] = Field(
+        "free",
+        description="wall condition: free-slip or no-slip (Adami et al. 2012)",
+        title="Wall condition",
+        json_schema_extra=ui("problem"),
+    )
+
+    @property
+    def depth(self) -> float:
+        """The depth H whose wave speed sqrt(g H) sets c0 (the problem's own)."""
+        raise NotImplementedError
+
+    @property
+    def c0(self) -> float:
+        return self.sound_speed_ratio * math.sqrt(self.gravity * self.depth)
+
+    def fluid(self) -> Fluid:
+        return Fluid(self.c0, self.rho0, self.viscosity)
+
+    def layers(self) -> int:
+        """Wall layers that fill the scheme's rows (the kernel support, or WENO's 4h)."""
+        return wall_layers(self.row_factor() * self.h, self.dx)
+
+
+def hydrostatic_density(case: WaterCase, z: np.ndarray, surface: float) -> np.ndarray:
+    """rho(z) = rho0 exp(g (surface - z) / c0^2): the exact hydrostatic state (module docstring)."""
+    return case.rho0 * np.exp(case.gravity * (surface - np.asarray(z, dtype=np.float64)) / case.c0**2)
+
+
+def hydrostatic_pressure(case: WaterCase, z: np.ndarray, surface: float) -> np.ndarray:
+    return case.c0**2 * (hydrostatic_density(case, z, surface) - case.rho0)
+
+
+def tank_walls(case: WaterCase, tank: Tank):
+    return tank.walls(slip=case.slip)
+
+
+def probe_pressure(
+    x: np.ndarray, z: np.ndarray, p: np.ndarray, rho: np.ndarray, g: float, h: float, px, pz
+) -> np.ndarray:
+    """Pressure at the probe points (px, pz): the Shepard average over the fluid within 2h of
+    each, of p_f + rho_f g (z_f - z_probe) (the fluid's pressure carried to the probe's height);
+    NaN where no fluid is near (a probe the water has left)."""
+    px = np.atleast_1d(np.asarray(px, dtype=np.float64))
+    pz = np.atleast_1d(np.asarray(pz, dtype=np.float64))
+    out = np.full(px.shape, np.nan)
+    for k in range(px.size):
+        r = np.hypot(x - px[k], z - pz[k])
+        near = r < 2.0 * h
+        if not near.any():
+            continue
+        wk = w_array(r[near], h)
+        sw = wk.sum()
+        if sw > 0.0:
+            out[k] = float(np.sum(wk * (p[near] + rho[near] * g * (z[near] - pz[k]))) / sw)
+    return out
+
+
+def surface_elevation(x: np.ndarray, z: np.ndarray, dx: float, px) -> np.ndarray:
+    """The top of the fluid at each abscissa px: the highest fluid particle within dx of it,
+    plus dx / 2 (a particle stands for its cell); NaN where none is."""
+    px = np.atleast_1d(np.asarray(px, dtype=np.float64))
+    out = np.full(px.shape, np.nan)
+    for k in range(px.size):
+        near = np.abs(x - px[k]) < dx
+        if near.any():
+            out[k] = float(z[near].max()) + 0.5 * dx
+    return out
+
+
+def energies(case: WaterCase, m, z, rho, vx, vz) -> dict[str, float]:
+    """Kinetic, potential and compressive energy of the fluid (module docstring), J/m."""
+    c2 = case.c0**2
+    r = rho / case.rho0
+    return {
+        "kinetic": float(0.5 * np.sum(m * (vx * vx + vz * vz))),
+        "potential": float(case.gravity * np.sum(m * z)),
+        "compressive": float(c2 * np.sum(m * (np.log(r) + 1.0 / r - 1.0))),
+    }
+
+
+__all__ = [
+    "G_EARTH",
+    "WaterCase",
+    "energies",
+    "hydrostatic_density",
+    "hydrostatic_pressure",
+    "probe_pressure",
+    "surface_elevation",
+]
