@@ -62,6 +62,8 @@ class FlowState:
     snapshots: list[Snapshot] = field(default_factory=list)
     rows: list[dict[str, Any]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    #: the probe series so far (engine.result.Result.history)
+    history: dict[str, list[float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -83,6 +85,7 @@ def capture(
     snapshots: list[Snapshot],
     rows: list[dict[str, Any]],
     timings: dict[str, float],
+    history: dict[str, list[float]] | None = None,
 ) -> FlowState:
     """The state of ``sim`` (running ``case``) between two steps, as copies."""
     scheme, integ = sim.scheme, sim.integrator
@@ -101,6 +104,7 @@ def capture(
         snapshots=list(snapshots),
         rows=[dict(r) for r in rows],
         timings={**timings, **_scheme_timings(sim)},
+        history={k: list(v) for k, v in (history or {}).items()},
     )
 
 

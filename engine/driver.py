@@ -9,6 +9,7 @@ may save the run's state there, and a run may resume from such a state (engine.c
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -110,6 +111,33 @@ def run_flow(
     setup_s = time.perf_counter() - wall0
     diag_s = 0.0
     key = problem.resolution_key
+    # the probes' series, sampled at t = 0 and every probe interval (resumed with the run)
+    history: dict[str, list[float]] = {}
+    interval = 0.0
+    next_probe = [math.inf]
+    if problem.probes:
+        interval = problem.probe_interval(case) * tscale
+        if resume is not None and resume.history:
+            history = {k: list(v) for k, v in resume.history.items()}
+            next_probe[0] = history["time"][-1] + interval
+        else:
+            history = {k: [] for k in ("t_hat", "time", "step", *problem.probes)}
+            next_probe[0] = 0.0
+
+    def sample() -> None:
+        t = integ.t
+        if t < next_probe[0] * (1.0 - 1e-12) - 1e-300:
+            return
+        v = view(scheme, t, t / tscale, integ.step_count)
+        values = problem.probe(case, v)
+        history["t_hat"].append(t / tscale)
+        history["time"].append(t)
+        history["step"].append(float(integ.step_count))
+        for k in problem.probes:
+            history[k].append(float(values.get(k, math.nan)))
+        while next_probe[0] <= t * (1.0 + 1e-12):
+            next_probe[0] += interval if interval > 0.0 else math.inf
+
     loop0 = time.perf_counter()
     done = [first]
 
@@ -126,9 +154,12 @@ def run_flow(
                 "loop": spent["loop"] + loop_so_far,
                 "diagnostics": spent["diagnostics"] + diag_s,
             },
+            history,
         )
 
     def on_step() -> None:
+        if history:
+            sample()
         if checkpoint is not None:
             checkpoint(state)
         if progress is None:
@@ -147,6 +178,8 @@ def run_flow(
         if stop:
             raise RunCancelled(f"stopped at step {integ.step_count}, t_hat = {th:.4f}")
 
+    if history:
+        sample()  # t = 0 (a resumed run has its samples)
     for k, (t_hat, t_out) in enumerate(zip(case.outputs, outs, strict=True)):
         if k < first:
             continue
@@ -210,4 +243,11 @@ def run_flow(
         **scheme.stats(),
         **rows[-1],
     }
-    return Result(case=case, summary=summary, table=rows, snapshots=snaps, timings=timings)
+    hist = {k: np.asarray(v, dtype=np.float64) for k, v in history.items()}
+    if hist:
+        found = problem.analyse(case, hist)
+        summary.update(found)
+        rows[-1].update(found)
+    return Result(
+        case=case, summary=summary, table=rows, snapshots=snaps, timings=timings, history=hist
+    )

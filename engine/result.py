@@ -73,6 +73,14 @@ class Result:
     timings: dict[str, float] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=versions)
     runs: list[tuple[str, int, Result]] = field(default_factory=list)
+    #: a flow run's probe time series (the problem's ``probes``, sampled every
+    #: ``probe_interval``): name -> values, with ``t_hat``, ``time`` and ``step``
+    history: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def samples(self) -> int:
+        """The number of probe samples (0 without probes)."""
+        return len(next(iter(self.history.values()))) if self.history else 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe summary (no particle arrays); non-finite floats become null."""
@@ -87,5 +95,6 @@ class Result:
                     {"step": s.step, "time": s.time, "t_hat": s.t_hat, **s.observables}
                     for s in self.snapshots
                 ],
+                "probes": {"names": list(self.history), "samples": self.samples},
             }
         )

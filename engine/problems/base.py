@@ -55,11 +55,12 @@ class PlotSpec:
     problem has one), ``radial`` (``field`` of every fluid particle against its distance
     from the origin, with the exact solution) or ``profile`` (``field`` of every fluid particle
     against its ``axis`` coordinate, e.g. pressure against height, with the exact solution
-    along the middle of the extent).
+    along the middle of the extent) or ``history`` (the probe ``field`` against time, with the
+    problem's reference data; drawn once, at the last output).
     """
 
     stem: str
-    kind: Literal["map", "line", "radial", "profile"]
+    kind: Literal["map", "line", "radial", "profile", "history"]
     field: str
     label: str
     cmap: str = "viridis"
@@ -154,7 +155,34 @@ class Problem:
 
 
 class FlowProblem(Problem):
-    """A time-dependent problem run by the generic driver; see the module docstring."""
+    """A time-dependent problem run by the generic driver; see the module docstring.
+
+    A problem with time series (a wave gauge, a pressure sensor, a front's position) names them
+    in ``probes`` (name -> description) and measures them in ``probe(case, view)``; the driver
+    samples them at t = 0 and then every ``probe_interval(case)`` (in the problem's time unit)
+    into the result's ``history``, which the HDF5 file (``/probes``), ``probes.csv`` and the
+    ``history`` plots carry. ``references(case)`` gives data to draw beside them (experiments).
+    """
+
+    #: time series the problem measures (name -> description); none by default
+    probes: ClassVar[dict[str, str]] = {}
+
+    def probe_interval(self, case: Any) -> float:
+        """Time between probe samples, in the problem's time unit."""
+        return 0.01
+
+    def probe(self, case: Any, view: FlowView) -> dict[str, float]:
+        """The probes' values now (every name of ``probes``)."""
+        return {}
+
+    def references(self, case: Any) -> dict[str, list[tuple[str, np.ndarray, np.ndarray]]]:
+        """Data to draw beside a probe's series: name -> [(label, t_hat, values)]."""
+        return {}
+
+    def analyse(self, case: Any, history: dict[str, np.ndarray]) -> dict[str, float]:
+        """Figures from the whole probe series (a period, a decay rate), added to the run's
+        summary and its last table row; none by default."""
+        return {}
 
     def build(self, case: Any) -> Setup:
         raise NotImplementedError

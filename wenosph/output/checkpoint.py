@@ -84,6 +84,16 @@ def _read_snapshots(group: h5py.Group) -> list[Snapshot]:
     return out
 
 
+def _write_history(group: h5py.Group, history: dict) -> None:
+    for name, values in history.items():
+        group.create_dataset(name, data=np.asarray(values, dtype=np.float64))
+
+
+def _read_history(f: h5py.Group) -> dict[str, np.ndarray]:
+    g = f.get("history")
+    return {} if g is None else {n: g[n][()] for n in g}
+
+
 def _write_result(r: Result, path: Path) -> None:
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs["format"] = FORMAT
@@ -91,6 +101,7 @@ def _write_result(r: Result, path: Path) -> None:
         for name in ("summary", "table", "timings", "versions"):
             f.attrs[name] = _dumps(getattr(r, name))
         _write_snapshots(f.create_group("snapshots"), r.snapshots)
+        _write_history(f.create_group("history"), r.history)
 
 
 def _read_result(path: Path) -> Result:
@@ -102,6 +113,7 @@ def _read_result(path: Path) -> Result:
             snapshots=_read_snapshots(f["snapshots"]),
             timings=json.loads(f.attrs["timings"]),
             versions=json.loads(f.attrs["versions"]),
+            history=_read_history(f),
         )
 
 
@@ -141,6 +153,7 @@ def write_checkpoint(ckpt: Checkpoint, folder: Path) -> Path:
                 lists.create_dataset("x", data=s.lists_x)
                 lists.create_dataset("z", data=s.lists_z)
             _write_snapshots(g.create_group("snapshots"), s.snapshots)
+            _write_history(g.create_group("history"), s.history)
     return path
 
 
@@ -171,6 +184,7 @@ def read_checkpoint(folder: Path) -> Checkpoint:
                     snapshots=_read_snapshots(g["snapshots"]),
                     rows=json.loads(g.attrs["rows"]),
                     timings=json.loads(g.attrs["timings"]),
+                    history={k: list(v) for k, v in _read_history(g).items()},
                 )
             ckpt = Checkpoint(
                 case_hash=str(f.attrs["case_hash"]),

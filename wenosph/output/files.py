@@ -6,6 +6,7 @@ writes
 * ``result.json`` - :meth:`engine.Result.to_dict` (error norms, table, timings, versions,
   outputs); for a study also ``runs``: each run's case, summary, timings, outputs and file;
 * ``table.csv`` and ``table.json`` - the same rows (the error table);
+* ``probes.csv`` - a run's probe time series, where its problem has probes (a wave gauge);
 * ``<stem>.png`` - every figure of :func:`wenosph.output.plots.figures_for` (a run's at every
   output time: ``<stem>_t<k>.png`` for the earlier ones);
 * HDF5 in H5MD layout (:mod:`wenosph.output.hdf5`): ``result.h5`` for one run, ``<run name>.h5`` for
@@ -151,6 +152,9 @@ def write_result(result: Any, folder: Path) -> dict[str, Path]:
             data["runs"].append(_run_entry(label, value, r, parameter, name))
     else:
         files.update(write_hdf5(result, folder / "result.h5"))
+        if result.history:
+            rows = [dict(zip(result.history, vals, strict=True)) for vals in zip(*result.history.values(), strict=True)]
+            files["probes.csv"] = write_csv(folder / "probes.csv", rows)
 
     files.update(write_figures(result, folder))
     files["table.json"] = write_json(folder / "table.json", data["table"])

@@ -11,6 +11,8 @@ library)::
     /particles/<group>/position/{step, time, value}  (frames, N, 2) from x, z
     /particles/<group>/velocity/{step, time, value}  (frames, N, 2) from vx, vz (when present)
     /observables/<name>/{step, time, value}           (frames,) per snapshot observable, and t_hat
+    /observables/probes/<name>/{step, time, value}    (samples,) each probe's time series and t_hat
+                               (problems with probes: a wave gauge, a pressure sensor)
     /parameters                attrs problem, spec (JSON), versions (JSON), summary (JSON),
                                timings (JSON); subgroups case/ and versions/ with one attribute
                                per key
@@ -219,6 +221,21 @@ def write_h5md(result: Any, path: Path, *, author: str = "wenosph") -> None:
             if k in obs_docs:
                 el.attrs["description"] = obs_docs[k]
         del obs["_step"], obs["_time"]
+        hist = getattr(result, "history", None) or {}
+        if hist:
+            # the probes' time series: an observable group of its own, with its own steps and
+            # times (H5MD allows groups of observables)
+            pr = obs.create_group("probes", track_order=True)
+            pstep = pr.create_dataset("_step", data=np.asarray(hist["step"], dtype=np.int64))
+            ptime = pr.create_dataset("_time", data=np.asarray(hist["time"], dtype=np.float64))
+            probe_docs = getattr(registry.get(result.case.problem), "probes", {})
+            for k, vals in hist.items():
+                if k in ("step", "time"):
+                    continue
+                el = _element(pr, k, np.asarray(vals, dtype=np.float64), pstep, ptime)
+                if k in probe_docs:
+                    el.attrs["description"] = probe_docs[k]
+            del pr["_step"], pr["_time"]
 
         _frame_views(f)
 
@@ -290,11 +307,21 @@ def read_h5md(path: Path) -> dict[str, Any]:
             g: {k: f["particles"][g][k]["value"][()] for k in f["particles"][g] if k != "box"}
             for g in f["particles"]
         }
-        observables = {k: f["observables"][k]["value"][()] for k in f["observables"]}
-        first = next(iter(f["observables"].values()))
+        obs = f["observables"]
+        observables = {k: obs[k]["value"][()] for k in obs if "value" in obs[k]}
+        probes = {}
+        if "probes" in obs:
+            pr = obs["probes"]
+            probes = {k: pr[k]["value"][()] for k in pr}
+            if probes:
+                first_probe = next(iter(pr.values()))
+                probes["step"] = first_probe["step"][()]
+                probes["time"] = first_probe["time"][()]
+        first = obs["t_hat"]
         return {
             "particles": particles,
             "observables": observables,
+            "probes": probes,
             "step": first["step"][()],
             "time": first["time"][()],
             "spec": json.loads(f["parameters"].attrs["spec"]),

@@ -181,6 +181,30 @@ def _resolution(case) -> str:
     return f"{key} = {getattr(case, key)}"
 
 
+def history_plot(runs: list[tuple[str, Any]], spec: Any, title: str = "") -> Figure:
+    """The probe ``spec.field`` against time for several runs (label, result), with the
+    problem's reference data (experiments) as markers."""
+    fig = new_figure((6.4, 4.2))
+    ax = fig.add_subplot()
+    case0 = runs[0][1].case
+    problem = registry.get(case0.problem)
+    desc = problem.describe(case0)
+    for lab, r in runs:
+        h = r.history
+        if spec.field in h:
+            ax.plot(h["t_hat"], np.asarray(h[spec.field]) * spec.scale, lw=1.0, label=lab)
+    for k, (lab, t, v) in enumerate(problem.references(case0).get(spec.field, [])):
+        # a curve (a theory) as a dashed line, measurements as markers
+        style = "k--" if len(t) > 100 else _MARKERS[k % len(_MARKERS)]
+        ax.plot(t, np.asarray(v) * spec.scale, style, ms=3.5, mfc="none", lw=1.0, label=lab)
+    ax.set_xlabel(rf"${_tex(desc.time_label, 't')}$")
+    ax.set_ylabel(spec.label)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or f"{spec.field}, {_resolution(case0)}", fontsize=9)
+    return fig
+
+
 def coordinate_profile(
     runs: list[tuple[str, Any, Any]], field: str, label: str, axis: str = "z", title: str = ""
 ) -> Figure:
@@ -374,4 +398,8 @@ def iter_figures(result: Any) -> Iterator[tuple[str, Figure]]:
     for k, snap in enumerate(snaps):
         suffix = "" if k == len(snaps) - 1 else f"_t{k}"
         for spec in describe(result.case).plots:
+            if spec.kind == "history":
+                if k == len(snaps) - 1 and getattr(result, "history", None):
+                    yield spec.stem, history_plot([(run_label(result.case), result)], spec)
+                continue
             yield f"{spec.stem}{suffix}", figure(result.case, snap, spec)
