@@ -5,15 +5,20 @@ A wall is layers of particles at fixed positions relative to the wall (which may
 each with the wall's unit normal n_w (into the fluid), velocity v_w and acceleration a_w. At
 every stage each wall particle w takes the state the fluid around it extrapolates to it:
 
-    p_w  = [ sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf ] / sum_f W_wf,   r_wf = r_w - r_f
+    p_w  = max(0, [ sum_f p_f W_wf + (g - a_w) . sum_f rho_f r_wf W_wf ] / sum_f W_wf),
+                                                                              r_wf = r_w - r_f
     vt_w = sum_f v_f W_wf / sum_f W_wf
     v_w' = ghost_velocity(slip, vt_w, v_w, n_w)      (free-slip: vt mirrored; no-slip: 2 v_w - vt)
     rho_w = rho(p_w)                                  (the equation of state inverted)
 
 The pressure is the fluid's kernel average continued with the hydrostatic gradient rho (g - a_w)
 of the momentum equation at the wall: exact for a hydrostatic (linear) pressure for any kernel,
-so still water next to a wall sees the pressure it would see in the fluid's bulk. A wall
-particle with no fluid within the support takes p = 0 and the wall's velocity.
+so still water next to a wall sees the pressure it would see in the fluid's bulk. A negative
+value is taken as 0: a wall pulls no fluid towards it (with the tension of the weakly
+compressible fluid at a free surface near a wall, standard SPH's particles otherwise drift into
+the wall: half a spacing deep at t sqrt(g / H) = 1.3 of the dam break at 20 particles across
+the column, 1.3 spacings by 2; none with the clamp; docs/design.md, "Walls"). A wall particle
+with no fluid within the support takes p = 0 and the wall's velocity.
 
 The sums run over the fluid particles within the wall pass's support 2 h_w: the scheme's rows'
 radius (2h for the kernel-only schemes, 4h for WENO's lateral stencils), so that every wall
@@ -134,7 +139,7 @@ def adami_states(pts, wrows, L, hw, fluid, eos, force, slip, kin, out):
         wall_v = (vwx[k], vwz[k])
         if sw > 0.0:
             gx, gz = acceleration(force, x[wk], z[wk])
-            p = (sp + (gx - awx[k]) * srx + (gz - awz[k]) * srz) / sw
+            p = max(0.0, (sp + (gx - awx[k]) * srx + (gz - awz[k]) * srz) / sw)
             vt = (svx / sw, svz / sw)
             gvx, gvz = ghost_velocity(slip, vt, wall_v, (nx[k], nz[k]))
         else:

@@ -23,8 +23,8 @@ Probes (sampled 50 times a period): ``amplitude``, the velocity field's projecti
 (sum V v . m / sum V m . m, m the t = 0 velocity; exact cos(omega t) e^{-2 nu k^2 t}),
 ``elevation``, the surface's projection on cos(k x) (top particles of each column, relative to
 H, over A: exact sin(omega t) e^{-2 nu k^2 t}), and ``energy``, the wave's mechanical energy
-over its initial value (kinetic, potential and compressive, less the still water's; exact
-e^{-4 nu k^2 t}). From the whole series (:meth:`StandingWave.analyse`): the period and the
+over its initial value (the kinetic energy and the surface's potential energy (rho0 g / 2) int
+eta^2 dx; exact e^{-4 nu k^2 t}). From the whole series (:meth:`StandingWave.analyse`): the period and the
 decay rate by a least-squares fit of A e^{-gamma t} cos(omega t + psi) to the amplitude, the
 energy's decay rate by a fit of its logarithm, and their errors against the exact ones.
 """
@@ -223,19 +223,17 @@ class StandingWave(FlowProblem):
         )
         return {"vx": u, "vz": w, "p": p + pd}
 
-    def _rest_energy(self, case: StandingWaveCase) -> tuple[float, float]:
-        """The still water's potential and compressive energy (the state at t = 0, at rest),
-        and the wave's initial energy (its kinetic energy)."""
+    def _initial_energy(self, case: StandingWaveCase) -> float:
+        """The wave's initial energy: its kinetic energy (the surface starts flat)."""
         s = self.build(case)
         f = s.nf
         m = s.rho[:f] * s.V[:f]
-        e = energies(case, m, s.z[:f], s.rho[:f], s.vx[:f], s.vz[:f])
-        return e["potential"] + e["compressive"], e["kinetic"]
+        return energies(case, m, s.z[:f], s.rho[:f], s.vx[:f], s.vz[:f])["kinetic"]
 
     def probe(self, case: StandingWaveCase, v: FlowView) -> dict[str, float]:
-        if getattr(self, "_rest", (None,))[0] != case:
-            self._rest = (case, self._rest_energy(case))
-        _, (rest, e0) = self._rest
+        if getattr(self, "_e0", (None,))[0] != case:
+            self._e0 = (case, self._initial_energy(case))
+        e0 = self._e0[1]
         f = v.nf
         x, z, V = v.x[:f], v.z[:f], v.V[:f]
         rho = v.rho[:f]
@@ -247,9 +245,12 @@ class StandingWave(FlowProblem):
         eta = self._surface(x, z, dx, cols) - case.depth
         c = np.cos(case.k * cols)
         elev = float(np.sum(eta * c) / np.sum(c * c)) / case.A
-        e = energies(case, rho * V, z, rho, v.vx[:f], v.vz[:f])
-        wave = e["kinetic"] + e["potential"] + e["compressive"] - rest
-        return {"amplitude": amp, "elevation": elev, "energy": wave / e0}
+        # the linear wave's energy: kinetic, and potential from the surface's elevation
+        # (rho0 g / 2) int eta^2 dx; the bulk's potential and compressive energy would carry
+        # the settling of the particles under the surface, larger than the wave's energy
+        kin = 0.5 * float(np.sum(rho * V * (v.vx[:f] ** 2 + v.vz[:f] ** 2)))
+        pot = 0.5 * case.rho0 * case.gravity * float(np.nansum(eta * eta)) * dx
+        return {"amplitude": amp, "elevation": elev, "energy": (kin + pot) / e0}
 
     @staticmethod
     def _surface(x, z, dx, cols):

@@ -30,6 +30,7 @@ from ..numerics.layer.sph import (
     density_diffusion,
     sph_pack,
     sph_rates_fast,
+    wall_viscosity,
 )
 from ..numerics.physics import viscous_dt
 from ..numerics.update import axpy
@@ -119,8 +120,17 @@ class SPH(Scheme):
         p = self.particles
         f = p.nf
         self.rho[f:] = bs.rho
-        self.vx[f:] = bs.vx
-        self.vz[f:] = bs.vz
+        if self.boundary.follows_fluid:
+            # solid walls: the wall's own velocity in the continuity equation and the artificial
+            # viscosity, the extrapolated one in the viscous force alone (Adami et al. 2012;
+            # the extrapolated velocity in every term lets the fluid through the wall at a dam
+            # break's front: docs/design.md, "Walls")
+            self.vx[f:] = bs.v0x
+            self.vz[f:] = bs.v0z
+            self._ghost = np.vstack([bs.vx, bs.vz])
+        else:
+            self.vx[f:] = bs.vx
+            self.vz[f:] = bs.vz
         self.mass[f:] = bs.rho * bs.V
         p.V[f:] = bs.V
 
@@ -138,6 +148,9 @@ class SPH(Scheme):
         sph_rates_fast(self.T, rows, self.par, self.physics, self._out)
         if self.diffusion is not None:
             density_diffusion(pts, self.rho, rows, self.nf, self.diffusion, self.D[0])
+        if self.viscous and self.boundary.follows_fluid:
+            _, dvx, dvz = self.D
+            wall_viscosity(pts, state, rows, self.nf, self._ghost, self.viscosity, self.h, dvx, dvz)
         if self.forced:
             _, dvx, dvz = self.D
             add_body_force(self.force, pts, self._ones, dvx, dvz)

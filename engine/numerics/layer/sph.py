@@ -399,7 +399,52 @@ def density_diffusion(pts, rho, rows, nf, dd, drho):
         drho[a] += k * acc
 
 
+@njit(cache=True, parallel=True, error_model="numpy")
+def wall_viscosity(pts, state, rows, nf, ghost, viscosity, h, dvx, dvz):
+    """The viscous force between the fluid and solid wall particles with the wall particles'
+    extrapolated velocity (Adami et al. 2012: ``ghost`` = (vx, vz), (nb,) each) instead of the
+    wall's own, which :func:`sph_rates_fast` used (the wall particles carry the wall's velocity
+    in the continuity equation and the artificial viscosity): the difference, added in place to
+    dvx, dvz of the fluid particles. ``state`` (:class:`SPHState`) the velocities the rates saw.
+    """
+    x = pts.r[0]
+    z = pts.r[1]
+    rho = state.rho
+    vx = state.vx
+    vz = state.vz
+    m = state.m
+    gx_ = ghost[0]
+    gz_ = ghost[1]
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    Lx = rows.L[0]
+    Lz = rows.L[1]
+    supp2 = 4.0 * h * h * EDGE2
+    for a in prange(start.shape[0] - 1):
+        ax = 0.0
+        az = 0.0
+        qa = (rho[a], vx[a], vz[a])
+        for s in range(start[a], start[a] + ninner[a]):
+            b = idx[s]
+            if b < nf:
+                continue
+            dx, dz = pair_vector(x[a], z[a], x[b], z[b], Lx, Lz)
+            r2 = dx * dx + dz * dz
+            if r2 > supp2 or r2 == 0.0:
+                continue
+            f1 = dw_dr_over_r(math.sqrt(r2), h)
+            sc = m[b] / (rho[a] * rho[b])
+            w1 = viscous(viscosity, (0.0, 0.0), qa, (rho[b], gx_[b - nf], gz_[b - nf]), f1, sc)
+            w0 = viscous(viscosity, (0.0, 0.0), qa, (rho[b], vx[b], vz[b]), f1, sc)
+            ax -= w1[0] - w0[0]
+            az -= w1[1] - w0[1]
+        dvx[a] += ax
+        dvz[a] += az
+
+
 __all__ = [
+    "wall_viscosity",
     "DensityDiffusion",
     "density_diffusion",
     "SPHParams",
