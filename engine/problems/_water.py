@@ -139,6 +139,24 @@ def surface_elevation(x: np.ndarray, z: np.ndarray, dx: float, px) -> np.ndarray
     return out
 
 
+def surface_field(v) -> np.ndarray:
+    """The ``free_surface`` field of a view: 1 for the fluid's free-surface particles, 0 for the
+    others, NaN for the walls (engine.numerics.surface on fresh rows of the kernel support)."""
+    from ..numerics.surface import SCAN_SPACINGS, detect_surface, new_surface
+    from ..particles import support_rows
+
+    p = v.particles
+    out = new_surface(p.nf)
+    detect_surface(p.points(), support_rows(p), p.h, SCAN_SPACINGS * p.h / 2.0, out)
+    field = np.full(p.n, np.nan)
+    field[: p.nf] = out.flag
+    return field
+
+
+#: the field every water problem writes beside its own
+SURFACE_FIELD = {"free_surface": "1 on the free surface (Marrone et al. 2010), 0 inside, NaN walls"}
+
+
 def energies(case: WaterCase, m, z, rho, vx, vz) -> dict[str, float]:
     """Kinetic, potential and compressive energy of the fluid (module docstring), J/m."""
     c2 = case.c0**2
@@ -151,6 +169,8 @@ def energies(case: WaterCase, m, z, rho, vx, vz) -> dict[str, float]:
 
 
 __all__ = [
+    "SURFACE_FIELD",
+    "surface_field",
     "G_EARTH",
     "WaterCase",
     "energies",

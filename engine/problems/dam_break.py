@@ -44,7 +44,7 @@ from ..geometry import Tank, block
 from ..particles import Box
 from ..setup import Setup
 from ..spec import step_estimate
-from ._water import WaterCase, energies, hydrostatic_density, probe_pressure
+from ._water import SURFACE_FIELD, surface_field, WaterCase, energies, hydrostatic_density, probe_pressure
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
 #: the named geometries: (column width, column height, tank length, tank height) in units of
@@ -206,7 +206,7 @@ class DamBreak(FlowProblem):
     resolution_key = "resolution"
     primary_error = "front_deviation_ko"
     norms = {"front": "front_deviation_ko", "pressure": "pressure_rms_buchner"}
-    example = {"resolution": 8, "outputs": [0.0, 0.1]}
+    example = {"resolution": 8, "outputs": [0.0, 0.2]}
     probes = {
         "front": "largest x of the fluid plus dx / 2, over the column's width",
         "pressure": "p / (rho0 g H) at the probe (tank length, 0.2 H) on the far wall",
@@ -277,7 +277,7 @@ class DamBreak(FlowProblem):
         keys = ("front_deviation_mm1", "front_deviation_mm2", "front_deviation_ko")
         for key, (_, te, xe) in zip(keys, data, strict=True):
             ok = (te <= t[-1]) & (xe < reach - 0.05)
-            if ok.sum() >= 2:
+            if ok.sum() >= 1:
                 sim = np.interp(te[ok], t, front)
                 out[key] = float(np.mean(np.abs(sim - xe[ok]) / xe[ok]))
             else:
@@ -309,7 +309,7 @@ class DamBreak(FlowProblem):
         walls = case.tank().walls(slip=case.slip)
         obs["penetration"] = walls.penetration(v.x[:f], v.z[:f]) / case.dx
         obs["max_speed"] = float(np.hypot(v.vx[:f], v.vz[:f]).max() / math.sqrt(2 * case.gravity * case.column_height))
-        return {"p_hat": p_all / scale}, obs
+        return {"p_hat": p_all / scale, "free_surface": surface_field(v)}, obs
 
     def describe(self, case: DamBreakCase) -> Description:
         tank = case.tank()
@@ -320,7 +320,7 @@ class DamBreak(FlowProblem):
             title=self.title,
             box=Box(),
             extent=(-d, -d, tank.width + d, tank.height),
-            fields={"p_hat": "p / (rho0 g H), fluid and walls"},
+            fields={"p_hat": "p / (rho0 g H), fluid and walls", **SURFACE_FIELD},
             observables={
                 **{k: v for k, v in self.probes.items()},
                 "penetration": "deepest fluid particle beyond a wall's face / dx",

@@ -31,6 +31,8 @@ from ..particles import Box
 from ..setup import Setup
 from ..spec import step_estimate
 from ._water import (
+    SURFACE_FIELD,
+    surface_field,
     WaterCase,
     energies,
     hydrostatic_density,
@@ -187,7 +189,7 @@ class HydrostaticTank(FlowProblem):
         n = v.particles.n
         err = np.full(n, np.nan)
         err[:f] = (p - pe) / scale
-        return {"p_hat": p_all / scale, "p_error": err}, obs
+        return {"p_hat": p_all / scale, "p_error": err, "free_surface": surface_field(v)}, obs
 
     def _walls(self, case):
         return case.tank().walls(slip=case.slip)
@@ -204,6 +206,7 @@ class HydrostaticTank(FlowProblem):
             fields={
                 "p_hat": "p / (rho0 g H), fluid and walls",
                 "p_error": "(p - p_hydrostatic(z)) / (rho0 g H)",
+                **SURFACE_FIELD,
             },
             observables={
                 "bottom_pressure": "pressure at the bottom's middle (probe) / (rho0 g H)",

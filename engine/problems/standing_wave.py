@@ -43,7 +43,7 @@ from ..geometry import Tank, block
 from ..particles import Box, Fluid
 from ..setup import Setup
 from ..spec import step_estimate
-from ._water import WaterCase, energies, hydrostatic_density, hydrostatic_pressure
+from ._water import SURFACE_FIELD, surface_field, WaterCase, energies, hydrostatic_density, hydrostatic_pressure
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
 #: the side walls' height over the depth
@@ -312,7 +312,7 @@ class StandingWave(FlowProblem):
         obs["amplitude_exact"] = math.cos(case.omega * v.t) * math.exp(-case.decay * v.t)
         walls = case.tank().walls(slip=case.slip)
         obs["penetration"] = walls.penetration(v.x[:f], v.z[:f]) / case.dx
-        return {"p_hat": p_all / scale, "p_error": err}, obs
+        return {"p_hat": p_all / scale, "p_error": err, "free_surface": surface_field(v)}, obs
 
     def describe(self, case: StandingWaveCase) -> Description:
         tank = case.tank()
@@ -325,6 +325,7 @@ class StandingWave(FlowProblem):
             fields={
                 "p_hat": "p / (rho0 g H), fluid and walls",
                 "p_error": "(p - p_linear) / (rho0 g H): against the linear wave's pressure",
+                **SURFACE_FIELD,
             },
             observables={
                 "amplitude": "velocity's projection on the mode",

@@ -1,0 +1,117 @@
+"""Free-surface particles and normals (engine.numerics.surface, Marrone et al. 2010) on sets
+whose surface is known: a square block, a disc and a block with a hole; and the free surface in
+the schemes (the transport velocity along it, the counts, the HDF5 field)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine.numerics.containers import Rows, points
+from engine.numerics.neighbours import build_neighbours
+from engine.numerics.surface import (
+    LAMBDA_INTERIOR,
+    SCAN_SPACINGS,
+    detect_surface,
+    new_surface,
+    project_tangential,
+)
+
+DX = 0.05
+H = 2.0 * DX
+
+
+def detect(x, z):
+    nb = build_neighbours(x, z, 2.0 * H, nquery=x.size)
+    rows = Rows(nb.start, nb.idx, nb.ninner, np.zeros(2))
+    out = new_surface(x.size)
+    detect_surface(points(x, z, np.full(x.size, DX * DX)), rows, H, SCAN_SPACINGS * DX, out)
+    return out
+
+
+def lattice(n=40):
+    g = DX * (0.5 + np.arange(n))
+    X, Z = np.meshgrid(g, g, indexing="ij")
+    return X.ravel(), Z.ravel()
+
+
+def test_a_square_block_has_exactly_its_outer_row_on_the_surface():
+    x, z = lattice()
+    s = detect(x, z)
+    L = 40 * DX
+    edge = (x < DX) | (x > L - DX) | (z < DX) | (z > L - DX)
+    np.testing.assert_array_equal(s.flag.astype(bool), edge)
+    # lambda: about 1/2 on the surface row, 1 three rows in (Marrone et al.'s thresholds
+    # 0.2 and 0.75 lie between)
+    depth = np.minimum.reduce([x, z, L - x, L - z]) // DX
+    assert 0.4 < s.lam[depth == 0].mean() < 0.6
+    assert s.lam[depth >= 3].min() > 0.99
+    # the normals of the sides' particles (not the corners') point straight out
+    side = (z < DX) & (x > 3 * DX) & (x < L - 3 * DX)
+    np.testing.assert_allclose(s.n[1][side], -1.0, atol=1e-12)
+    np.testing.assert_allclose(s.n[0][side], 0.0, atol=1e-12)
+
+
+def test_a_disc_has_its_rim_on_the_surface_and_normals_within_ten_degrees():
+    x, z = lattice()
+    c = 20 * DX
+    r = np.hypot(x - c, z - c)
+    keep = r < 16 * DX
+    x, z, r = x[keep], z[keep], r[keep]
+    s = detect(x, z)
+    flag = s.flag.astype(bool)
+    # every particle within 0.7 dx of the rim is found, none deeper than 2 dx
+    assert flag[r > 16 * DX - 0.7 * DX].all()
+    assert not flag[r < 16 * DX - 2.0 * DX].any()
+    cosang = (s.n[0] * (x - c) + s.n[1] * (z - c)) / r
+    ang = np.degrees(np.arccos(np.clip(cosang[flag], -1.0, 1.0)))
+    assert ang.max() < 10.0, ang.max()  # measured 5.7 degrees on this lattice
+
+
+def test_a_hole_is_surface_too():
+    x, z = lattice()
+    c = 20 * DX
+    r = np.hypot(x - c, z - c)
+    keep = r > 8 * DX
+    x, z, r = x[keep], z[keep], r[keep]
+    s = detect(x, z)
+    flag = s.flag.astype(bool)
+    L = 40 * DX
+    outer = (x < DX) | (x > L - DX) | (z < DX) | (z > L - DX)
+    hole = r < 8 * DX + DX
+    assert flag[outer].all() and flag[hole].all()
+    far = (np.minimum.reduce([x, z, L - x, L - z]) > 2 * DX) & (r > 8 * DX + 2 * DX)
+    assert not flag[far].any()
+    # the hole's normals point into the hole (towards its centre)
+    inward = (s.n[0] * (c - x) + s.n[1] * (c - z)) / r
+    assert (inward[hole & flag] > 0.9).all()
+
+
+def test_the_shifting_velocity_loses_its_normal_component_in_the_surface_layer():
+    x, z = lattice(20)
+    s = detect(x, z)
+    vx = np.ones(x.size)
+    vz = np.ones(x.size)
+    project_tangential(s, LAMBDA_INTERIOR, vx, vz)
+    layer = (s.flag != 0) | (s.lam < LAMBDA_INTERIOR)
+    normal = vx * s.n[0] + vz * s.n[1]
+    np.testing.assert_allclose(normal[layer], 0.0, atol=1e-14)
+    np.testing.assert_array_equal(vx[~layer], 1.0)
+
+
+@pytest.mark.parametrize("problem", ["hydrostatic_tank", "dam_break"])
+def test_a_run_with_a_free_surface_counts_and_writes_it(problem, tmp_path):
+    import engine
+    from engine.problems import get
+    from wenosph.output.files import write_result
+    from wenosph.output.hdf5 import read_h5md
+
+    p = get(problem)
+    case = engine.load_case({"problem": problem, **p.example, "scheme": "sph"})
+    r = engine.run(case)
+    assert 0.0 < r.summary["surface_fraction"] < 0.5
+    write_result(r, tmp_path)
+    data = read_h5md(tmp_path / "result.h5")
+    fs = data["particles"]["fluid"]["free_surface"]
+    assert set(np.unique(fs[np.isfinite(fs)])) <= {0.0, 1.0}
+    assert fs[-1].sum() > 0
