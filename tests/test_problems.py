@@ -86,7 +86,8 @@ def test_example_runs_and_describes_what_it_writes(name, results):
     for field in d.fields:
         assert field in snap.fields, field
     for spec in d.plots:
-        assert spec.field in snap.fields, spec
+        # a history plot draws a probe's series, the others a snapshot's field
+        assert spec.field in (r.history if spec.kind == "history" else snap.fields), spec
     for k in snap.observables:
         assert k in d.observables, f"observable {k!r} is not described"
     json.dumps(r.to_dict(), allow_nan=False)

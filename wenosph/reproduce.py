@@ -74,6 +74,8 @@ class Item:
                 over = self.quick.get(("sph", "weno")[k], {})
             elif self.key == "blast":
                 over = self.quick.get(("weak", "mls", "strong")[k], {})
+            elif "files" in self.quick:
+                over = self.quick["files"][k]
             case = rn.load(name, over)
             out += [c for _, _, c in case.expand()] if case.problem == "study" else [case]
         return out * self.repeat
@@ -405,6 +407,57 @@ def shifting(rn: Runner, item: Item) -> str:
     _csv(rn.out / "extra_shifting.csv", res.table)
     keys = ["series", "resolution", "p_l2_rms", "order", "gradc_mean", "dvol_maxabs"]
     return "![shifting](extra_shifting.png)\n\n" + _md_table(res.table, keys)
+
+
+#: the free-surface item's tables: the figures of each problem its issue asks for
+FREE_SURFACE_KEYS = {
+    "hydrostatic_tank": ["series", "resolution", "t_hat", "bottom_pressure", "pressure_rms",
+                         "max_speed", "surface_flatness", "penetration"],
+    "standing_wave": ["series", "resolution", "period_error", "decay_rate", "decay_rate_error",
+                      "damping_ratio", "penetration"],
+    "dam_break": ["series", "resolution", "front_deviation_ko", "front_deviation_mm2",
+                  "front_scatter", "pressure_rms_buchner", "impact_time", "dissipated",
+                  "penetration"],
+}
+
+
+def free_surface(rn: Runner, item: Item) -> str:
+    """Walls, gravity and the free surface: the still tank, the standing wave (inviscid, Re 500
+    and 50) and the dam break (Martin and Moyce's front, Buchner's probe pressure), every
+    scheme; each study's table at its last output time, and the probes against the data."""
+    from .output.plots import history_plot
+
+    parts = []
+    for k, name in enumerate(item.files):
+        over = item.quick["files"][k] if rn.quick else {}
+        study = rn.load(name, over)
+        res = rn.run(study)
+        stem = Path(name).stem
+        problem = study.base["problem"]
+        last = {}
+        for row in res.table:
+            last[(row["series"], row["resolution"])] = row
+        rows = list(last.values())
+        _csv(rn.out / f"{stem}.csv", res.table)
+        keys = [c for c in FREE_SURFACE_KEYS[problem] if any(c in r for r in rows)]
+        text = f"### {stem}\n\n" + _md_table(rows, keys)
+        spec_names = {"standing_wave": "amplitude", "dam_break": "front"}
+        if problem == "dam_break" and study.base.get("geometry") == "buchner":
+            spec_names["dam_break"] = "pressure"
+        if problem in spec_names:
+            top = max(v for _, v, _ in res.runs)
+            runs = [(label, r) for label, v, r in res.runs if v == top]
+            from engine.problems import get as _get
+
+            spec = next(
+                p for p in _get(problem).describe(runs[0][1].case).plots
+                if p.kind == "history" and p.field == spec_names[problem]
+            )
+            _save_fig(history_plot(runs, spec, title=f"{stem}, resolution {top}"),
+                      rn.out / f"{stem}_{spec.field}.png")
+            text = f"![{stem}]({stem}_{spec.field}.png)\n\n" + text
+        parts.append(text)
+    return "\n\n".join(parts)
 
 
 def recon_values(quick: bool) -> list[int]:
@@ -994,6 +1047,39 @@ def items() -> list[Item]:
             },
             blast,
             extra=lambda quick: 2 * 12,  # the interleaved timing: twelve schemes, two rounds
+        ),
+        Item(
+            "free-surface",
+            "Beyond the paper: walls, gravity and the free surface (still tank, standing wave, "
+            "dam break)",
+            [
+                "hydrostatic_tank.toml",
+                "standing_wave.toml",
+                "standing_wave_re500.toml",
+                "standing_wave_re50.toml",
+                "dam_break.toml",
+                "dam_break_buchner.toml",
+            ],
+            {
+                "files": [
+                    {"values": [8, 10], "base": {"problem": "hydrostatic_tank", "outputs": [1.0]}},
+                    {"values": [8, 10], "base": {"problem": "standing_wave", "outputs": [1.0]}},
+                    {
+                        "values": [8, 10],
+                        "base": {"problem": "standing_wave", "reynolds": 500.0, "outputs": [1.0]},
+                    },
+                    {
+                        "values": [8, 10],
+                        "base": {"problem": "standing_wave", "reynolds": 50.0, "outputs": [1.0]},
+                    },
+                    {"values": [8, 10], "base": {"problem": "dam_break", "outputs": [1.0]}},
+                    {
+                        "values": [8, 10],
+                        "base": {"problem": "dam_break", "geometry": "buchner", "outputs": [3.0]},
+                    },
+                ]
+            },
+            free_surface,
         ),
         Item(
             "degrees",

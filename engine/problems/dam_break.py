@@ -204,8 +204,12 @@ class DamBreak(FlowProblem):
     title = "Dam break: a collapsing water column against experiments"
     Case = DamBreakCase
     resolution_key = "resolution"
-    primary_error = "front_deviation_ko"
-    norms = {"front": "front_deviation_ko", "pressure": "pressure_rms_buchner"}
+    primary_error = "front_rms_ko"
+    norms = {
+        "rms": "front_rms_ko",
+        "front": "front_deviation_ko",
+        "pressure": "pressure_rms_buchner",
+    }
     example = {"resolution": 8, "outputs": [0.0, 0.2]}
     probes = {
         "front": "largest x of the fluid plus dx / 2, over the column's width",
@@ -275,13 +279,18 @@ class DamBreak(FlowProblem):
         reach = case.tank().width / case.column_width
         data = front_data(case)
         keys = ("front_deviation_mm1", "front_deviation_mm2", "front_deviation_ko")
-        for key, (_, te, xe) in zip(keys, data, strict=True):
+        for key, (_, te, xe) in zip(keys, data, strict=False) if data else ():
             ok = (te <= t[-1]) & (xe < reach - 0.05)
             if ok.sum() >= 1:
                 sim = np.interp(te[ok], t, front)
-                out[key] = float(np.mean(np.abs(sim - xe[ok]) / xe[ok]))
+                rel = (sim - xe[ok]) / xe[ok]
+                out[key] = float(np.mean(np.abs(rel)))
+                if key == "front_deviation_ko":
+                    out["front_rms_ko"] = float(np.sqrt(np.mean(rel * rel)))
             else:
                 out[key] = math.nan
+                if key == "front_deviation_ko":
+                    out["front_rms_ko"] = math.nan
         if data:
             # the experiments' scatter: each Martin and Moyce series against Koshizuka and Oka's
             _, tk, xk = data[2]
@@ -328,6 +337,7 @@ class DamBreak(FlowProblem):
                 "front_deviation_mm1": "mean |front - Martin and Moyce (a = 1.125 in)| / theirs",
                 "front_deviation_mm2": "mean |front - Martin and Moyce (a = 2.25 in)| / theirs",
                 "front_deviation_ko": "mean |front - Koshizuka and Oka| / theirs",
+                "front_rms_ko": "RMS of (front - Koshizuka and Oka) / theirs",
                 "front_scatter": "the experiments' own: Martin and Moyce against Koshizuka and "
                 "Oka, the same measure",
                 "pressure_rms_buchner": "RMS of the probe pressure minus Buchner's, / (rho0 g H)",

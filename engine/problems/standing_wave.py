@@ -173,13 +173,14 @@ class StandingWave(FlowProblem):
     title = "Standing wave: the period and decay of a linear gravity wave in a tank"
     Case = StandingWaveCase
     resolution_key = "resolution"
-    primary_error = "period_error"
+    primary_error = "amplitude_rms"
     norms = {
+        "rms": "amplitude_rms",
         "period": "period_error",
         "decay": "decay_rate_error",
         "energy": "energy_decay_error",
     }
-    example = {"resolution": 8, "outputs": [0.0, 0.1]}
+    example = {"resolution": 6, "outputs": [0.0, 0.6]}
     probes = {
         "amplitude": "the velocity's projection on the mode (exact cos(omega t) e^{-2 nu k^2 t})",
         "elevation": "the surface's projection on cos(k x), over A (exact sin(omega t) "
@@ -269,11 +270,13 @@ class StandingWave(FlowProblem):
 
         t = np.asarray(h["time"])
         a = np.asarray(h["amplitude"])
-        out = {k: math.nan for k in ("period", "period_error", "decay_rate", "decay_rate_error",
+        out = {k: math.nan for k in ("amplitude_rms", "period", "period_error", "decay_rate", "decay_rate_error",
                                      "damping_ratio", "energy_decay_rate", "energy_decay_error")}
         om, T = case.omega, case.period
         ok = np.isfinite(a)
         t, a, en = t[ok], a[ok], np.asarray(h["energy"])[ok]
+        exact_a = np.cos(om * t) * np.exp(-case.decay * t)
+        out["amplitude_rms"] = float(np.sqrt(np.mean((a - exact_a) ** 2))) if t.size else math.nan
         if t.size < 10 or t[-1] < 0.5 * T:
             return out
 
@@ -333,6 +336,7 @@ class StandingWave(FlowProblem):
                 "elevation": "surface's projection on cos(k x) over A",
                 "energy": "wave energy over its initial value",
                 "penetration": "deepest fluid particle beyond a wall's face / dx",
+                "amplitude_rms": "RMS over the run of the amplitude minus linear theory's",
                 "period": "fitted period, s",
                 "period_error": "period / (2 pi / omega) - 1",
                 "decay_rate": "fitted amplitude decay rate, 1/s",

@@ -1,0 +1,76 @@
+"""The water problems against their exact solution or experiment, at small sizes: the standing
+wave's period (linear theory), the dam break's front (Martin and Moyce 1952, Koshizuka and Oka
+1996), with the mass of each run conserved to round-off. The full studies, every scheme at three
+resolutions, are ``python -m bench.free_surface`` (docs/results.md)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import engine
+from engine.problems import get
+from engine.problems.dam_break import experiment, front_data
+
+
+def run(problem, **keys):
+    return engine.run(engine.load_case({"problem": problem, **keys}))
+
+
+def mass_drift(r):
+    return abs(r.snapshots[-1].observables["mass"] / r.snapshots[0].observables["mass"] - 1.0)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"scheme": "sph"},
+        pytest.param({"scheme": "sph", "density_diffusion": 0.1}, marks=pytest.mark.slow),
+    ],
+)
+def test_the_standing_wave_has_the_period_of_linear_theory(options):
+    """H / dx = 20 (40 particles a wavelength), two periods, inviscid: the fitted period within
+    2 % of 2 pi / sqrt(g k tanh(k H)). Measured 1.3 % (standard SPH) and 1.2 % (with delta-SPH)
+    over three periods; the RSPH schemes' periods are longer (their Rusanov dissipation over-
+    damps the wave at this Mach number, 0.004: docs/results.md), not asserted here."""
+    r = run("standing_wave", resolution=20, outputs=[0.0, 2.0], **options)
+    assert abs(r.summary["period_error"]) < 0.02, r.summary["period_error"]
+    assert mass_drift(r) < 1e-13
+    assert r.snapshots[-1].observables["penetration"] == 0.0
+
+
+def test_the_experiments_data_are_the_published_values():
+    ko = experiment("koshizuka_oka_1996")
+    assert ko.shape == (9, 2) and ko[0].tolist() == [0.0, 1.0] and ko[-1].tolist() == [3.096, 3.624]
+    assert experiment("martin_moyce_1952_a225").shape == (15, 2)
+    b = experiment("buchner_2002")
+    assert b.shape[1] == 2 and b[:, 1].max() == pytest.approx(0.887)
+    # the Martin and Moyce times t sqrt(2 g / a) become t sqrt(g / H) = T / 2 for H = 2a
+    case = engine.load_case({"problem": "dam_break", "resolution": 10})
+    labels = [d[0] for d in front_data(case)]
+    assert labels[2] == "Koshizuka and Oka 1996"
+    assert front_data(case)[2][1][-1] == pytest.approx(3.096 / 2)
+
+
+@pytest.mark.parametrize(
+    "options", [{"scheme": "sph"}, pytest.param({"reconstruction": "muscl"}, marks=pytest.mark.slow)]
+)
+def test_the_dam_break_front_is_within_the_experiments_scatter(options):
+    """20 particles across the column, to t sqrt(g / H) = 1.2 (the front at about 3.3 a, short of
+    the far wall): the front's mean deviation from Koshizuka and Oka's experiment is within the
+    experiments' own scatter (Martin and Moyce's two columns against Koshizuka and Oka's, 5.4 %).
+    Measured 3.0 % (standard SPH) and 3.1 % (RSPH MUSCL) to t sqrt(g / H) = 2."""
+    r = run("dam_break", resolution=20, outputs=[0.0, 1.2], **options)
+    s = r.summary
+    assert s["front_deviation_ko"] < s["front_scatter"], (s["front_deviation_ko"], s["front_scatter"])
+    assert math.isclose(s["front_scatter"], 0.0538, abs_tol=5e-4)
+    assert mass_drift(r) < 1e-13
+    h = r.history
+    assert h["front"][0] == pytest.approx(1.0) and np.all(np.diff(h["t_hat"]) > 0)
+    # the energy budget closes: what is not kinetic, compressive or still potential is dissipated
+    k = -1
+    lost = h["potential"][k] - h["kinetic"][k] - h["compressive"][k] + h["compressive"][0]
+    assert h["dissipated"][k] == pytest.approx(lost, abs=1e-12)
+    assert 0.0 <= h["dissipated"][k] < 0.1
