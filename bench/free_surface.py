@@ -36,12 +36,33 @@ SCHEMES = {
     "weno-regularised": {"scheme": "rsph", "reconstruction": "weno", "transport": "regularised"},
 }
 
-TANK_KEYS = ("bottom_pressure", "pressure_rms", "max_speed", "surface_flatness", "surface_level",
-             "penetration", "energy_dissipated")
-WAVE_KEYS = ("period_error", "decay_rate", "decay_rate_error", "damping_ratio", "energy_decay_rate",
-             "penetration")
-DAM_KEYS = ("front_deviation_mm1", "front_deviation_mm2", "front_deviation_ko", "front_scatter",
-            "pressure_rms_buchner", "impact_time", "penetration", "dissipated")
+TANK_KEYS = (
+    "bottom_pressure",
+    "pressure_rms",
+    "max_speed",
+    "surface_flatness",
+    "surface_level",
+    "penetration",
+    "energy_dissipated",
+)
+WAVE_KEYS = (
+    "period_error",
+    "decay_rate",
+    "decay_rate_error",
+    "damping_ratio",
+    "energy_decay_rate",
+    "penetration",
+)
+DAM_KEYS = (
+    "front_deviation_mm1",
+    "front_deviation_mm2",
+    "front_deviation_ko",
+    "front_scatter",
+    "pressure_rms_buchner",
+    "impact_time",
+    "penetration",
+    "dissipated",
+)
 
 
 def cases(args):
@@ -49,17 +70,40 @@ def cases(args):
         o = SCHEMES[scheme]
         if "tank" in args.problems:
             for n in args.tank:
-                yield scheme, {"problem": "hydrostatic_tank", "resolution": n,
-                               "outputs": [1.0, 5.0, 20.0], **o}
+                yield (
+                    scheme,
+                    {
+                        "problem": "hydrostatic_tank",
+                        "resolution": n,
+                        "outputs": [1.0, 5.0, 20.0],
+                        **o,
+                    },
+                )
         if "wave" in args.problems:
             for re_ in args.reynolds:
                 for n in args.wave:
-                    yield scheme, {"problem": "standing_wave", "resolution": n, "reynolds": re_,
-                                   "outputs": [3.0], **o}
+                    yield (
+                        scheme,
+                        {
+                            "problem": "standing_wave",
+                            "resolution": n,
+                            "reynolds": re_,
+                            "outputs": [3.0],
+                            **o,
+                        },
+                    )
         if "dam" in args.problems:
             for n in args.dam:
-                yield scheme, {"problem": "dam_break", "resolution": n, "geometry": "martin_moyce",
-                               "outputs": [1.0, 2.0], **o}
+                yield (
+                    scheme,
+                    {
+                        "problem": "dam_break",
+                        "resolution": n,
+                        "geometry": "martin_moyce",
+                        "outputs": [1.0, 2.0],
+                        **o,
+                    },
+                )
 
 
 def key(scheme, case):
@@ -79,15 +123,21 @@ def run_one(scheme, case):
     except Exception as e:  # a blow-up is a result: recorded with its message
         return {"status": f"failed: {e}", "seconds": time.perf_counter() - t0}
     s = r.summary
-    out = {k: (float(v) if isinstance(v, (int, float)) else v) for k, v in s.items()
-           if isinstance(v, (int, float))}
+    out = {
+        k: (float(v) if isinstance(v, (int, float)) else v)
+        for k, v in s.items()
+        if isinstance(v, (int, float))
+    }
     out["status"] = "ok"
     out["seconds"] = time.perf_counter() - t0
     out["loop"] = r.timings.get("loop", math.nan)
     out["label"] = c.label()
     if r.history:
-        out["history"] = {k: np.asarray(v).tolist() for k, v in r.history.items()
-                          if k in ("t_hat", "front", "pressure", "amplitude", "energy")}
+        out["history"] = {
+            k: np.asarray(v).tolist()
+            for k, v in r.history.items()
+            if k in ("t_hat", "front", "pressure", "amplitude", "energy")
+        }
     return out
 
 
@@ -144,8 +194,13 @@ def figures(rows, folder):
         ax.set_title(f"dam break, {best} particles across the column", fontsize=9)
         fig.savefig(os.path.join(folder, "dam_break_front.png"), dpi=150, bbox_inches="tight")
         plt.close(fig)
-    wave = [r for r in rows if r["case"]["problem"] == "standing_wave"
-            and r["result"]["status"] == "ok" and r["case"]["reynolds"] == 0]
+    wave = [
+        r
+        for r in rows
+        if r["case"]["problem"] == "standing_wave"
+        and r["result"]["status"] == "ok"
+        and r["case"]["reynolds"] == 0
+    ]
     if wave:
         best = max(r["case"]["resolution"] for r in wave)
         fig, ax = plt.subplots(figsize=(6.4, 4.4))
@@ -167,8 +222,12 @@ def figures(rows, folder):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--problems", nargs="+", default=["tank", "wave", "dam"])
-    ap.add_argument("--schemes", nargs="+", default=["sph", "sph-delta", "constant", "muscl", "weno"],
-                    choices=list(SCHEMES))
+    ap.add_argument(
+        "--schemes",
+        nargs="+",
+        default=["sph", "sph-delta", "constant", "muscl", "weno"],
+        choices=list(SCHEMES),
+    )
     ap.add_argument("--tank", nargs="+", type=int, default=[20, 40, 80])
     ap.add_argument("--wave", nargs="+", type=int, default=[10, 20, 40])
     ap.add_argument("--dam", nargs="+", type=int, default=[25, 50, 100])
@@ -192,8 +251,11 @@ def main(argv=None):
             if a.jsonl:
                 with open(a.jsonl, "a") as fh:
                     fh.write(json.dumps(done[k]) + "\n")
-            print(f"{scheme:16s} {case['problem']:16s} {case['resolution']:4d} "
-                  f"{res['status'][:40]} {res['seconds']:.0f} s", flush=True)
+            print(
+                f"{scheme:16s} {case['problem']:16s} {case['resolution']:4d} "
+                f"{res['status'][:40]} {res['seconds']:.0f} s",
+                flush=True,
+            )
         rows.append(done[k])
     table(rows, "hydrostatic_tank", TANK_KEYS)
     table(rows, "standing_wave", WAVE_KEYS)

@@ -283,9 +283,7 @@ class SolidWalls(Boundary):
         return out
 
     def state(self, t: float, x: np.ndarray, z: np.ndarray) -> BoundaryState:
-        raise TypeError(
-            "SolidWalls' state follows the fluid: the scheme computes it (Scheme.sync)"
-        )
+        raise TypeError("SolidWalls' state follows the fluid: the scheme computes it (Scheme.sync)")
 
     def face_states(self, t, x, z):
         raise TypeError("SolidWalls prescribe no face states: the wall rule mirrors the fluid")
@@ -296,8 +294,9 @@ class SolidWalls(Boundary):
         off = self._rigid(t)[0]
         depth = 0.0
         for pl in self.planes:
-            d = (x - pl.point[0] - off[0]) * pl.normal[0] + (z - pl.point[1] - off[1]) * pl.normal[1]
+            d = (x - pl.point[0] - off[0]) * pl.normal[0] + (z - pl.point[1] - off[1]) * pl.normal[
+                1
+            ]
             if d.size:
                 depth = max(depth, float(-d.min()))
         return depth
-

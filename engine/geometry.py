@@ -24,7 +24,9 @@ def wall_layers(support: float, dx: float) -> int:
 
 def block(x0: float, z0: float, nx: int, nz: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
     """Cell centres of an nx-by-nz block of cells of side dx whose lower corner is (x0, z0)."""
-    X, Z = np.meshgrid(x0 + dx * (0.5 + np.arange(nx)), z0 + dx * (0.5 + np.arange(nz)), indexing="ij")
+    X, Z = np.meshgrid(
+        x0 + dx * (0.5 + np.arange(nx)), z0 + dx * (0.5 + np.arange(nz)), indexing="ij"
+    )
     return X.ravel(), Z.ravel()
 
 
@@ -48,7 +50,9 @@ class Tank:
         nx, nz = self.cells
         for name, v, n in (("width", self.width, nx), ("height", self.height, nz)):
             if n < 1 or abs(n * self.dx - v) > 1e-9 * max(1.0, v):
-                raise ValueError(f"tank {name} {v:g} is not a whole number of cells dx = {self.dx:g}")
+                raise ValueError(
+                    f"tank {name} {v:g} is not a whole number of cells dx = {self.dx:g}"
+                )
 
     def particles(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (x, z) and unit normals (2, nb) into the fluid of the wall particles.

@@ -8,8 +8,6 @@ after every step), and walls in uniform motion carry water at rest with them.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -34,7 +32,9 @@ SCHEMES = {
 
 def tank_case(**over):
     P = get("hydrostatic_tank")
-    return P, validate(P.Case, {"problem": "hydrostatic_tank", "resolution": 10, "aspect": 1.0, **over})
+    return P, validate(
+        P.Case, {"problem": "hydrostatic_tank", "resolution": 10, "aspect": 1.0, **over}
+    )
 
 
 def test_tank_walls_have_unit_normals_into_the_fluid_and_fill_the_support():
@@ -156,8 +156,17 @@ def jet(options, speed=0.1):
     vx = np.zeros(x.size)
     vx[: xf.size] = speed * c0
     setup = Setup(
-        x, z, np.full(x.size, dx * dx), np.full(x.size, 1000.0), vx, np.zeros(x.size),
-        xf.size, h, Fluid(c0, 1000.0), walls, free_surface=True,
+        x,
+        z,
+        np.full(x.size, dx * dx),
+        np.full(x.size, 1000.0),
+        vx,
+        np.zeros(x.size),
+        xf.size,
+        h,
+        Fluid(c0, 1000.0),
+        walls,
+        free_surface=True,
     )
     return setup, dx, c0
 

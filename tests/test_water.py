@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 import engine
-from engine.problems import get
 from engine.problems.dam_break import experiment, front_data
 
 
@@ -55,7 +54,8 @@ def test_the_experiments_data_are_the_published_values():
 
 
 @pytest.mark.parametrize(
-    "options", [{"scheme": "sph"}, pytest.param({"reconstruction": "muscl"}, marks=pytest.mark.slow)]
+    "options",
+    [{"scheme": "sph"}, pytest.param({"reconstruction": "muscl"}, marks=pytest.mark.slow)],
 )
 def test_the_dam_break_front_is_within_the_experiments_scatter(options):
     """20 particles across the column, to t sqrt(g / H) = 1.2 (the front at about 3.3 a, short of
@@ -64,7 +64,10 @@ def test_the_dam_break_front_is_within_the_experiments_scatter(options):
     Measured 3.0 % (standard SPH) and 3.1 % (RSPH MUSCL) to t sqrt(g / H) = 2."""
     r = run("dam_break", resolution=20, outputs=[0.0, 1.2], **options)
     s = r.summary
-    assert s["front_deviation_ko"] < s["front_scatter"], (s["front_deviation_ko"], s["front_scatter"])
+    assert s["front_deviation_ko"] < s["front_scatter"], (
+        s["front_deviation_ko"],
+        s["front_scatter"],
+    )
     assert math.isclose(s["front_scatter"], 0.0538, abs_tol=5e-4)
     assert mass_drift(r) < 1e-13
     h = r.history

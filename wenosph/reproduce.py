@@ -411,13 +411,36 @@ def shifting(rn: Runner, item: Item) -> str:
 
 #: the free-surface item's tables: the figures of each problem its issue asks for
 FREE_SURFACE_KEYS = {
-    "hydrostatic_tank": ["series", "resolution", "t_hat", "bottom_pressure", "pressure_rms",
-                         "max_speed", "surface_flatness", "penetration"],
-    "standing_wave": ["series", "resolution", "period_error", "decay_rate", "decay_rate_error",
-                      "damping_ratio", "penetration"],
-    "dam_break": ["series", "resolution", "front_deviation_ko", "front_deviation_mm2",
-                  "front_scatter", "pressure_rms_buchner", "impact_time", "dissipated",
-                  "penetration"],
+    "hydrostatic_tank": [
+        "series",
+        "resolution",
+        "t_hat",
+        "bottom_pressure",
+        "pressure_rms",
+        "max_speed",
+        "surface_flatness",
+        "penetration",
+    ],
+    "standing_wave": [
+        "series",
+        "resolution",
+        "period_error",
+        "decay_rate",
+        "decay_rate_error",
+        "damping_ratio",
+        "penetration",
+    ],
+    "dam_break": [
+        "series",
+        "resolution",
+        "front_deviation_ko",
+        "front_deviation_mm2",
+        "front_scatter",
+        "pressure_rms_buchner",
+        "impact_time",
+        "dissipated",
+        "penetration",
+    ],
 }
 
 
@@ -450,11 +473,14 @@ def free_surface(rn: Runner, item: Item) -> str:
             from engine.problems import get as _get
 
             spec = next(
-                p for p in _get(problem).describe(runs[0][1].case).plots
+                p
+                for p in _get(problem).describe(runs[0][1].case).plots
                 if p.kind == "history" and p.field == spec_names[problem]
             )
-            _save_fig(history_plot(runs, spec, title=f"{stem}, resolution {top}"),
-                      rn.out / f"{stem}_{spec.field}.png")
+            _save_fig(
+                history_plot(runs, spec, title=f"{stem}, resolution {top}"),
+                rn.out / f"{stem}_{spec.field}.png",
+            )
             text = f"![{stem}]({stem}_{spec.field}.png)\n\n" + text
         parts.append(text)
     return "\n\n".join(parts)

@@ -95,7 +95,9 @@ class WaterCase(FlowCase):
 
 def hydrostatic_density(case: WaterCase, z: np.ndarray, surface: float) -> np.ndarray:
     """rho(z) = rho0 exp(g (surface - z) / c0^2): the exact hydrostatic state (module docstring)."""
-    return case.rho0 * np.exp(case.gravity * (surface - np.asarray(z, dtype=np.float64)) / case.c0**2)
+    return case.rho0 * np.exp(
+        case.gravity * (surface - np.asarray(z, dtype=np.float64)) / case.c0**2
+    )
 
 
 def hydrostatic_pressure(case: WaterCase, z: np.ndarray, surface: float) -> np.ndarray:

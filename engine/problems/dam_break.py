@@ -44,7 +44,14 @@ from ..geometry import Tank, block
 from ..particles import Box
 from ..setup import Setup
 from ..spec import step_estimate
-from ._water import SURFACE_FIELD, surface_field, WaterCase, energies, hydrostatic_density, probe_pressure
+from ._water import (
+    SURFACE_FIELD,
+    WaterCase,
+    energies,
+    hydrostatic_density,
+    probe_pressure,
+    surface_field,
+)
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
 #: the named geometries: (column width, column height, tank length, tank height) in units of
@@ -131,7 +138,9 @@ class DamBreakCase(WaterCase):
         errs = []
         w, _, L, _ = self.shape
         if w >= L:
-            errs.append(("width_ratio", f"the column ({w:g} H) must be narrower than the tank ({L:g} H)"))
+            errs.append(
+                ("width_ratio", f"the column ({w:g} H) must be narrower than the tank ({L:g} H)")
+            )
         cells = self.resolution / w
         if abs(cells - round(cells)) > 1e-9:
             errs.append(
@@ -231,8 +240,18 @@ class DamBreak(FlowProblem):
         zero = np.zeros(x.size)
         V = np.full(x.size, case.dx * case.dx)
         return Setup(
-            x, z, V, rho, zero, zero.copy(), xf.size, case.h, case.fluid(), walls,
-            (0.0, -case.gravity), free_surface=True,
+            x,
+            z,
+            V,
+            rho,
+            zero,
+            zero.copy(),
+            xf.size,
+            case.h,
+            case.fluid(),
+            walls,
+            (0.0, -case.gravity),
+            free_surface=True,
         )
 
     def time_scale(self, case: DamBreakCase) -> float:
@@ -317,7 +336,9 @@ class DamBreak(FlowProblem):
         obs = self.probe(case, v)
         walls = case.tank().walls(slip=case.slip)
         obs["penetration"] = walls.penetration(v.x[:f], v.z[:f]) / case.dx
-        obs["max_speed"] = float(np.hypot(v.vx[:f], v.vz[:f]).max() / math.sqrt(2 * case.gravity * case.column_height))
+        obs["max_speed"] = float(
+            np.hypot(v.vx[:f], v.vz[:f]).max() / math.sqrt(2 * case.gravity * case.column_height)
+        )
         return {"p_hat": p_all / scale, "free_surface": surface_field(v)}, obs
 
     def describe(self, case: DamBreakCase) -> Description:

@@ -32,13 +32,13 @@ from ..setup import Setup
 from ..spec import step_estimate
 from ._water import (
     SURFACE_FIELD,
-    surface_field,
     WaterCase,
     energies,
     hydrostatic_density,
     hydrostatic_pressure,
     probe_pressure,
     surface_elevation,
+    surface_field,
 )
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
@@ -88,7 +88,9 @@ class HydrostaticTankCase(WaterCase):
     def case_errors(self) -> list[tuple[str, str]]:
         cells = self.aspect * self.resolution
         if abs(cells - round(cells)) > 1e-9:
-            return [("aspect", f"aspect x resolution must be a whole number of cells, got {cells:g}")]
+            return [
+                ("aspect", f"aspect x resolution must be a whole number of cells, got {cells:g}")
+            ]
         return []
 
     @property
@@ -128,7 +130,16 @@ class HydrostaticTank(FlowProblem):
         zero = np.zeros(x.size)
         V = np.full(x.size, case.dx * case.dx)
         return Setup(
-            x, z, V, rho, zero, zero.copy(), xf.size, case.h, case.fluid(), walls,
+            x,
+            z,
+            V,
+            rho,
+            zero,
+            zero.copy(),
+            xf.size,
+            case.h,
+            case.fluid(),
+            walls,
             (0.0, -case.gravity),
             free_surface=True,
         )
@@ -229,12 +240,14 @@ class HydrostaticTank(FlowProblem):
             },
             plots=(
                 PlotSpec("pressure_map", "map", "p_hat", r"$p / \rho_0 g H$", cmap="viridis"),
+                PlotSpec("pressure_depth", "profile", "p_hat", r"$p / \rho_0 g H$", axis="z"),
                 PlotSpec(
-                    "pressure_depth", "profile", "p_hat", r"$p / \rho_0 g H$", axis="z"
-                ),
-                PlotSpec(
-                    "error_map", "map", "p_error", r"$(p - p_h) / \rho_0 g H$",
-                    cmap="coolwarm", symmetric=True,
+                    "error_map",
+                    "map",
+                    "p_error",
+                    r"$(p - p_h) / \rho_0 g H$",
+                    cmap="coolwarm",
+                    symmetric=True,
                 ),
             ),
             length_scale=H,

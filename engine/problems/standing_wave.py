@@ -24,9 +24,10 @@ Probes (sampled 50 times a period): ``amplitude``, the velocity field's projecti
 ``elevation``, the surface's projection on cos(k x) (top particles of each column, relative to
 H, over A: exact sin(omega t) e^{-2 nu k^2 t}), and ``energy``, the wave's mechanical energy
 over its initial value (the kinetic energy and the surface's potential energy (rho0 g / 2) int
-eta^2 dx; exact e^{-4 nu k^2 t}). From the whole series (:meth:`StandingWave.analyse`): the period and the
-decay rate by a least-squares fit of A e^{-gamma t} cos(omega t + psi) to the amplitude, the
-energy's decay rate by a fit of its logarithm, and their errors against the exact ones.
+eta^2 dx; exact e^{-4 nu k^2 t}). From the whole series (:meth:`StandingWave.analyse`): the
+period and the decay rate by a least-squares fit of A e^{-gamma t} cos(omega t + psi) to the
+amplitude, the energy's decay rate by a fit of its logarithm, and their errors against the exact
+ones.
 """
 
 from __future__ import annotations
@@ -43,7 +44,14 @@ from ..geometry import Tank, block
 from ..particles import Box, Fluid
 from ..setup import Setup
 from ..spec import step_estimate
-from ._water import SURFACE_FIELD, surface_field, WaterCase, energies, hydrostatic_density, hydrostatic_pressure
+from ._water import (
+    SURFACE_FIELD,
+    WaterCase,
+    energies,
+    hydrostatic_density,
+    hydrostatic_pressure,
+    surface_field,
+)
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
 #: the side walls' height over the depth
@@ -201,7 +209,17 @@ class StandingWave(FlowProblem):
         vx[: xf.size], vz[: xf.size] = mode_velocity(case, xf, zf)
         V = np.full(x.size, case.dx * case.dx)
         return Setup(
-            x, z, V, rho, vx, vz, xf.size, case.h, case.fluid(), walls, (0.0, -case.gravity),
+            x,
+            z,
+            V,
+            rho,
+            vx,
+            vz,
+            xf.size,
+            case.h,
+            case.fluid(),
+            walls,
+            (0.0, -case.gravity),
             free_surface=True,
         )
 
@@ -219,8 +237,16 @@ class StandingWave(FlowProblem):
         # the linear dynamic pressure -rho0 d phi / dt
         k, H, A, om = case.k, case.depth, case.A, case.omega
         pd = (
-            case.rho0 * A * om * om / k * np.cosh(k * z) / math.sinh(k * H) * np.cos(k * x)
-            * math.sin(om * t) * math.exp(-case.decay * t)
+            case.rho0
+            * A
+            * om
+            * om
+            / k
+            * np.cosh(k * z)
+            / math.sinh(k * H)
+            * np.cos(k * x)
+            * math.sin(om * t)
+            * math.exp(-case.decay * t)
         )
         return {"vx": u, "vz": w, "p": p + pd}
 
@@ -270,8 +296,19 @@ class StandingWave(FlowProblem):
 
         t = np.asarray(h["time"])
         a = np.asarray(h["amplitude"])
-        out = {k: math.nan for k in ("amplitude_rms", "period", "period_error", "decay_rate", "decay_rate_error",
-                                     "damping_ratio", "energy_decay_rate", "energy_decay_error")}
+        out = {
+            k: math.nan
+            for k in (
+                "amplitude_rms",
+                "period",
+                "period_error",
+                "decay_rate",
+                "decay_rate_error",
+                "damping_ratio",
+                "energy_decay_rate",
+                "energy_decay_error",
+            )
+        }
         om, T = case.omega, case.period
         ok = np.isfinite(a)
         t, a, en = t[ok], a[ok], np.asarray(h["energy"])[ok]

@@ -153,7 +153,10 @@ def write_result(result: Any, folder: Path) -> dict[str, Path]:
     else:
         files.update(write_hdf5(result, folder / "result.h5"))
         if result.history:
-            rows = [dict(zip(result.history, vals, strict=True)) for vals in zip(*result.history.values(), strict=True)]
+            rows = [
+                dict(zip(result.history, vals, strict=True))
+                for vals in zip(*result.history.values(), strict=True)
+            ]
             files["probes.csv"] = write_csv(folder / "probes.csv", rows)
 
     files.update(write_figures(result, folder))

@@ -223,7 +223,11 @@ def coordinate_profile(
         fluid = f["kind"] == 0 if "kind" in f else np.ones(f[field].shape, bool)
         c = f[axis][fluid]
         if c.size:
-            lo, hi = (min(lo, float(c.min())), max(hi, float(c.max()))) if k else (float(c.min()), float(c.max()))
+            lo, hi = (
+                (min(lo, float(c.min())), max(hi, float(c.max())))
+                if k
+                else (float(c.min()), float(c.max()))
+            )
         ax.plot(
             f[field][fluid],
             c / L,
@@ -236,7 +240,11 @@ def coordinate_profile(
     cc = np.linspace(lo, hi, 401)
     x0, z0, x1, z1 = desc.extent
     other = np.full_like(cc, 0.5 * (x0 + x1) if axis == "z" else 0.5 * (z0 + z1))
-    ex = problem.exact(case0, other, cc, snap0.time) if axis == "z" else problem.exact(case0, cc, other, snap0.time)
+    ex = (
+        problem.exact(case0, other, cc, snap0.time)
+        if axis == "z"
+        else problem.exact(case0, cc, other, snap0.time)
+    )
     if field in ex:
         ax.plot(ex[field], cc / L, "k-", lw=1.0, label="exact")
     ax.set_xlabel(label)
@@ -244,7 +252,8 @@ def coordinate_profile(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, markerscale=4)
     ax.set_title(
-        title or f"{field} against {axis} at {desc.time_label} = {snap0.t_hat:g}, {_resolution(case0)}",
+        title
+        or f"{field} against {axis} at {desc.time_label} = {snap0.t_hat:g}, {_resolution(case0)}",
         fontsize=9,
     )
     return fig
@@ -378,7 +387,9 @@ def figure(case: Any, snap: Any, spec: Any) -> Figure:
     if spec.kind == "radial":
         return radial_profile([(run_label(case), case, snap)], spec.field, spec.label)
     if spec.kind == "profile":
-        return coordinate_profile([(run_label(case), case, snap)], spec.field, spec.label, spec.axis)
+        return coordinate_profile(
+            [(run_label(case), case, snap)], spec.field, spec.label, spec.axis
+        )
     raise ValueError(f"unknown plot kind {spec.kind!r}")
 
 
