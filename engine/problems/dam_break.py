@@ -394,8 +394,8 @@ class DamBreak(FlowProblem):
         L = tank.layers
         walls = (nxw + 2 * L) * (nzw + L) - nxw * nzw
         t_end = case.outputs[-1] * self.time_scale(case)
-        # the acoustic step, or the force's (|a| ~ g ... the impacts: a margin of two)
-        dt = 0.5 * case.cfl * case.h / case.c0
+        # the acoustic step, with a margin for the impacts (measured: 0.87 of it at 20 across)
+        dt = 0.8 * case.cfl * case.h / case.c0
         if case.viscosity > 0.0:
             dt = min(dt, 0.125 * case.h**2 / case.viscosity)
         return {"particles": fluid + walls, "fluid": fluid, "steps": step_estimate(t_end, dt)}
