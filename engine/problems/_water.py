@@ -46,7 +46,7 @@ class WaterCase(FlowCase):
 
     gravity: float = Field(
         G_EARTH,
-        gt=0.0,
+        ge=1e-3,
         le=1e3,
         description="g, the acceleration of gravity (along -z), m/s^2",
         title="Gravity g",

@@ -91,7 +91,7 @@ class StandingWaveCase(WaterCase):
     )
     amplitude: float = Field(
         0.02,
-        gt=0.0,
+        ge=1e-6,
         le=0.2,
         description="A / H, the wave's amplitude over the depth (small: a linear wave)",
         title="Amplitude A/H",
@@ -118,6 +118,8 @@ class StandingWaveCase(WaterCase):
 
     def case_errors(self) -> list[tuple[str, str]]:
         errs = []
+        if 0.0 < self.reynolds < 1.0:
+            errs.append(("reynolds", "must be 0 (inviscid) or in [1, 1e7]"))
         if self.viscosity != 0.0:
             errs.append(("viscosity", "set by reynolds here (nu = omega / (Re k^2)): leave it out"))
         cells = self.resolution / self.depth_ratio
