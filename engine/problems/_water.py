@@ -33,7 +33,7 @@ import numpy as np
 from pydantic import Field
 
 from ..form import ui
-from ..geometry import Tank, wall_layers
+from ..geometry import wall_layers
 from ..numerics.kernel import w_array
 from ..particles import Fluid
 from ..spec import FlowCase
@@ -102,10 +102,6 @@ def hydrostatic_density(case: WaterCase, z: np.ndarray, surface: float) -> np.nd
 
 def hydrostatic_pressure(case: WaterCase, z: np.ndarray, surface: float) -> np.ndarray:
     return case.c0**2 * (hydrostatic_density(case, z, surface) - case.rho0)
-
-
-def tank_walls(case: WaterCase, tank: Tank):
-    return tank.walls(slip=case.slip)
 
 
 def probe_pressure(
