@@ -17,7 +17,10 @@ schemes against the Verlet skin, the case key ``verlet_skin``).
 
 Times are wall-clock seconds per step of the time loop (compilation excluded: every variant runs
 once first), the minimum over interleaved rounds: the machine is shared, and only ratios measured
-side by side in one run mean something. Nothing here asserts a time.
+side by side in one run mean something. A ratio is printed only when at least three rounds
+measured it and every round's own ratio lies within 10 % of their median; otherwise its cell says
+"unresolved" with the rounds' range (``ratio_cell``), so that a quick run on a busy machine does
+not print an ordering it did not measure. Nothing here asserts a time.
 """
 
 from __future__ import annotations
@@ -86,6 +89,26 @@ def interleaved(cases: dict, rounds: int, per_round: list | None = None) -> dict
         if per_round is not None:
             per_round.append(this)
     return best
+
+
+#: a ratio is printed only when at least this many interleaved rounds measured it ...
+MIN_ROUNDS = 3
+#: ... and every round's own ratio lies within this fraction of their median
+RATIO_SPREAD = 0.10
+
+
+def ratio_cell(per_round: list[dict], key, ref, best: dict[str, float]) -> str | float:
+    """The ratio best[key] / best[ref] (minima over the rounds), or why it is not printed: too
+    few rounds to see the noise, or rounds whose own ratios disagree by more than
+    ``RATIO_SPREAD`` of their median (a noisy machine: a quick run's MUSCL can come out slower
+    than WENO)."""
+    own = sorted(r[key] / r[ref] for r in per_round)
+    if len(own) < MIN_ROUNDS:
+        return f"unresolved ({len(own)} round{'s' if len(own) != 1 else ''})"
+    mid = statistics.median(own)
+    if own[0] < (1 - RATIO_SPREAD) * mid or own[-1] > (1 + RATIO_SPREAD) * mid:
+        return f"unresolved (rounds {own[0]:.3g}-{own[-1]:.3g})"
+    return best[key] / best[ref]
 
 
 def table(rows: list[dict], keys: list[str]) -> str:
@@ -187,11 +210,10 @@ def compile_times(args) -> str:
 
 def table1(args) -> str:
     n = 40 if args.quick else 80
-    rounds = 1 if args.quick else 5
+    rounds = MIN_ROUNDS if args.quick else 5
     cases = {k: vortex(n, 0.05, **v) for k, v in SCHEMES.items()}
     per_round: list[dict[str, float]] = []
     t = interleaved(cases, rounds, per_round)
-    ref = t["standard SPH"]
     rows = []
     for k, v in t.items():
         ratios = sorted(r[k] / r["standard SPH"] for r in per_round)
@@ -199,7 +221,7 @@ def table1(args) -> str:
             {
                 "scheme": k,
                 "s per step": v,
-                "ratio to SPH": v / ref,
+                "ratio to SPH": ratio_cell(per_round, k, "standard SPH", t),
                 "ratio per round, min-max": f"{ratios[0]:.3g}-{ratios[-1]:.3g}",
                 "paper": PAPER_TABLE1.get(k, ""),
             }
@@ -272,14 +294,14 @@ def consistency(args) -> str:
     }
     cases = {"standard SPH": vortex(n, 0.05, **SCHEMES["standard SPH"])}
     cases |= {k: vortex(n, 0.05, **base, **v) for k, v in variants.items()}
-    t = interleaved(cases, 1 if args.quick else 2)
-    ref = t["standard, full dissipation"]
+    per_round: list[dict[str, float]] = []
+    t = interleaved(cases, MIN_ROUNDS, per_round)
     rows = [
         {
             "variant": k,
             "s per step": v,
-            "ratio to standard SPH": v / t["standard SPH"],
-            "ratio to adaptive WENO": v / ref,
+            "ratio to standard SPH": ratio_cell(per_round, k, "standard SPH", t),
+            "ratio to adaptive WENO": ratio_cell(per_round, k, "standard, full dissipation", t),
         }
         for k, v in t.items()
     ]
@@ -546,19 +568,20 @@ def skin(args) -> str:
     """Per-step time against the Verlet skin (the case key ``verlet_skin``), interleaved: a wider
     skin rebuilds the rows less often and makes every pass visit more slots."""
     n = 40 if args.quick else 80
-    rounds = 1 if args.quick else 3
+    rounds = 1 if args.quick else MIN_ROUNDS  # quick: every ratio says it is unresolved
     schemes = ("standard SPH", "MUSCL", "WENO", "WENO adaptive")
     cases = {
         (k, sk): vortex(n, 0.05, verlet_skin=sk, **SCHEMES[k]) for k in schemes for sk in SKINS
     }
-    t = interleaved(cases, rounds)
+    per_round: list[dict] = []
+    t = interleaved(cases, rounds, per_round)
     rows = []
     for sk in SKINS:
         row = {"skin / h": sk}
         for k in schemes:
             row[f"{k} s"] = t[(k, sk)]
-            row[f"{k} / at 0.1 h"] = t[(k, sk)] / t[(k, 0.1)]
-        row["WENO / SPH"] = t[("WENO", sk)] / t[("standard SPH", sk)]
+            row[f"{k} / at 0.1 h"] = ratio_cell(per_round, (k, sk), (k, 0.1), t)
+        row["WENO / SPH"] = ratio_cell(per_round, ("WENO", sk), ("standard SPH", sk), t)
         rows.append(row)
     keys = ["skin / h"] + [f"{k} {c}" for k in schemes for c in ("s", "/ at 0.1 h")]
     return (

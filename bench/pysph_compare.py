@@ -6,16 +6,20 @@ PySPH lives in its own virtual environment (README, "Benchmarks"): its Cython bu
 Cython and NumPy, which must not leak into wenosph's. This script runs in wenosph's environment
 and starts PySPH's interpreter as a subprocess.
 
-What is measured, per stage (one evaluation of every pair's force):
+What is measured, per force evaluation (one evaluation of every pair's force) and per step:
 
 - PySPH: ``pysph.examples.taylor_green --scheme wcsph`` on an nx x nx periodic lattice, run to
   ``--max-steps`` k1 and k2 with output disabled; the per-step time is the difference of the two
   wall-clock times over k2 - k1 steps (start-up, code generation and compilation cancel; PySPH's
   compiled extension is cached after the first run, which is discarded). The WCSPH scheme's
-  integrator is a two-stage predictor-corrector, as ours.
+  integrator is PySPH's ``PECIntegrator`` (``WCSPHScheme.configure_solver``'s default, which
+  the example keeps): predict, evaluate, correct, one force evaluation a step (its
+  ``one_timestep`` calls ``compute_accelerations`` once; the first step's rates come from the
+  evaluation at start-up).
 - wenosph: ``scheme = "sph"`` on the periodic ``acoustic_pulse`` box with the same nx x nx
   particles (the flow does not change the cost of a pair), time loop seconds per step (the
-  minimum of the rounds, compilation excluded).
+  minimum of the rounds, compilation excluded). Its predictor-corrector evaluates the forces twice
+  a step.
 
 Pair interactions a stage: ordered pairs (i, j), i != j, within the kernel's support, counted on
 the lattice (PySPH: quintic spline, support 3h, h = hdx dx; wenosph: cubic spline, support 2h,
@@ -37,7 +41,7 @@ import numpy as np
 
 import engine
 
-STAGES = 2  # both codes: a two-stage predictor-corrector step
+EVALUATIONS = {"PySPH": 1, "wenosph": 2}  # force evaluations a step (module docstring)
 
 
 def lattice_pairs(nx: int, support_in_dx: float) -> int:
@@ -125,8 +129,11 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--steps: need 0 < K1 < K2")
 
     print(f"# standard SPH: wenosph against PySPH WCSPH ({args.threads} threads)\n")
-    print("| nx | particles | code | s per step | pairs a stage | pair interactions/s per stage |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| nx | particles | code | s per step | particle-steps/s | evaluations a step "
+        "| pairs an evaluation | pair interactions/s |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for nx in args.nx:
         pysph_seconds(args.pysph, nx, 2, args.threads, args.hdx)  # build and cache its extension
         best = {"PySPH": float("inf"), "wenosph": float("inf")}
@@ -136,14 +143,19 @@ def main(argv: list[str] | None = None) -> int:
             )
             best["wenosph"] = min(best["wenosph"], wenosph_per_step(nx, k2 - k1))
         pairs = {"PySPH": lattice_pairs(nx, 3.0 * args.hdx), "wenosph": lattice_pairs(nx, 4.0)}
-        rate = {}
+        rate, steps = {}, {}
         for code in ("PySPH", "wenosph"):
-            rate[code] = pairs[code] / (best[code] / STAGES)
+            e = EVALUATIONS[code]
+            rate[code] = pairs[code] / (best[code] / e)
+            steps[code] = nx * nx / best[code]
             print(
-                f"| {nx} | {nx * nx} | {code} | {best[code]:.4g} | {pairs[code]} | "
-                f"{rate[code]:.3g} |"
+                f"| {nx} | {nx * nx} | {code} | {best[code]:.4g} | {steps[code]:.3g} | {e} | "
+                f"{pairs[code]} | {rate[code]:.3g} |"
             )
-        print(f"| {nx} | | ratio wenosph / PySPH | | | {rate['wenosph'] / rate['PySPH']:.2f} |")
+        print(
+            f"| {nx} | | ratio wenosph / PySPH | | {steps['wenosph'] / steps['PySPH']:.2f} | | | "
+            f"{rate['wenosph'] / rate['PySPH']:.2f} |"
+        )
     return 0
 
 

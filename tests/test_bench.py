@@ -28,19 +28,30 @@ def test_quick_sections_print_their_tables(capsys):
         assert 200 < float(per_particle) < 20_000
 
 
-def test_skin_section_prints_every_skin_against_the_default(capsys):
+def test_skin_section_prints_every_skin_and_no_ratio_from_one_round(capsys):
     assert bench.main(["--quick", "--only", "skin"]) == 0
     out = capsys.readouterr().out
     rows = re.findall(r"^\| ([\d.]+) \| (.+) \|$", out, re.M)
     assert [float(r[0]) for r in rows] == list(bench.SKINS)
-    for sk, rest in rows:
-        cells = [float(c) for c in rest.split(" | ")]
-        assert len(cells) == 9 and all(c > 0 for c in cells)
-        ratios = cells[1:8:2]  # each scheme's time over its time at the default skin
-        if float(sk) == 0.1:
-            assert ratios == [1.0, 1.0, 1.0, 1.0]
-        # the last column is WENO's time over standard SPH's at the same skin
-        assert cells[8] == pytest.approx(cells[4] / cells[0], rel=0.01)
+    for _, rest in rows:
+        cells = rest.split(" | ")
+        assert len(cells) == 9
+        assert all(float(c) > 0 for c in cells[0:8:2])  # each scheme's seconds per step
+        # one quick round cannot show the noise: every ratio says so instead of a number
+        assert all(c == "unresolved (1 round)" for c in cells[1:9:2] + [cells[8]])
+
+
+def test_ratio_cell_prints_a_ratio_only_when_the_rounds_agree():
+    best = {"a": 2.0, "ref": 1.0}
+    agree = [{"a": 2.1, "ref": 1.0}, {"a": 2.0, "ref": 1.0}, {"a": 4.4, "ref": 2.0}]
+    assert bench.ratio_cell(agree, "a", "ref", best) == pytest.approx(2.0)
+    assert bench.ratio_cell(agree[:2], "a", "ref", best) == "unresolved (2 rounds)"
+    # one round's own ratio 30 % off the median: a noisy episode, no ratio printed
+    noisy = agree[:2] + [{"a": 2.6, "ref": 1.0}]
+    assert bench.ratio_cell(noisy, "a", "ref", best) == "unresolved (rounds 2-2.6)"
+    # within the spread on both sides
+    edge = [{"a": 1.81, "ref": 1.0}, {"a": 2.0, "ref": 1.0}, {"a": 2.19, "ref": 1.0}]
+    assert bench.ratio_cell(edge, "a", "ref", best) == pytest.approx(2.0)
 
 
 def test_weno_flop_count_grows_with_the_stencils():
