@@ -74,7 +74,14 @@ def pysph_run(python, case, scheme, dx, tf, sample, radius=0.0, max_steps=0) -> 
         p = subprocess.run(cmd, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         if p.returncode != 0:
-            return {"status": f"failed: {p.stderr.strip().splitlines()[-1:]}", "seconds": wall}
+            why = p.stderr.strip().splitlines()[-1:] or [f"exit status {p.returncode}"]
+            res = {"status": f"failed: {why[0][:80]}", "seconds": wall}
+            if os.path.exists(out + ".series"):  # how far it got
+                rows = np.loadtxt(out + ".series", ndmin=2)
+                if rows.size:
+                    res["failed_at_t"] = float(rows[-1, 0])
+                    res["t"], res["x_max"] = rows[:, 0], rows[:, 1]
+            return res
         d = np.load(out)
         res = {k: d[k] for k in d.files if k != "meta"}
         res["meta"] = json.loads(str(d["meta"]))
@@ -228,12 +235,13 @@ def accuracy(a, done: dict, record) -> list[dict]:
                     else (None, None)
                 )
                 radius = 2.0 * c.h + 2.0 * dx if c is not None else 0.0
-                sample = (0.02 if kind != "tank" else 0.5) * math.sqrt(
-                    {"dam": 2.0 / 9.81, "buchner": 1.0 / 9.81, "tank": 0.9}[kind]
-                )
+                g_over_h = {"dam": 9.81 / 2.0, "buchner": 9.81, "tank": 1.0 / 0.9}
+                sample = (0.02 if kind != "tank" else 0.5) / math.sqrt(g_over_h[kind])
                 scheme = "wcsph" if kind == "tank" else ps  # the tank has one formulation
                 r = pysph_run(a.pysph, kind, scheme, dx, tf, sample, radius)
                 res = {"status": r["status"], "seconds": r["seconds"]}
+                if "failed_at_t" in r:
+                    res["status"] += f" at t_hat {r['failed_at_t'] * math.sqrt(g_over_h[kind]):.3g}"
                 if r["status"] == "ok":
                     m = r["meta"]
                     res.update(

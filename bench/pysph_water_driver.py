@@ -24,6 +24,8 @@ What is recorded (numpy .npz; ``meta`` is a JSON string):
   ``buchner`` the fluid particles within ``--probe-radius`` of the probe (x, y, p, rho, ragged,
   with offsets) so that the probe pressure is evaluated in wenosph's environment by the same
   operator as its own runs;
+- the same three, as text lines, in ``<out>.series`` as they are sampled (what is left if PySPH
+  crashes: a particle leaving its neighbour search's domain ends it with a segmentation fault);
 - at the end: every fluid particle's x, y, u, v, p, rho and the boundary's x, y;
 - ``meta``: particle counts, steps, the wall-clock seconds of the steps after the first
   ``--warm`` (code generation and compilation excluded) with the recorder's own time taken out,
@@ -41,8 +43,9 @@ from pysph.solver.tools import Tool
 
 
 class Recorder(Tool):
-    def __init__(self, app, sample: float, warm: int, probe, radius: float):
+    def __init__(self, app, sample: float, warm: int, probe, radius: float, series: str):
         self.app, self.sample, self.warm = app, sample, warm
+        self.series = open(series, "w")  # the samples as they come: what a crash leaves
         self.probe, self.radius = probe, radius
         self.next = 0.0
         self.rows: list[tuple[float, float, float]] = []
@@ -65,6 +68,8 @@ class Recorder(Tool):
             f = self._fluid(solver)
             speed = float(np.sqrt(f.u**2 + f.v**2).max()) if f.get_number_of_particles() else 0.0
             self.rows.append((solver.t, float(f.x.max()), speed))
+            self.series.write(f"{solver.t!r} {self.rows[-1][1]!r} {speed!r}\n")
+            self.series.flush()
             if self.probe is not None:
                 r = np.hypot(f.x - self.probe[0], f.y - self.probe[1])
                 k = r < self.radius
@@ -128,7 +133,7 @@ def main(argv=None) -> int:
 
     probe = None
     if a.case == "tank":
-        App = tank_app(a.dx, (a.sample, a.warm, None, 0.0))
+        App = tank_app(a.dx, (a.sample, a.warm, None, 0.0, a.out + ".series"))
         extra = ["--bc-type", "1"]
         hdx, rho0 = 1.2, 1000.0
     else:
@@ -143,7 +148,8 @@ def main(argv=None) -> int:
             # the example's probe: the far wall's inner layer, 0.2 H above the bottom's
             probe = (mod.container_width, 0.2 * mod.fluid_column_height)
         hdx, rho0 = mod.hdx, mod.ro
-        App = dam_app(base, a.dx, hdx, rho0, (a.sample, a.warm, probe, a.probe_radius))
+        rec = (a.sample, a.warm, probe, a.probe_radius, a.out + ".series")
+        App = dam_app(base, a.dx, hdx, rho0, rec)
         extra = ["--scheme", a.scheme, "--dx", str(a.dx)]
     app = App(fname=f"{a.case}_{a.scheme}")
     argv_ = extra + ["--tf", str(a.tf), "-d", a.dir, "--disable-output", "-q"]

@@ -96,7 +96,7 @@ def capture(
         t=float(integ.t),
         step=int(integ.step_count),
         outputs_done=int(outputs_done),
-        arrays=scheme.state_arrays(),
+        arrays={**scheme.state_arrays(), **integ.state_arrays()},
         lists_version=int(lists.version),
         lists_x=lists._xref.copy() if built else None,
         lists_z=lists._zref.copy() if built else None,
@@ -149,6 +149,7 @@ def restore(sim: Simulation, case: Any, state: FlowState) -> None:
         lists._zref = np.array(state.lists_z, dtype=np.float64)
     lists.version = int(state.lists_version)
     scheme.restore(state.arrays)
+    integ.restore(state.arrays)
     scheme.fallbacks = int(state.fallbacks)
     integ.t = float(state.t)
     integ.step_count = int(state.step)

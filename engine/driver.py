@@ -41,7 +41,7 @@ class Simulation:
 
     def __init__(self, setup: Setup, options: SchemeOptions):
         self.scheme = make_scheme(setup, options)
-        self.integrator = Integrator(self.scheme)
+        self.integrator = Integrator(self.scheme, options.integrator)
 
     @property
     def t(self) -> float:

@@ -6,6 +6,19 @@ With U the scheme's conserved arrays, D its rates and v0 its transport velocity
     predictor  U^{n+1/2} = U^n + dt/2 D(U^n),        r^{n+1/2} = r^n + dt/2 v0^n
     corrector  U^{n+1}   = U^n + dt D(U^{n+1/2}),    r^{n+1}   = r^n + dt (v0^n + v0^{n+1}) / 2
 
+``method = "pc"`` (the paper's) evaluates D twice a step. ``method = "pec"`` (predict, evaluate,
+correct: PySPH's ``PECIntegrator``) evaluates it once: the predictor uses the rates of the previous
+step's corrector, D(U^{n-1/2}), in place of D(U^n) (the first step, and a step after anything
+that invalidated them, evaluates D(U^n) as "pc" does). The predictor's state is then off by
+O(dt^2), the corrector's rates by O(dt^2) and the step by O(dt^3): second order still, and
+conservative to round-off as "pc" (the corrector is the same conservative update). Its stability
+region is the set of z = lambda dt where both roots of mu^2 - (1 + 3z/2) mu + z/2 = 0 lie in the
+unit disc: half the extent of the midpoint rule's |1 + z + z^2/2| <= 1 at equal dt (the real axis
+to -1 against -2; at 110 degrees 0.85 against 1.74), about the same per rate evaluation, and
+larger per evaluation near the imaginary axis where acoustic modes sit (0.63 against 0.50 at 95
+degrees). docs/results.md, "One rate evaluation a step", has the measured accuracy and largest
+stable CFL on every case.
+
 (a scheme may replace the corrector's update of a variable: standard SPH's density,
 :meth:`engine.schemes.sph.SPH.correct`). The step is the scheme's dt_CFL from D(U^n), equalised
 so that each requested output time is hit exactly: dt = (t_out - t) / ceil((t_out - t) / dt_CFL).
@@ -37,9 +50,18 @@ def landing_dt(t: float, t_out: float, dt_cfl: float) -> tuple[float, bool]:
 class Integrator:
     """The predictor-corrector of the module docstring, advancing one scheme."""
 
-    def __init__(self, scheme: Scheme):
+    METHODS = ("pc", "pec")
+
+    def __init__(self, scheme: Scheme, method: str = "pc"):
+        if method not in self.METHODS:
+            raise ValueError(f"integrator: {method!r} is not one of {', '.join(self.METHODS)}")
         self.scheme = scheme
+        self.method = method
         f = scheme.nf
+        #: "pec": the last corrector's rates and what else its evaluation left that the step
+        #: reads (Scheme.rate_arrays; valid only when ``have_rates``)
+        self.D_prev = [np.zeros(f) for _ in scheme.rate_arrays()] if method == "pec" else []
+        self.have_rates = False
         self.U0 = [np.zeros(f) for _ in scheme.conserved()]
         self.x0 = np.zeros(f)
         self.z0 = np.zeros(f)
@@ -68,7 +90,12 @@ class Integrator:
         s = self.scheme
         f = s.nf
         p = s.particles
-        D = s.rates(self.t)
+        if self.have_rates:  # "pec": the previous corrector's rates, D(U^{n-1/2})
+            for d, dp in zip(s.rate_arrays(), self.D_prev, strict=True):
+                d[:f] = dp  # dt_cfl reads the scheme's own arrays
+            D = s.D
+        else:
+            D = s.rates(self.t)
         dt, last = landing_dt(self.t, t_out, s.dt_cfl())
         t0 = time.perf_counter()
         v0x, v0z = s.transport()
@@ -86,6 +113,10 @@ class Integrator:
         self._check(stage="predictor of ")
         D = s.rates(self.t + 0.5 * dt)
         t0 = time.perf_counter()
+        if self.method == "pec":
+            for dp, d in zip(self.D_prev, s.rate_arrays(), strict=True):
+                dp[:] = d[:f]
+            self.have_rates = True
         s.correct(self.U0, D, dt)
         s.refresh()
         v0x, v0z = s.transport()
@@ -97,6 +128,20 @@ class Integrator:
         s.timings.update = self.update_seconds
         self._check()
         return dt
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """What a checkpoint needs to resume exactly: "pec"'s stored rates, if it has them."""
+        if not self.have_rates:
+            return {}
+        return {f"integrator.D{k}": d.copy() for k, d in enumerate(self.D_prev)}
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        self.have_rates = False
+        if self.method != "pec" or "integrator.D0" not in arrays:
+            return  # the next step evaluates D(U^n) itself
+        for k, d in enumerate(self.D_prev):
+            d[:] = np.asarray(arrays[f"integrator.D{k}"], dtype=np.float64)
+        self.have_rates = True
 
     def advance_to(self, t_out: float, on_step: Callable[[], None] | None = None) -> None:
         """Step until t == t_out exactly; ``on_step()`` is called after each step."""

@@ -50,7 +50,11 @@ def _totals(s):
 
 
 @pytest.mark.parametrize("transport", ["lagrangian", "eulerian", "shifting"])
-@pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: "-".join(v.values()))
+@pytest.mark.parametrize(
+    "variant",
+    VARIANTS + [dict(reconstruction="weno", fit="csph", integrator="pec")],
+    ids=lambda v: "-".join(v.values()),
+)
 def test_totals_conserved_over_20_steps(rng, variant, transport):
     sim = periodic_simulation(rng, transport, **variant)
     s = sim.scheme
@@ -72,11 +76,13 @@ def test_totals_conserved_over_20_steps(rng, variant, transport):
     assert np.abs(s.m / s.particles.V - 1.0).max() > 1e-4
 
 
-def test_standard_sph_momentum_conserved_over_20_steps(rng):
+@pytest.mark.parametrize("integrator", ["pc", "pec"])
+def test_standard_sph_momentum_conserved_over_20_steps(rng, integrator):
     """Standard SPH (the vectorised full-list form, unequal masses, the tensile term and the
     viscosity active): each pair's two rows compute the same P_ab and opposite gradients, so the
     total momentum changes by round-off only; mass is fixed per particle."""
-    sim = Simulation(periodic_setup(rng), SchemeOptions(scheme="sph", alpha=0.5))
+    opts = SchemeOptions(scheme="sph", alpha=0.5, integrator=integrator)
+    sim = Simulation(periodic_setup(rng), opts)
     s = sim.scheme
     assert np.ptp(s.mass) > 0.05 * s.mass.mean()  # unequal masses: no cancellation by symmetry
     _, px0, pz0 = _totals(sim)

@@ -119,6 +119,8 @@ def test_progress_reports_fraction_and_time():
         dict(reconstruction="weno"),
         dict(scheme="sph"),
         dict(reconstruction="muscl", transport="eulerian"),
+        dict(reconstruction="weno", integrator="pec"),
+        dict(scheme="sph", integrator="pec"),
     ],
 )
 def test_one_and_two_threads_identical(spec):

@@ -162,11 +162,18 @@ class Scheme(ABC):
     #: the scheme's own arrays that, with positions and volumes, make its state between steps
     #: (everything else is recomputed from them at the next stage): see :meth:`state_arrays`
     state_keys: ClassVar[tuple[str, ...]] = ()
+    #: arrays an evaluation of the rates fills besides D that a step reads (dt_cfl): kept with D
+    #: by the one-evaluation integrator (engine.integrator, "pec")
+    rate_keys: ClassVar[tuple[str, ...]] = ()
     #: counters summed over the run that its results report (saved with the state)
     counter_keys: ClassVar[tuple[str, ...]] = ("fallbacks", "surface_count")
 
     # ---- shared -------------------------------------------------------------------------
     D: list[np.ndarray]
+
+    def rate_arrays(self) -> list[np.ndarray]:
+        """D and the ``rate_keys`` arrays: what one evaluation of the rates leaves for a step."""
+        return [*self.D, *(getattr(self, k) for k in self.rate_keys)]
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         """Copies of the state between two steps (engine.checkpoint): positions and volumes of

@@ -128,6 +128,15 @@ class SchemeOptions(BaseModel):
         title="CFL number",
         json_schema_extra=ui("advanced"),
     )
+    integrator: Literal["pc", "pec"] = Field(
+        "pc",
+        description="time integration: pc, the paper's predictor-corrector (two rate evaluations "
+        "a step); pec, the same with the predictor on the previous corrector's rates (one "
+        "evaluation a step, as PySPH's PEC integrator; second order, conservative; its stable "
+        "CFL is about half: engine.integrator)",
+        title="Time integrator",
+        json_schema_extra=ui("advanced"),
+    )
     verlet_skin: float = Field(
         0.1,
         ge=0.0,

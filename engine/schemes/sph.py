@@ -81,6 +81,7 @@ class SPH(Scheme):
 
     name = "sph"
     state_keys = ("rho", "vx", "vz", "mass")
+    rate_keys = ("visc",)
 
     def __init__(self, setup, options):
         super().__init__(setup, options)
