@@ -4,7 +4,7 @@ the probe pressure (Buchner's column) and the still tank, at equal particle spac
     python -m bench.pysph_water --pysph /path/to/pysph-venv/bin/python [--dam 25 50]
         [--buchner 50] [--tank 20] [--schemes sph sph-delta muscl weno]
         [--pysph-schemes wcsph edac] [--jsonl pysph_water.jsonl] [--figure FILE]
-        [--timing 25] [--rounds 3] [--skip-accuracy]
+        [--timing 25] [--rounds 3] [--skip-accuracy] [--tables-only]
 
 PySPH (1.0b2, its own virtual environment: README, "Benchmarks") runs its own examples through
 ``bench/pysph_water_driver.py`` under its interpreter: ``dam_break_2d`` and
@@ -29,8 +29,9 @@ per unit width), the largest speed and the surface's flatness at t sqrt(g / H) =
 Time: ``--timing N`` measures, on the Martin and Moyce dam break at N particles across the column,
 one thread each, alternating rounds (the minimum of ``--rounds``): PySPH's wall seconds over the
 steps after its first 20 (code generation and compilation excluded), this engine's over steps
-after a compiled first one. Printed per code: seconds per step, fluid particle-steps per second,
-force evaluations per step (PySPH's PEC integrator: one; this engine's predictor-corrector: two),
+after a compiled first one, with both of its integrators (``pc``, the paper's predictor-corrector,
+and ``pec``). Printed per code: seconds per step, fluid particle-steps per second, force
+evaluations per step (PySPH's PEC integrator and ``pec``: one; ``pc``: two),
 the mean time step, and the wall seconds per unit of t sqrt(g / H) of simulated time (what a user
 waits for). The accuracy runs' loop seconds are also printed, with the caveat that they ran with
 whatever else the machine was doing. Nothing is asserted; docs/results.md quotes the tables.
@@ -227,6 +228,8 @@ def accuracy(a, done: dict, record) -> list[dict]:
         peers = ["adami"] if kind == "tank" else a.pysph_schemes
         for ps in peers:
             k = json.dumps({"code": "pysph", "kind": kind, "n": n, "scheme": ps}, sort_keys=True)
+            if k not in done and a.tables_only:
+                continue
             if k not in done:
                 dx, tf = pysph_spacing(kind, n)
                 _, c = (
@@ -241,8 +244,18 @@ def accuracy(a, done: dict, record) -> list[dict]:
                 r = pysph_run(a.pysph, kind, scheme, dx, tf, sample, radius)
                 res = {"status": r["status"], "seconds": r["seconds"]}
                 if "failed_at_t" in r:
-                    res["status"] += f" at t_hat {r['failed_at_t'] * math.sqrt(g_over_h[kind]):.3g}"
-                if r["status"] == "ok":
+                    crash = r["failed_at_t"] * math.sqrt(g_over_h[kind])
+                    res["status"] += f" at t_hat {crash:.3g}"
+                    # deterministic: the same run stopped short of the crash gives the series
+                    # up to it (analysed over the data's times it covers)
+                    short = 0.98 * r["failed_at_t"]
+                    r2 = pysph_run(a.pysph, kind, scheme, dx, short, sample, radius)
+                    if r2["status"] == "ok":
+                        r2["status"] = f"ok to t_hat {0.98 * crash:.3g} (PySPH {res['status']})"
+                        r2["seconds"] += r["seconds"]
+                        r = r2
+                        res = {"status": r["status"], "seconds": r["seconds"]}
+                if r["status"].startswith("ok"):
                     m = r["meta"]
                     res.update(
                         steps=m["steps"],
@@ -263,6 +276,8 @@ def accuracy(a, done: dict, record) -> list[dict]:
         for s in a.schemes:
             case = engine_cases(kind, n, s)
             k = json.dumps({"scheme": s, **case}, sort_keys=True)  # bench.free_surface's key
+            if k not in done and a.tables_only:
+                continue
             if k not in done:
                 res = run_one(s, case)
                 done[k] = {"scheme": s, "case": case, "result": res}
@@ -287,12 +302,16 @@ def table(rows, kind, keys, title):
     for r in sel:
         res = r["result"]
         cells = [r["code"], r["scheme"], str(r["n"])]
-        if res["status"] != "ok":
+        if not res["status"].startswith("ok"):
             cells += [res["status"][:60]] + [""] * (len(keys) + 1)
         else:
             cells += [f"{res.get(k, math.nan):.3g}" for k in keys]
             cells += [f"{int(res.get('steps', 0))}", f"{res.get('loop', math.nan):.0f}"]
         print("| " + " | ".join(cells) + " |")
+    for r in sel:  # runs analysed short of their end
+        st = r["result"]["status"]
+        if st.startswith("ok") and st != "ok":
+            print(f"\n{r['code']} {r['scheme']} {r['n']}: {st}")
 
 
 DIFFERENCES = (
@@ -323,7 +342,7 @@ DIFFERENCES = (
         "PEC, one force evaluation a step (WCSPH adaptive dt)",
         "predictor-corrector, two evaluations a step",
     ),
-    ("Martin-Moyce tank", "4 x 4, column (1 + dx) x (2 + dx)", "4 x 3, column 1 x 2 (H = 1)"),
+    ("Martin-Moyce tank", "4 x 4, column 1 x 2 (the block trimmed: driver)", "4 x 3, column 1 x 2"),
     ("still tank", "2 x 0.9 deep, g = 1, artificial viscosity 0.24", "2 H wide"),
 )
 
@@ -340,9 +359,10 @@ def timing(a) -> None:
     numba.set_num_threads(1)
     sims = {}
     for s in a.schemes:
-        c = engine.load_case(engine_cases("dam", n, s))
-        sims[s] = (c, engine.simulation(c))
-        sims[s][1].step(1e9)  # compile and warm
+        for integ in ("pc", "pec"):  # the paper's two evaluations a step, and one
+            c = engine.load_case({**engine_cases("dam", n, s), "integrator": integ})
+            sims[(s, integ)] = (c, engine.simulation(c))
+            sims[(s, integ)][1].step(1e9)  # compile and warm
     best: dict[str, dict] = {}
     for _ in range(a.rounds):
         for ps in a.pysph_schemes:
@@ -355,17 +375,16 @@ def timing(a) -> None:
             b = best.setdefault(f"PySPH {ps}", {"per": math.inf})
             if per < b["per"]:
                 b.update(per=per, n=m["n_fluid"], dt=m["dt_mean"], evals=1)
-        for s in a.schemes:
-            c, sim = sims[s]
+        for (s, integ), (_, sim) in sims.items():
             t_a = sim.t
             t0 = time.perf_counter()
             for _ in range(k_en):
                 sim.step(1e9)
             per = (time.perf_counter() - t0) / k_en
             dt = (sim.t - t_a) / k_en
-            b = best.setdefault(f"wenosph {s}", {"per": math.inf})
+            b = best.setdefault(f"wenosph {s}, {integ}", {"per": math.inf})
             if per < b["per"]:
-                b.update(per=per, n=int(sim.view().nf), dt=dt, evals=2)
+                b.update(per=per, n=int(sim.scheme.nf), dt=dt, evals=2 if integ == "pc" else 1)
     numba.set_num_threads(old)
     tscale = math.sqrt(2.0 / 9.81)
     print(f"\n## Time per step, Martin and Moyce dam break, {n} across, one thread\n")
@@ -391,12 +410,12 @@ def figure(rows, path) -> None:
 
     from engine.problems import get
 
-    dams = [r for r in rows if r["kind"] == "dam" and r["result"]["status"] == "ok"]
-    bus = [r for r in rows if r["kind"] == "buchner" and r["result"]["status"] == "ok"]
+    dams = [r for r in rows if r["kind"] == "dam" and r["result"]["status"].startswith("ok")]
+    bus = [r for r in rows if r["kind"] == "buchner" and r["result"]["status"].startswith("ok")]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     P = get("dam_break")
-    if dams:
-        n = max(r["n"] for r in dams)
+    if dams:  # the resolution with the most runs (ties: the finest)
+        n = max({r["n"] for r in dams}, key=lambda k: (sum(r["n"] == k for r in dams), k))
         ax = axes[0]
         for r in dams:
             h = r["result"].get("history")
@@ -414,7 +433,7 @@ def figure(rows, path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
     if bus:
-        n = max(r["n"] for r in bus)
+        n = max({r["n"] for r in bus}, key=lambda k: (sum(r["n"] == k for r in bus), k))
         ax = axes[1]
         for r in bus:
             h = r["result"].get("history")
@@ -424,6 +443,8 @@ def figure(rows, path) -> None:
         _, c = our_case("dam_break", resolution=n, geometry="buchner", outputs=[1.0])
         for lab, t, v in P.references(c)["pressure"]:
             ax.plot(t, v, "o", mfc="none", ms=3, color="k", label=lab)
+        ax.set_xlim(1.5, 7.5)
+        ax.set_ylim(-1.0, 3.0)  # the impact's spikes (up to 20 rho0 g H) are clipped
         ax.set_xlabel(r"$t \sqrt{g / H}$")
         ax.set_ylabel(r"$p / (\rho_0 g H)$ at (5.366 H, 0.2 H)")
         ax.set_title(f"probe pressure, {n} particles across the column", fontsize=9)
@@ -453,6 +474,9 @@ def main(argv=None) -> int:
     ap.add_argument("--timing", type=int, default=25, help="particles across (0: no timing)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--skip-accuracy", action="store_true")
+    ap.add_argument(
+        "--tables-only", action="store_true", help="tables and figure from --jsonl, running nothing"
+    )
     a = ap.parse_args(argv)
     if not a.pysph:
         ap.error("--pysph: the path of PySPH's interpreter is required (README, 'Benchmarks')")

@@ -13,7 +13,11 @@ parameter, both made to the particle arrays after the example has built them):
 - ``tank``: ``pysph.examples.hydrostatic_tank`` (water 0.9 deep in a 2 wide tank, g = 1, Adami's
   wall condition, gravity ramped in over t = 1).
 
-The two dam breaks build their particles with the mass dx0^2 rho0 and the smoothing length
+The two examples' blocks (``get_2d_block`` shifted by dx) hold one row and one column more than
+the nominal column (1 + dx wide and 2 + dx high for the Martin and Moyce column, measured from the
+walls' faces half a spacing inside their innermost layer); the driver removes them, so that both
+codes start from the same column (``--example-column`` keeps the example's). The two dam breaks
+build their particles with the mass dx0^2 rho0 and the smoothing length
 1.3 dx0 of the module's default spacing dx0 = 0.03 whatever ``--dx`` says (the scheme itself is
 configured with ``--dx``), so at another spacing their columns would carry the wrong mass. Here
 every particle's mass is set to dx^2 rho0 and its h to hdx dx after the example has built them.
@@ -68,7 +72,7 @@ class Recorder(Tool):
             f = self._fluid(solver)
             speed = float(np.sqrt(f.u**2 + f.v**2).max()) if f.get_number_of_particles() else 0.0
             self.rows.append((solver.t, float(f.x.max()), speed))
-            self.series.write(f"{solver.t!r} {self.rows[-1][1]!r} {speed!r}\n")
+            self.series.write(f"{float(solver.t)!r} {self.rows[-1][1]!r} {speed!r}\n")
             self.series.flush()
             if self.probe is not None:
                 r = np.hypot(f.x - self.probe[0], f.y - self.probe[1])
@@ -80,13 +84,18 @@ class Recorder(Tool):
             self.own += self.t_end - now
 
 
-def dam_app(base, dx: float, hdx: float, rho0: float, recorder_args):
+def dam_app(base, dx: float, hdx: float, rho0: float, column, recorder_args):
     class App(base):
         def create_particles(self):
             arrays = super().create_particles()
             for a in arrays:
                 a.m[:] = dx * dx * rho0
                 a.h[:] = hdx * dx
+            if column is not None:  # the nominal block: cells inside [dx/2, dx/2 + W] x [.., H]
+                f = next(a for a in arrays if a.name == "fluid")
+                w, hh = column
+                out = np.flatnonzero((f.x > 0.5 * dx + w) | (f.y > 0.5 * dx + hh))
+                f.remove_particles(out.astype(np.uint32))
             return arrays
 
         def create_tools(self):
@@ -127,6 +136,11 @@ def main(argv=None) -> int:
     ap.add_argument("--max-steps", type=int, default=0)
     ap.add_argument("--warm", type=int, default=20)
     ap.add_argument("--probe-radius", type=float, default=0.0)
+    ap.add_argument(
+        "--example-column",
+        action="store_true",
+        help="keep the example's block, one spacing wider and taller than the nominal column",
+    )
     ap.add_argument("--out", required=True)
     ap.add_argument("--dir", required=True, help="PySPH's output directory (scratch)")
     a = ap.parse_args(argv)
@@ -149,7 +163,8 @@ def main(argv=None) -> int:
             probe = (mod.container_width, 0.2 * mod.fluid_column_height)
         hdx, rho0 = mod.hdx, mod.ro
         rec = (a.sample, a.warm, probe, a.probe_radius, a.out + ".series")
-        App = dam_app(base, a.dx, hdx, rho0, rec)
+        column = None if a.example_column else (mod.fluid_column_width, mod.fluid_column_height)
+        App = dam_app(base, a.dx, hdx, rho0, column, rec)
         extra = ["--scheme", a.scheme, "--dx", str(a.dx)]
     app = App(fname=f"{a.case}_{a.scheme}")
     argv_ = extra + ["--tf", str(a.tf), "-d", a.dir, "--disable-output", "-q"]
