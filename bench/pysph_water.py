@@ -32,9 +32,12 @@ steps after its first 20 (code generation and compilation excluded), this engine
 after a compiled first one, with both of its integrators (``pc``, the paper's predictor-corrector,
 and ``pec``). Printed per code: seconds per step, fluid particle-steps per second, force
 evaluations per step (PySPH's PEC integrator and ``pec``: one; ``pc``: two),
-the mean time step, and the wall seconds per unit of t sqrt(g / H) of simulated time (what a user
-waits for). The accuracy runs' loop seconds are also printed, with the caveat that they ran with
-whatever else the machine was doing. Nothing is asserted; docs/results.md quotes the tables.
+the mean time step in units of sqrt(H / g) (each code's own column height H: PySPH's is 2 m,
+this engine's case 1 m, the same dimensionless case), and the wall seconds per unit of
+t sqrt(g / H) of simulated time (what a user waits for). The accuracy runs' loop seconds are
+also printed, with the caveat that they ran with whatever else the machine was doing (and this
+engine's on Numba's threads, PySPH's on one). Nothing is asserted; docs/results.md quotes
+the tables.
 """
 
 from __future__ import annotations
@@ -374,23 +377,24 @@ def timing(a) -> None:
             per = m["timed_seconds"] / m["timed_steps"]
             b = best.setdefault(f"PySPH {ps}", {"per": math.inf})
             if per < b["per"]:
-                b.update(per=per, n=m["n_fluid"], dt=m["dt_mean"], evals=1)
-        for (s, integ), (_, sim) in sims.items():
+                # PySPH's column is 2 m high: t_hat = t sqrt(g / 2)
+                b.update(per=per, n=m["n_fluid"], dt=m["dt_mean"] / math.sqrt(2.0 / 9.81), evals=1)
+        for (s, integ), (c, sim) in sims.items():
             t_a = sim.t
             t0 = time.perf_counter()
             for _ in range(k_en):
                 sim.step(1e9)
             per = (time.perf_counter() - t0) / k_en
-            dt = (sim.t - t_a) / k_en
+            # this engine's column is its case's H high
+            dt = (sim.t - t_a) / k_en / math.sqrt(c.column_height / c.gravity)
             b = best.setdefault(f"wenosph {s}, {integ}", {"per": math.inf})
             if per < b["per"]:
                 b.update(per=per, n=int(sim.scheme.nf), dt=dt, evals=2 if integ == "pc" else 1)
     numba.set_num_threads(old)
-    tscale = math.sqrt(2.0 / 9.81)
     print(f"\n## Time per step, Martin and Moyce dam break, {n} across, one thread\n")
     print(
         "| code | fluid particles | s per step | particle-steps/s | force evaluations a step "
-        "| mean dt (s) | wall s per unit t_hat |"
+        "| mean dt sqrt(g / H) | wall s per unit t_hat |"
     )
     print("|---|---|---|---|---|---|---|")
     for name, b in best.items():
@@ -398,7 +402,7 @@ def timing(a) -> None:
             continue
         print(
             f"| {name} | {b['n']} | {b['per']:.3g} | {b['n'] / b['per']:.3g} | {b['evals']} | "
-            f"{b['dt']:.3g} | {b['per'] * tscale / b['dt']:.3g} |"
+            f"{b['dt']:.3g} | {b['per'] / b['dt']:.3g} |"
         )
 
 
