@@ -3,6 +3,7 @@
     python -m bench.free_surface [--problems tank wave dam] [--schemes sph sph-delta constant
         muscl weno] [--tank 20 40 80] [--wave 10 20 40] [--dam 25 50 100]
         [--reynolds 0 500 50] [--jsonl free_surface.jsonl] [--figure-dir DIR]
+        [--maps 25 --figure-dir DIR]
 
 One run per problem, scheme and resolution (and Reynolds number for the wave), each in this
 process one after another; ``--jsonl`` appends each run's figures as it finishes and skips the
@@ -11,9 +12,12 @@ issue asks: the tank's bottom pressure, largest speed and surface flatness at t 
 20; the wave's period error and decay against linear theory after three periods; the dam
 break's front against the experiments before the impact (and at the buchner geometry the probe
 pressure against Buchner's). With ``--figure-dir`` the dam break's front and the wave's amplitude
-of every scheme are drawn against the data. Loop seconds are the time loop's wall time on this
-machine (its noise included): they say what a run costs, not how two schemes compare (bench.versus
-does that). Nothing is asserted; docs/results.md quotes the tables.
+of every scheme are drawn against the data; ``--maps N`` adds the dam break's particles at N
+across the column, coloured by pressure, at t sqrt(g / H) = 0.5, 1, 1.5 and 2 for standard SPH
+and each RSPH scheme given (runs of their own: the JSON lines keep no particles). Loop seconds
+are the time loop's wall time on this machine (its noise included): they say what a run costs,
+not how two schemes compare (bench.versus does that). Nothing is asserted; docs/results.md
+quotes the tables.
 """
 
 from __future__ import annotations
@@ -219,9 +223,69 @@ def figures(rows, folder):
         plt.close(fig)
 
 
+MAP_TIMES = (0.5, 1.0, 1.5, 2.0)
+
+
+def pressure_maps(schemes, n: int, folder: str) -> str:
+    """The dam break's fluid particles coloured by p / (rho0 g H), one row per scheme, one
+    column per time of MAP_TIMES, with the experiments' front at that time marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import engine
+    from engine.problems import get
+    from engine.spec import validate
+
+    P = get("dam_break")
+    fig, axes = plt.subplots(
+        len(schemes), len(MAP_TIMES), figsize=(4.2 * len(MAP_TIMES), 2.3 * len(schemes) + 0.6)
+    )
+    axes = np.atleast_2d(axes)
+    im = None
+    for i, scheme in enumerate(schemes):
+        spec = {
+            "problem": "dam_break",
+            "resolution": n,
+            "geometry": "martin_moyce",
+            "outputs": list(MAP_TIMES),
+            **SCHEMES[scheme],
+        }
+        c = validate(P.Case, spec)
+        r = engine.run(c)
+        ko = P.references(c)["front"][2]
+        for j, snap in enumerate(r.snapshots):
+            ax = axes[i, j]
+            f = snap.fields
+            fluid = f["kind"] == 0
+            x = f["x"][fluid] / c.column_width
+            z = f["z"][fluid] / c.column_width
+            im = ax.scatter(
+                x, z, c=f["p_hat"][fluid], s=3.0, cmap="viridis", vmin=0.0, vmax=0.8, lw=0
+            )
+            xk = float(np.interp(snap.t_hat, ko[1], ko[2]))
+            if snap.t_hat <= ko[1][-1]:
+                ax.axvline(xk, color="k", lw=0.6, ls="--")
+            ax.set_xlim(0, 4)
+            ax.set_ylim(0, 2.1)
+            ax.set_aspect("equal")
+            ax.tick_params(labelsize=6)
+            if i == 0:
+                ax.set_title(f"t sqrt(g/H) = {snap.t_hat:g}", fontsize=8)
+            if j == 0:
+                ax.set_ylabel(c.label(), fontsize=6)
+    fig.colorbar(im, ax=axes, shrink=0.8, label=r"$p / \rho_0 g H$")
+    path = os.path.join(folder, "dam_break_pressure.png")
+    os.makedirs(folder, exist_ok=True)
+    fig.savefig(path, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--problems", nargs="+", default=["tank", "wave", "dam"])
+    ap.add_argument("--problems", nargs="*", default=["tank", "wave", "dam"])
     ap.add_argument(
         "--schemes",
         nargs="+",
@@ -234,6 +298,9 @@ def main(argv=None):
     ap.add_argument("--reynolds", nargs="+", type=float, default=[0.0])
     ap.add_argument("--jsonl", help="append each run here; skip the runs already in it")
     ap.add_argument("--figure-dir", help="draw the dam break's front and the wave's amplitude here")
+    ap.add_argument(
+        "--maps", type=int, default=0, help="particles across the column of the pressure maps"
+    )
     a = ap.parse_args(argv)
     done = {}
     if a.jsonl and os.path.exists(a.jsonl):
@@ -262,6 +329,8 @@ def main(argv=None):
     table(rows, "dam_break", DAM_KEYS)
     if a.figure_dir:
         figures(rows, a.figure_dir)
+        if a.maps:
+            print(pressure_maps(a.schemes, a.maps, a.figure_dir))
 
 
 if __name__ == "__main__":

@@ -188,3 +188,76 @@ def test_taylor_green_tables_keep_a_blown_up_run_out_of_the_orders(tmp_path):
     table = tg.markdown(read)
     assert "failed: exploding state" in table
     assert "| RSPH WENO | 100 | 100 | 0.0025 | 2.00 | +2.0 % |" in table
+
+
+def _pysph_tank(dx: float, width: float, depth: float, layers: int = 4) -> dict:
+    """A PySPH-like still tank: fluid on the cell centres of [0, width] x [0, depth], wall
+    particles in ``layers`` rows outside it (innermost half a spacing from the faces), the
+    exact linear hydrostatic pressure of an incompressible column (g = 1, rho0 = 1000)."""
+    nx, nz = round(width / dx), round(depth / dx)
+    xs = dx * (np.arange(-layers, nx + layers) + 0.5)
+    zs = dx * (np.arange(-layers, nz + 2) + 0.5)
+    X, Z = np.meshgrid(xs, zs)
+    X, Z = X.ravel(), Z.ravel()
+    fluid = (X > 0) & (X < width) & (Z > 0) & (Z < depth)
+    wall = ((X < 0) | (X > width) | (Z < 0)) & (Z < depth + dx)
+    x, z = X[fluid], Z[fluid]
+    return {
+        "meta": {"dx": dx, "n_fluid": int(fluid.sum())},
+        "x": x,
+        "y": z,
+        "u": np.zeros_like(x),
+        "v": np.zeros_like(x),
+        "p": 1000.0 * (depth - z),
+        "rho": np.full_like(x, 1000.0),
+        "bx": X[wall],
+        "by": Z[wall],
+    }
+
+
+def test_pysph_water_reads_a_tanks_faces_and_its_still_water():
+    from bench import pysph_water
+
+    r = _pysph_tank(0.05, 2.0, 1.0)
+    left, right, bottom = pysph_water.faces(r)
+    assert (left, right, bottom) == pytest.approx((0.0, 2.0, 0.0), abs=1e-12)
+    m = pysph_water.pysph_tank(r)
+    # the exact column: the probe's carried pressure is the weight to round-off, nothing moves,
+    # the top row is level, no particle is beyond a face
+    assert m["bottom_over_weight"] == pytest.approx(1.0, abs=1e-9)
+    assert m["max_speed"] == 0.0 and m["surface_flatness"] == 0.0 and m["penetration"] == 0.0
+    # pressures 1 % short: the probe carries each particle's pressure down by rho g z (exact), so
+    # it reads 0.99 + 0.01 z_mean / H, z_mean the kernel-weighted height of the particles within
+    # its reach (a few spacings above the bottom: under 0.1 H)
+    r["p"] = r["p"] * 0.99
+    assert 0.99 < pysph_water.pysph_tank(r)["bottom_over_weight"] < 0.991
+
+
+def test_integrators_cfl_table_stops_where_error_or_steps_grow():
+    from bench import integrators
+
+    store = integrators.Store(None, run_missing=False)
+    label, base, norm = integrators.CFL_CASES[0]
+    for s in integrators.CFL_SCHEMES:
+        for m in ("pc", "pec"):
+            for c in integrators.CFLS:
+                bad_error = m == "pec" and c >= 0.6  # error jumps from CFL 0.6 on
+                bad_steps = m == "pc" and c >= 0.8  # steps stop falling from 0.8 on
+                steps = round(40 * 0.2 / c) if not bad_steps else 40
+                spec = {**base, **integrators.SCHEMES[s], "cfl": c, "integrator": m}
+                store.done[json.dumps(spec, sort_keys=True)] = {
+                    "status": "ok",
+                    "error": 0.1 * (3.0 if bad_error else 1.0 + c / 10),
+                    "steps": steps,
+                    "seconds": 0.0,
+                }
+
+    class A:
+        quick = False
+
+    rows = [r for r in integrators.cfl(A(), store).splitlines() if r.startswith(f"| {label} ")]
+    assert len(rows) == 2 * len(integrators.CFL_SCHEMES)
+    for r in rows:
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        assert cells[4] == ("0.6" if cells[2] == "pc" else "0.5")
+        assert cells[7] == "1"  # every run ended; the rest of the table is "not run"
