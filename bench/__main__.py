@@ -13,7 +13,9 @@ paper's equal-error comparison: standard SPH at R/dx 160 against WENO at R/dx 52
 ``threads`` (1 against 2 threads, interleaved rounds), ``memory`` (bytes per particle of every
 array a running simulation holds, R/dx 160), ``gflops`` (the exact WENO reconstruction's
 achieved GFLOP/s against the measured peak and bandwidth) and ``skin`` (per-step time of four
-schemes against the Verlet skin, the case key ``verlet_skin``).
+schemes against the Verlet skin, the case key ``verlet_skin``); on demand only, ``--only
+accuracy`` (bench.accuracy: each scheme's error against its time on the vortex, the time to 1e-2
+and 1e-3, the ratio to standard SPH).
 
 Times are wall-clock seconds per step of the time loop (compilation excluded: every variant runs
 once first), the minimum over interleaved rounds: the machine is shared, and only ratios measured
@@ -590,6 +592,17 @@ def skin(args) -> str:
     )
 
 
+def accuracy_section(args) -> str:
+    """bench.accuracy's time to a given accuracy on the vortex (on demand: ``--only accuracy``;
+    the full ladder runs for about an hour, ``python -m bench.accuracy`` has its options)."""
+    from bench import accuracy as acc
+
+    ns = argparse.Namespace(
+        quick=args.quick, cases=["vortex"], threads=[1] if args.quick else [1, 2], ladder=None
+    )
+    return acc.tables(acc.measure(ns, lambda key, result: None, {}))
+
+
 SECTIONS = {
     "machine": ("The machine", machine),
     "compile": ("Compilation", compile_times),
@@ -601,7 +614,10 @@ SECTIONS = {
     "memory": ("Memory per particle (the arrays a simulation holds)", memory),
     "gflops": ("The exact WENO reconstruction against the peak", gflops),
     "skin": ("The Verlet skin: cost per step", skin),
+    "accuracy": ("Time to a given accuracy", accuracy_section),
 }
+#: sections run only when named with --only (their full runs take an hour)
+ON_DEMAND = ("accuracy",)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -613,7 +629,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="small sizes: a smoke check")
     ap.add_argument("--only", nargs="*", choices=list(SECTIONS), help="only these sections")
     args = ap.parse_args(argv)
-    chosen = args.only or list(SECTIONS)
+    chosen = args.only or [k for k in SECTIONS if k not in ON_DEMAND]
     if "gflops" in chosen and "machine" not in chosen:
         chosen.insert(0, "machine")
     print(

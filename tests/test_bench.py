@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import numpy as np
@@ -261,3 +262,53 @@ def test_integrators_cfl_table_stops_where_error_or_steps_grow():
         cells = [c.strip() for c in r.strip("|").split("|")]
         assert cells[4] == ("0.6" if cells[2] == "pc" else "0.5")
         assert cells[7] == "1"  # every run ended; the rest of the table is "not run"
+
+
+def test_time_to_accuracy_interpolates_on_log_log_and_says_never():
+    from bench.accuracy import time_to
+
+    # error = 2 t^-1.5 exactly: the interpolated time to any bracketed level is the law's
+    pts = [(t, 2.0 * t**-1.5) for t in (1.0, 4.0, 16.0)]
+    for level in (0.5, 0.1, 2.0 * 10.0**-1.5):
+        t, how = time_to(pts, level)
+        assert how == "interpolated" and t == pytest.approx((level / 2.0) ** (-1 / 1.5))
+    t, how = time_to(pts, 1e-3)  # past the finest: the last two points' law, marked
+    assert how == "extrapolated" and t == pytest.approx((1e-3 / 2.0) ** (-1 / 1.5))
+    assert time_to(pts, 5.0) == (1.0, "at most")
+    flat = [(1.0, 0.02), (4.0, 0.0195), (16.0, 0.0194)]  # levels off: never, not extrapolated
+    assert time_to(flat, 1e-2)[1] == "never"
+
+
+def test_bench_accuracy_quick_prints_its_own_interpolation(monkeypatch, capsys, tmp_path):
+    from bench import accuracy
+
+    keep = (accuracy.REFERENCE, "WENO Eulerian + sensor")
+    monkeypatch.setattr(accuracy, "SCHEMES", {k: accuracy.SCHEMES[k] for k in keep})
+    log = tmp_path / "acc.jsonl"
+    assert (
+        accuracy.main(["--quick", "--cases", "vortex", "--threads", "1", "--jsonl", str(log)]) == 0
+    )
+    out = capsys.readouterr().out
+    recorded = [json.loads(line) for line in log.read_text().splitlines()]
+    assert len(recorded) == 2 * len(accuracy.CASES["vortex"][3])  # every scheme, both sizes
+    times = {}
+    for label in keep:
+        over = accuracy.SCHEMES[label]
+        pts = [
+            (r["result"]["loop"], r["result"]["error"])
+            for r in recorded
+            if all(json.loads(r["key"]).get(k) == v for k, v in over.items())
+        ]
+        assert len(pts) == 2 and all(t > 0 and 0 < e < 1 for t, e in pts)
+        times[label] = accuracy.time_to(pts, 1e-2)
+        row = re.search(rf"^\| {re.escape(label)} \| (.+) \|$", out, re.M)
+        assert row, label
+        cells = row.group(1).split(" | ")
+        t, how = times[label]
+        # the printed time to 1e-2 is time_to of the recorded points, to its 3 digits
+        assert cells[1] == accuracy.fmt_time(t, how, min(e for _, e in pts))
+    ref_t = times[accuracy.REFERENCE][0]
+    t, how = times["WENO Eulerian + sensor"]
+    row = re.search(r"^\| WENO Eulerian \+ sensor \| (.+) \|$", out, re.M).group(1).split(" | ")
+    if math.isfinite(t) and math.isfinite(ref_t) and how != "at most":
+        assert row[3] == f"{t / ref_t:.3g}"
