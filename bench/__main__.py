@@ -1,7 +1,7 @@
 """The benchmark suite: every figure of docs/performance.md, measured side by side in one run.
 
     python -m bench                 # everything (about 10 minutes on 2 cores)
-    python -m bench --quick         # small sizes (a smoke check, about 1.5 minutes)
+    python -m bench --quick         # small sizes (a smoke check, a few minutes)
     python -m bench --only table1 threads
 
 Sections (``--only`` picks some): ``machine`` (CPU, measured dgemm peak), ``compile`` (cold and
