@@ -9,8 +9,8 @@ With U the scheme's conserved arrays, D its rates and v0 its transport velocity
 ``method = "pc"`` (the paper's) evaluates D twice a step. ``method = "pec"`` (predict, evaluate,
 correct: PySPH's ``PECIntegrator``) evaluates it once: the predictor uses the rates of the previous
 step's corrector, D(U^{n-1/2}), in place of D(U^n) (the first step, and the first after a
-restore from a state without them, evaluates D(U^n) as "pc" does). The predictor's state is then off by
-O(dt^2), the corrector's rates by O(dt^2) and the step by O(dt^3): second order still, and
+restore from a state without them, evaluates D(U^n) as "pc" does). The predictor's state is then
+off by O(dt^2), the corrector's rates by O(dt^2) and the step by O(dt^3): second order still, and
 conservative to round-off as "pc" (the corrector is the same conservative update). Its stability
 region is the set of z = lambda dt where both roots of mu^2 - (1 + 3z/2) mu + z/2 = 0 lie in the
 unit disc: half the extent of the midpoint rule's |1 + z + z^2/2| <= 1 at equal dt (the real axis
