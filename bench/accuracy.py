@@ -19,11 +19,12 @@ docs/performance.md quotes the tables.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
 import time
+
+from bench.records import Records, case_key
 
 #: label -> case overrides (integrator "pc", the paper's, unless named)
 SCHEMES = {
@@ -107,7 +108,7 @@ def run_one(spec: dict, norm: str) -> dict:
     }
 
 
-def measure(a, record, done) -> dict:
+def measure(a, done: Records) -> dict:
     import numba
 
     import engine
@@ -123,18 +124,16 @@ def measure(a, record, done) -> dict:
             for n in res:
                 for s, over in SCHEMES.items():
                     spec = {**base, **over, "resolution": n}
-                    key = json.dumps({"threads": threads, **spec}, sort_keys=True)
+                    key = case_key({"threads": threads, **spec})
                     if key not in done:
-                        done[key] = run_one(spec, norm)
-                        record(key, done[key])
-                        r = done[key]
+                        r = done.add({"key": key, "result": run_one(spec, norm)})["result"]
                         print(
                             f"  {case} {s:36s} {n:4d} {threads}t {r['error']:.3g} "
                             f"{r['loop']:.1f} s",
                             file=sys.stderr,
                             flush=True,
                         )
-                    out.setdefault((case, threads, s), []).append((n, done[key]))
+                    out.setdefault((case, threads, s), []).append((n, done[key]["result"]))
     return out
 
 
@@ -210,21 +209,8 @@ def main(argv=None) -> int:
     for t in a.threads:
         if t < 1:
             ap.error(f"--threads: {t} is below 1")
-    done: dict = {}
-    if a.jsonl and os.path.exists(a.jsonl):
-        with open(a.jsonl) as fh:
-            for line in fh:
-                if line.strip():
-                    r = json.loads(line)
-                    done[r["key"]] = r["result"]
-
-    def record(key, result):
-        if a.jsonl:
-            with open(a.jsonl, "a") as fh:
-                fh.write(json.dumps({"key": key, "result": result}) + "\n")
-
     t0 = time.perf_counter()
-    out = measure(a, record, done)
+    out = measure(a, Records(a.jsonl))
     print("## Time to a given accuracy" + (" (quick)" if a.quick else ""))
     print(tables(out))
     print(f"\n_({time.perf_counter() - t0:.0f} s)_")

@@ -23,12 +23,13 @@ quotes the tables.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import time
 
 import numpy as np
+
+from bench.records import Records, case_key
 
 SCHEMES = {
     "sph": {"scheme": "sph"},
@@ -39,6 +40,32 @@ SCHEMES = {
     "weno": {"scheme": "rsph", "reconstruction": "weno"},
     "weno-regularised": {"scheme": "rsph", "reconstruction": "weno", "transport": "regularised"},
 }
+#: the low-dissipation Riemann solver (Zhang, Hu and Adams 2017) in place of Rusanov's, with
+#: its velocity dissipation's floor at 0.1 c (docs/results.md, the standing wave); NAME@F, e.g.
+#: muscl-low@0 for Zhang et al.'s own limiter, sets another floor F
+LOW_FLOOR = 0.1
+for _rec in ("constant", "muscl", "weno"):
+    SCHEMES[f"{_rec}-low"] = {
+        "scheme": "rsph",
+        "reconstruction": _rec,
+        "riemann": "low_dissipation",
+        "riemann_floor": LOW_FLOOR,
+    }
+
+
+def scheme_options(name: str) -> dict:
+    """The case keys of a scheme's name: SCHEMES', or a low-dissipation one's at floor F
+    (NAME@F)."""
+    base, _, floor = name.partition("@")
+    if base not in SCHEMES or (floor and SCHEMES[base].get("riemann") != "low_dissipation"):
+        raise argparse.ArgumentTypeError(
+            f"unknown scheme {name!r}: one of {', '.join(SCHEMES)}, or a *-low one with @floor"
+        )
+    o = dict(SCHEMES[base])
+    if floor:
+        o["riemann_floor"] = float(floor)
+    return o
+
 
 TANK_KEYS = (
     "bottom_pressure",
@@ -71,7 +98,7 @@ DAM_KEYS = (
 
 def cases(args):
     for scheme in args.schemes:
-        o = SCHEMES[scheme]
+        o = scheme_options(scheme)
         if "tank" in args.problems:
             for n in args.tank:
                 yield (
@@ -111,7 +138,7 @@ def cases(args):
 
 
 def key(scheme, case):
-    return json.dumps({"scheme": scheme, **case}, sort_keys=True)
+    return case_key({"scheme": scheme, **case})
 
 
 def run_one(scheme, case):
@@ -250,7 +277,7 @@ def pressure_maps(schemes, n: int, folder: str) -> str:
             "resolution": n,
             "geometry": "martin_moyce",
             "outputs": list(MAP_TIMES),
-            **SCHEMES[scheme],
+            **scheme_options(scheme),
         }
         c = validate(P.Case, spec)
         r = engine.run(c)
@@ -290,7 +317,7 @@ def main(argv=None):
         "--schemes",
         nargs="+",
         default=["sph", "sph-delta", "constant", "muscl", "weno"],
-        choices=list(SCHEMES),
+        help=f"any of {', '.join(SCHEMES)}; NAME@F a low-dissipation one with floor F c",
     )
     ap.add_argument("--tank", nargs="+", type=int, default=[20, 40, 80])
     ap.add_argument("--wave", nargs="+", type=int, default=[10, 20, 40])
@@ -302,22 +329,18 @@ def main(argv=None):
         "--maps", type=int, default=0, help="particles across the column of the pressure maps"
     )
     a = ap.parse_args(argv)
-    done = {}
-    if a.jsonl and os.path.exists(a.jsonl):
-        with open(a.jsonl) as fh:
-            for line in fh:
-                if line.strip():
-                    r = json.loads(line)
-                    done[key(r["scheme"], r["case"])] = r
+    for name in a.schemes:
+        try:
+            scheme_options(name)
+        except argparse.ArgumentTypeError as e:
+            ap.error(str(e))
+    done = Records(a.jsonl, lambda r: key(r["scheme"], r["case"]))
     rows = []
     for scheme, case in cases(a):
         k = key(scheme, case)
         if k not in done:
             res = run_one(scheme, case)
-            done[k] = {"scheme": scheme, "case": case, "result": res}
-            if a.jsonl:
-                with open(a.jsonl, "a") as fh:
-                    fh.write(json.dumps(done[k]) + "\n")
+            done.add({"scheme": scheme, "case": case, "result": res})
             print(
                 f"{scheme:16s} {case['problem']:16s} {case['resolution']:4d} "
                 f"{res['status'][:40]} {res['seconds']:.0f} s",

@@ -26,11 +26,11 @@ docs/results.md ("One rate evaluation a step") quotes the tables.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
 import time
+
+from bench.records import Records, case_key
 
 SCHEMES = {
     "SPH a0.05": {"scheme": "sph", "alpha": 0.05},
@@ -147,27 +147,20 @@ def run(spec: dict, norm: str) -> dict:
 
 
 class Store:
+    """The runs of --jsonl (bench.records) by their case keys; a missing one is run unless
+    --tables-only."""
+
     def __init__(self, path: str | None, run_missing: bool = True):
-        self.path, self.done, self.run_missing = path, {}, run_missing
-        if path and os.path.exists(path):
-            with open(path) as fh:
-                for line in fh:
-                    if line.strip():
-                        r = json.loads(line)
-                        self.done[r["key"]] = r["result"]
+        self.records, self.run_missing = Records(path), run_missing
 
     def get(self, spec: dict, norm: str) -> dict:
-        key = json.dumps(spec, sort_keys=True)
-        if key not in self.done and not self.run_missing:
+        key = case_key(spec)
+        if key not in self.records and not self.run_missing:
             return {"status": "not run", "seconds": 0.0}
-        if key not in self.done:
-            self.done[key] = run(spec, norm)
-            if self.path:
-                with open(self.path, "a") as fh:
-                    fh.write(json.dumps({"key": key, "result": self.done[key]}) + "\n")
-            r = self.done[key]
+        if key not in self.records:
+            r = self.records.add({"key": key, "result": run(spec, norm)})["result"]
             print(f"  {r['status'][:50]:50s} {r['seconds']:.0f} s  {key}", file=sys.stderr)
-        return self.done[key]
+        return self.records[key]["result"]
 
 
 def accuracy(a, store: Store) -> str:

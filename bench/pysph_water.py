@@ -54,6 +54,7 @@ import time
 import numpy as np
 
 from bench.free_surface import SCHEMES, run_one
+from bench.records import Records, case_key
 
 DRIVER = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pysph_water_driver.py")
 T_HAT_DAM = 2.0  # the Martin and Moyce runs, as bench.free_surface's
@@ -223,14 +224,22 @@ def pysph_spacing(kind: str, n: int) -> tuple[float, float]:
     return 0.9 / n, T_HAT_TANK * math.sqrt(0.9 / 1.0)
 
 
-def accuracy(a, done: dict, record) -> list[dict]:
+def record_key(r: dict) -> str:
+    """A record's run: PySPH's by its kind, size and scheme; this engine's as bench.free_surface
+    names it (the same file can hold both scripts' runs)."""
+    if r.get("code") == "pysph":
+        return case_key({k: r[k] for k in ("code", "kind", "n", "scheme")})
+    return case_key({"scheme": r["scheme"], **r["case"]})
+
+
+def accuracy(a, done: Records) -> list[dict]:
     rows = []
     plan = [("dam", n) for n in a.dam] + [("buchner", n) for n in a.buchner]
     plan += [("tank", n) for n in a.tank]
     for kind, n in plan:
         peers = ["adami"] if kind == "tank" else a.pysph_schemes
         for ps in peers:
-            k = json.dumps({"code": "pysph", "kind": kind, "n": n, "scheme": ps}, sort_keys=True)
+            k = case_key({"code": "pysph", "kind": kind, "n": n, "scheme": ps})
             if k not in done and a.tables_only:
                 continue
             if k not in done:
@@ -272,19 +281,17 @@ def accuracy(a, done: dict, record) -> list[dict]:
                         if kind == "buchner"
                         else pysph_tank(r)
                     )
-                done[k] = {"code": "pysph", "kind": kind, "n": n, "scheme": ps, "result": res}
-                record(done[k])
+                done.add({"code": "pysph", "kind": kind, "n": n, "scheme": ps, "result": res})
                 print(f"PySPH {ps:6s} {kind:8s} {n:4d} {res['status'][:40]} {r['seconds']:.0f} s")
             rows.append(done[k])
         for s in a.schemes:
             case = engine_cases(kind, n, s)
-            k = json.dumps({"scheme": s, **case}, sort_keys=True)  # bench.free_surface's key
+            k = case_key({"scheme": s, **case})  # bench.free_surface's key
             if k not in done and a.tables_only:
                 continue
             if k not in done:
                 res = run_one(s, case)
-                done[k] = {"scheme": s, "case": case, "result": res}
-                record(done[k])
+                done.add({"scheme": s, "case": case, "result": res})
                 print(
                     f"wenosph {s:12s} {kind:8s} {n:4d} {res['status'][:40]} {res['seconds']:.0f} s"
                 )
@@ -488,25 +495,9 @@ def main(argv=None) -> int:
         for n in getattr(a, name):
             if n < 10:
                 ap.error(f"--{name}: {n} particles across is below 10")
-    done: dict = {}
-    if a.jsonl and os.path.exists(a.jsonl):
-        with open(a.jsonl) as fh:
-            for line in fh:
-                if line.strip():
-                    r = json.loads(line)
-                    if r.get("code") == "pysph":
-                        k = {kk: r[kk] for kk in ("code", "kind", "n", "scheme")}
-                    else:
-                        k = {"scheme": r["scheme"], **r["case"]}
-                    done[json.dumps(k, sort_keys=True)] = r
-
-    def record(r):
-        if a.jsonl:
-            with open(a.jsonl, "a") as fh:
-                fh.write(json.dumps(r) + "\n")
-
+    done = Records(a.jsonl, record_key)
     if not a.skip_accuracy:
-        rows = accuracy(a, done, record)
+        rows = accuracy(a, done)
         print()
         for k, row in enumerate(DIFFERENCES):
             print("| " + " | ".join(row) + " |")

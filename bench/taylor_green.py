@@ -22,13 +22,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 
 import numpy as np
 
 from bench.pysph_taylor_green import fit_decay_rate, observed_orders
+from bench.records import Records, case_key
 
 #: the schemes compared (the case keys of each)
 SCHEMES = {
@@ -228,24 +228,16 @@ def main(argv: list[str] | None = None) -> int:
         for c in cases:
             c["label"] = LABELS.get(c["scheme"], c["label"])
     else:
-        done = {}
-        if args.jsonl and os.path.exists(args.jsonl):
-            for line in open(args.jsonl):
-                if line.strip():
-                    c = json.loads(line)
-                    c["label"] = LABELS.get(c["scheme"], c["label"])
-                    done[(c["scheme"], c["re"], c["nx"])] = c
+        done = Records(args.jsonl, lambda c: case_key([c["scheme"], c["re"], c["nx"]]))
         for re in args.re:
             for name in args.schemes:
                 for nx in args.nx:
-                    if (name, re, nx) in done:
-                        cases.append(done[(name, re, nx)])
-                        continue
-                    c = run_case(name, nx, re, args.tf, args.outputs)
-                    print(json.dumps(c), flush=True, file=sys.stderr)
-                    if args.jsonl:
-                        with open(args.jsonl, "a") as f:
-                            f.write(json.dumps(c) + "\n")
+                    k = case_key([name, re, nx])
+                    if k not in done:
+                        c = done.add(run_case(name, nx, re, args.tf, args.outputs))
+                        print(json.dumps(c), flush=True, file=sys.stderr)
+                    c = dict(done[k])
+                    c["label"] = LABELS.get(c["scheme"], c["label"])
                     cases.append(c)
     if args.pysph_json:
         cases += _pysph_cases(args.pysph_json, args.nx, args.re)

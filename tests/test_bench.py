@@ -312,3 +312,30 @@ def test_bench_accuracy_quick_prints_its_own_interpolation(monkeypatch, capsys, 
     row = re.search(r"^\| WENO Eulerian \+ sensor \| (.+) \|$", out, re.M).group(1).split(" | ")
     if math.isfinite(t) and math.isfinite(ref_t) and how != "at most":
         assert row[3] == f"{t / ref_t:.3g}"
+
+
+def test_records_resume_a_study_and_skip_a_cut_line(tmp_path, capsys):
+    from bench.records import Records, case_key
+
+    path = tmp_path / "study.jsonl"
+    r = Records(str(path), lambda x: case_key(x["case"]))
+    assert "x" not in r and not path.exists()
+    r.add({"case": {"n": 20, "scheme": "sph"}, "result": {"error": 0.1}})
+    r.add({"case": {"scheme": "weno", "n": 20}, "result": {"error": 0.01}})
+    # a process killed while writing leaves half a line: it is run again, the others kept
+    with open(path, "a") as fh:
+        fh.write('{"case": {"n": 40, "scheme"')
+    again = Records(str(path), lambda x: case_key(x["case"]))
+    assert "not a whole record" in capsys.readouterr().err
+    assert again[case_key({"n": 20, "scheme": "weno"})]["result"]["error"] == 0.01  # key order
+    assert case_key({"n": 40, "scheme": "sph"}) not in again
+    assert len(again.done) == 2
+    # the next record starts below the cut line, and is read back
+    again.add({"case": {"n": 40, "scheme": "sph"}, "result": {"error": 0.05}})
+    third = Records(str(path), lambda x: case_key(x["case"]))
+    assert third[case_key({"n": 40, "scheme": "sph"})]["result"]["error"] == 0.05
+    assert len(third.done) == 3
+    capsys.readouterr()
+    # without a file nothing is written
+    Records(None).add({"key": "k", "result": {}})
+    assert len(path.read_text().splitlines()) == 4

@@ -23,6 +23,7 @@ VARIANTS = [
     dict(reconstruction="weno", fit="csph"),
     dict(reconstruction="weno", fit="csph", csph_form="full", riemann_speed="max"),
     dict(reconstruction="weno", fit="mls"),
+    dict(reconstruction="muscl", limiter="vanleer", riemann="low_dissipation"),
 ]
 
 

@@ -1,5 +1,6 @@
-"""Riemann solvers (Rusanov, HLLC): consistency, symmetry, the contraction against an independent
-tensor form, and the HLLC flux against its textbook formulas."""
+"""Riemann solvers (Rusanov, HLLC, low-dissipation): consistency, symmetry, the contraction against
+an independent tensor form, and the HLLC and low-dissipation fluxes against their textbook
+formulas."""
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from engine.numerics.riemann import (
     HLLC,
     SPEED_C0,
     SPEED_MAX,
+    LowDissipation,
     Rusanov,
     flux_dot_py,
     flux_tensor_py,
@@ -17,7 +19,13 @@ from engine.numerics.riemann import (
 
 C0, RHO0 = 1.0, 1.0
 EOS = LinearEOS(C0, RHO0)
-SOLVERS = {"rusanov-c0": Rusanov(SPEED_C0), "rusanov-max": Rusanov(SPEED_MAX), "hllc": HLLC()}
+SOLVERS = {
+    "rusanov-c0": Rusanov(SPEED_C0),
+    "rusanov-max": Rusanov(SPEED_MAX),
+    "hllc": HLLC(),
+    "low-dissipation": LowDissipation(3.0, 0.0),
+    "low-dissipation-floor": LowDissipation(3.0, 0.1),
+}
 
 
 def rusanov_dot_py(QL, QR, v0, g, n, speed, phi=1.0):
@@ -151,3 +159,89 @@ def test_contraction_by_hand_with_general_transport_velocity():
     transposed = 0.5 * sum(r * w * (v @ g) for r, v, w in ((rho_L, v_L, wL), (rho_R, v_R, wR)))
     right = 0.5 * sum(r * v * (w @ g) for r, v, w in ((rho_L, v_L, wL), (rho_R, v_R, wR)))
     assert np.abs(transposed - right).max() > 1e-4  # the test can tell the two apart
+
+
+def _zhang_flux_dot(QL, QR, v0, g, n, eta, floor):
+    """F . g of Zhang, Hu and Adams's (2017) linearised solver in the ALE flux form, written from
+    their star state independently of the engine: the central flux plus the mass flux of the
+    acoustic star velocity, the momentum it carries, and p* - pbar along n."""
+    n, g = np.asarray(n), np.asarray(g)
+    (rL, *mL), (rR, *mR) = QL, QR
+    vL, vR = np.array(mL) / rL, np.array(mR) / rR
+    pL, pR = C0**2 * (rL - RHO0), C0**2 * (rR - RHO0)
+    UL, UR = vL @ n, vR @ n
+    rho, c = 0.5 * (rL + rR), C0
+    u_star_minus_bar = (pL - pR) / (2 * rho * c)
+    beta = min(max(eta * max(UL - UR, 0.0), floor * c), c)
+    p_star_minus_bar = 0.5 * beta * rho * (UL - UR)
+    central = 0.5 * (tensor_flux_dot(*QL, v0, g) + tensor_flux_dot(*QR, v0, g))
+    m_diss = rho * u_star_minus_bar
+    D = np.concatenate([[m_diss], 0.5 * (vL + vR) * m_diss + p_star_minus_bar * n])
+    return central + D * (n @ g)
+
+
+@pytest.mark.parametrize(
+    ("QL", "QR", "eta", "floor"),
+    [
+        ((1.004, 0.030, -0.012), (0.998, -0.011, 0.025), 3.0, 0.0),  # compressing: eta jump
+        ((1.004, -0.030, -0.012), (0.998, 0.031, 0.025), 3.0, 0.0),  # expanding: beta = 0
+        ((1.2, 0.9, 0.3), (0.9, -0.8, 0.8), 3.0, 0.0),  # a strong compression: beta = c
+        ((1.01, 0.2, 0.0), (1.0, -0.1, 0.0), 0.5, 0.0),  # another eta
+        ((1.004, -0.030, -0.012), (0.998, 0.031, 0.025), 3.0, 0.05),  # expanding: the floor
+        ((1.004, 0.030, -0.012), (0.998, -0.011, 0.025), 3.0, 0.2),  # the floor above eta jump
+    ],
+)
+def test_low_dissipation_is_its_textbook_flux(QL, QR, eta, floor):
+    n = np.array([0.6, 0.8])
+    g = -2.3 * n
+    v0 = (0.013, -0.02)
+    want = _zhang_flux_dot(QL, QR, v0, g, n, eta, floor)
+    got = flux_dot_py(LowDissipation(eta, floor), EOS, QL, QR, v0, tuple(g), tuple(n), 1.0)
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-16)
+    t = np.array(flux_tensor_py(LowDissipation(eta, floor), EOS, QL, QR, v0, tuple(n), 1.0))
+    np.testing.assert_allclose(t.reshape(3, 2) @ g, want, rtol=1e-13, atol=1e-16)
+
+
+def test_low_dissipation_against_rusanov():
+    # With a linear EOS its mass dissipation is Rusanov's at c0; saturated (beta = c) its normal
+    # velocity dissipation is Rusanov's too, so the two differ by Rusanov's tangential velocity
+    # dissipation alone, rhobar (c / 2)(v_L - v_R) . t along t.
+    n = np.array([0.6, 0.8])
+    t = np.array([-0.8, 0.6])
+    g = 1.5 * n
+    QL, QR = (1.02, 0.9, 0.7), (0.99, -0.5, -0.9)  # U_L - U_R = 2.1: saturated at eta 3
+    low = np.array(
+        flux_dot_py(LowDissipation(3.0, 0.0), EOS, QL, QR, (0, 0), tuple(g), tuple(n), 1)
+    )
+    rus = np.array(flux_dot_py(Rusanov(SPEED_C0), EOS, QL, QR, (0, 0), tuple(g), tuple(n), 1))
+    assert low[0] == pytest.approx(rus[0], rel=1e-14)
+    vL, vR = np.array(QL[1:]) / QL[0], np.array(QR[1:]) / QR[0]
+    shear = 0.5 * (QL[0] + QR[0]) * 0.5 * C0 * ((vL - vR) @ t) * t * (n @ g)
+    np.testing.assert_allclose(rus[1:] - low[1:], shear, rtol=1e-13)
+    # a pure shear layer and an expansion: no velocity dissipation at all, only the mass's
+    for QL, QR in [((1.0, 0.0, 0.1), (1.0, 0.0, -0.1)), ((1.0, -0.1, 0.0), (1.0, 0.1, 0.0))]:
+        n1, g1 = (1.0, 0.0), (2.0, 0.0)
+        low = flux_dot_py(LowDissipation(3.0, 0.0), EOS, QL, QR, (0.0, 0.0), g1, n1, 1.0)
+        cen = flux_dot_py(LowDissipation(3.0, 0.0), EOS, QL, QR, (0.0, 0.0), g1, n1, 0.0)
+        np.testing.assert_allclose(low, cen, rtol=0, atol=1e-16)
+
+
+def test_low_dissipation_is_galilean_invariant():
+    # every velocity and the transport velocity shifted by V: the mass flux is the same and the
+    # momentum flux shifts by V times it (the momentum the diffusing mass carries)
+    QL, QR = (1.004, 0.030, -0.012), (0.998, -0.011, 0.025)
+    V = np.array([0.37, -0.21])
+    n = np.array([0.6, 0.8])
+    g = 0.9 * n + np.array([0.1, -0.05])
+    v0 = np.array([0.01, 0.02])
+
+    def shifted(Q):
+        return (Q[0], *(Q[0] * (np.array(Q[1:]) / Q[0] + V)))
+
+    s = LowDissipation(3.0, 0.0)
+    a = np.array(flux_dot_py(s, EOS, QL, QR, tuple(v0), tuple(g), tuple(n), 1.0))
+    b = np.array(
+        flux_dot_py(s, EOS, shifted(QL), shifted(QR), tuple(v0 + V), tuple(g), tuple(n), 1.0)
+    )
+    assert b[0] == pytest.approx(a[0], rel=1e-12)
+    np.testing.assert_allclose(b[1:], a[1:] + V * a[0], rtol=1e-12, atol=1e-15)

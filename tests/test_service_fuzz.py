@@ -4,10 +4,11 @@ The API is served by uvicorn on 127.0.0.1 (no worker: submitted jobs stay queued
 (its command line) reads /openapi.json from it and sends what the schema allows and what it
 does not (its coverage, fuzzing and stateful phases: boundary values, wrong types, huge
 numbers, request sequences that follow the responses' links) for a bounded time, with every
-check of schemathesis: no 5xx, every status code and response (the event streams' events
-included) as documented, schema-valid requests accepted and schema-violating ones refused, the
-Allow header of a 405 naming every documented method. The default suite spends about a minute
-(WENOSPH_FUZZ_SECONDS); ``pytest -m slow`` runs ten minutes with other seeds.
+check of schemathesis but one (CONFIG): no 5xx, every status code and response (the event
+streams' events included) as documented, schema-valid requests accepted and schema-violating
+ones refused, the Allow header of a 405 naming every documented method. The default suite
+spends about a minute (WENOSPH_FUZZ_SECONDS); ``pytest -m slow`` runs ten minutes with other
+seeds.
 """
 
 from __future__ import annotations
@@ -29,7 +30,14 @@ SECONDS = int(os.environ.get("WENOSPH_FUZZ_SECONDS", "45"))
 #: the execute routes, for what no JSON schema can say (the size and cost budgets, which
 #: depend on products of keys; rules between keys, such as rho_max above rho0); the 422 is
 #: documented so, and its answer names the field and the rule.
+#: One check is off: use_after_free expects a 404 from a job after its DELETE, but DELETE here
+#: is OGC API - Processes' dismiss, which keeps the job's record with status "dismissed" (the
+#: standard's job list filters on that status; the route's description says so), and only its
+#: files go.
 CONFIG = """
+[checks.use_after_free]
+enabled = false
+
 [[operations]]
 include-path-regex = "/execution$"
 checks.positive_data_acceptance.expected-statuses = ["2xx", "422"]

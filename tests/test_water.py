@@ -72,8 +72,27 @@ def test_the_dam_break_front_is_within_the_experiments_scatter(options):
     assert mass_drift(r) < 1e-13
     h = r.history
     assert h["front"][0] == pytest.approx(1.0) and np.all(np.diff(h["t_hat"]) > 0)
-    # the energy budget closes: what is not kinetic, compressive or still potential is dissipated
-    k = -1
-    lost = h["potential"][k] - h["kinetic"][k] - h["compressive"][k] + h["compressive"][0]
-    assert h["dissipated"][k] == pytest.approx(lost, abs=1e-12)
-    assert 0.0 <= h["dissipated"][k] < 0.1
+    # the energy budget's terms at the last probe (t_hat 1.2, the last snapshot's state) against
+    # the snapshots' fields, written out here: E_p0 = g sum m z at rest, the compressive energy
+    # sum m c0^2 (ln r + 1 / r - 1) of the linear EOS (integral of p / rho^2), r = rho / rho0
+    c = r.case
+    c0, g = c.sound_speed_ratio * math.sqrt(c.gravity * c.column_height), c.gravity
+
+    def terms(snap):
+        f = snap.fields
+        fl = f["kind"] == 0
+        m, z, q = f["rho"][fl] * f["V"][fl], f["z"][fl], f["rho"][fl] / c.rho0
+        ke = 0.5 * np.sum(m * (f["vx"][fl] ** 2 + f["vz"][fl] ** 2))
+        return ke, g * np.sum(m * z), c0**2 * np.sum(m * (np.log(q) + 1 / q - 1))
+
+    (k0, p0, c_0), (k1, p1, c1) = terms(r.snapshots[0]), terms(r.snapshots[-1])
+    assert h["t_hat"][-1] == pytest.approx(r.snapshots[-1].t_hat)
+    assert h["kinetic"][-1] == pytest.approx(k1 / p0, rel=1e-9)
+    assert h["potential"][-1] == pytest.approx((p0 - p1) / p0, rel=1e-9)
+    assert h["compressive"][-1] == pytest.approx(c1 / p0, rel=1e-9)
+    assert h["dissipated"][-1] == pytest.approx((k0 + p0 + c_0 - k1 - p1 - c1) / p0, rel=1e-9)
+    # released from rest, the column turns potential energy into kinetic and dissipates some
+    # of it, and the mechanical energy never grows by more than the time integration's error
+    assert k0 == 0.0 and 0.2 < h["kinetic"][-1] < h["potential"][-1]
+    assert 0.0 < h["dissipated"][-1] < 0.1
+    assert np.all(np.diff(h["dissipated"]) > -1e-3), np.diff(h["dissipated"]).min()

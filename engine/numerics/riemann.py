@@ -29,6 +29,19 @@ Solvers (values; ``riemann`` option):
   upwind side. Where |v - v0| << c (weakly compressible flow) its mass and normal-momentum
   dissipation is Rusanov's, while the shear (tangential momentum) is dissipated at the contact
   speed |S_*| ~ |w . n| instead of c: a low-dissipation solver for vortical flow.
+* :class:`LowDissipation`: the linearised solver of Zhang, Hu and Adams (J. Comput. Phys. 2017)
+  in the ALE flux form. Rusanov's dissipation splits exactly, with bars the L-R averages, into
+  D = (d_rho, vbar d_rho + rhobar (c / 2)(v_L - v_R)), d_rho = -(c / 2)(rho_R - rho_L): a
+  density diffusion, the momentum that diffusing mass carries, and a velocity diffusion at the
+  sound speed on every component. This solver keeps the first two (d_rho = (p_L - p_R) /
+  (2 cbar), the acoustic term of the linearised star velocity) and replaces the third by
+  rhobar (beta / 2)(U_L - U_R) n, U = v . n, beta = min(eta max(U_L - U_R, 0), cbar): only the
+  normal velocity jump, only where the pair compresses, at a speed proportional to the jump
+  (``eta``, 3 in the paper) and at most the sound speed's. Where the flow is slow against c the
+  velocity diffusion of the constant and MUSCL states' jumps is then of second order in the
+  jump instead of first. ``floor`` (0 in the paper) bounds beta below by floor cbar, in
+  expansion too: Zhang et al.'s limiter alone leaves still water stirring (docs/results.md,
+  "A low-dissipation Riemann solver for slow water").
 
 Generics: ``flux_dot(solver, eos, QL, QR, v0, g, n, phi)`` -> (F_rho . g, F_mx . g, F_mz . g)
 and ``flux_tensor(solver, eos, QL, QR, v0, n, phi)`` -> the 3 x 2 tensor row-major
@@ -59,6 +72,9 @@ SPEED_CODES = {"c0": SPEED_C0, "max": SPEED_MAX}
 Rusanov = namedtuple("Rusanov", "speed")
 #: the HLLC flux of the barotropic system with Davis's wave-speed estimates
 HLLC = namedtuple("HLLC", "")
+#: the low-dissipation linearised solver (Zhang, Hu and Adams 2017); ``eta`` its limiter,
+#: ``floor`` the smallest velocity dissipation speed over c
+LowDissipation = namedtuple("LowDissipation", "eta floor")
 
 FLUX_DOT: dict = {}
 FLUX_TENSOR: dict = {}
@@ -315,6 +331,40 @@ def hllc_dissipation(solver, eos, QL, QR, v0, n):
     return d1, nx * d2 - nz * d3, nz * d2 + nx * d3
 
 
+# ---- the low-dissipation solver (Zhang, Hu and Adams 2017) ---------------------------------
+
+
+@implements(DISSIPATION, LowDissipation)
+@njit(cache=True, inline="always", error_model="numpy")
+def low_dissipation(solver, eos, QL, QR, v0, n):
+    """D_ij of the low-dissipation solver (the module docstring), in (rho, rho u, rho w).
+
+    Zhang et al.'s star state, U* = Ubar + (p_L - p_R) / (2 rhobar cbar) and p* = pbar +
+    rhobar (beta / 2)(U_L - U_R), gives the Lagrangian mass flux rhobar (U* - Ubar) = d_rho and
+    the normal momentum flux p* - pbar; the momentum vbar d_rho that the diffusing mass carries
+    keeps the flux Galilean invariant in the ALE frame (it is part of Rusanov's too). The
+    velocity's tangential jump is not dissipated (a one-dimensional Riemann problem along n).
+    """
+    rho_L, mx_L, mz_L = QL
+    rho_R, mx_R, mz_R = QR
+    nx, nz = n
+    ux_L = mx_L / rho_L
+    uz_L = mz_L / rho_L
+    ux_R = mx_R / rho_R
+    uz_R = mz_R / rho_R
+    c = 0.5 * (sound_speed(eos, rho_L) + sound_speed(eos, rho_R))
+    rho = 0.5 * (rho_L + rho_R)
+    jump = (ux_L - ux_R) * nx + (uz_L - uz_R) * nz  # U_L - U_R: > 0 where the pair compresses
+    beta = min(max(solver.eta * max(jump, 0.0), solver.floor * c), c)
+    d_rho = (pressure(eos, rho_L) - pressure(eos, rho_R)) / (2.0 * c)
+    d_n = 0.5 * beta * rho * jump
+    return (
+        d_rho,
+        0.5 * (ux_L + ux_R) * d_rho + d_n * nx,
+        0.5 * (uz_L + uz_R) * d_rho + d_n * nz,
+    )
+
+
 # ---- wrappers callable from Python (tests) ---------------------------------------------------
 
 
@@ -350,6 +400,7 @@ __all__ = [
     "DISSIPATION",
     "HLLC",
     "SPEED_CODES",
+    "LowDissipation",
     "Rusanov",
     "central_dot",
     "flux_dot",
@@ -357,6 +408,7 @@ __all__ = [
     "flux_tensor",
     "flux_tensor_py",
     "hllc_dissipation",
+    "low_dissipation",
     "physical_flux_dot",
     "physical_tensor",
     "rusanov_dot",

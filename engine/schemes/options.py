@@ -16,12 +16,14 @@ from ..errors import CaseError
 from ..form import RSPH, WENO, ui
 from ..numerics.basis import ncoef
 from ..numerics.containers import stencil_radii, stencil_scale
-from ..numerics.riemann import HLLC, SPEED_CODES, Rusanov
+from ..numerics.riemann import HLLC, SPEED_CODES, LowDissipation, Rusanov
 
 #: largest power log10(1 / eps) of the WENO weights (see SchemeOptions.option_errors)
 MAX_WEIGHT_DECADES = 200.0
 
 RECONSTRUCTIONS = {"constant": "constant", "muscl": "MUSCL", "weno": "WENO"}
+#: the form shows the low-dissipation solver's keys with it alone
+LOW_DISSIPATION = {"scheme": ["rsph"], "riemann": ["low_dissipation"]}
 
 
 class SchemeOptions(BaseModel):
@@ -147,13 +149,35 @@ class SchemeOptions(BaseModel):
         title="Verlet skin",
         json_schema_extra=ui("advanced", unit="h"),
     )
-    riemann: Literal["rusanov", "hllc"] = Field(
+    riemann: Literal["rusanov", "hllc", "low_dissipation"] = Field(
         "rusanov",
-        description="Riemann solver of the RSPH fluxes: Rusanov's (the paper's, eq. 10), or the "
+        description="Riemann solver of the RSPH fluxes: Rusanov's (the paper's, eq. 10), the "
         "barotropic HLLC solver (Davis wave speeds; the shear dissipated at the contact speed "
-        "instead of the sound speed)",
+        "instead of the sound speed), or the low-dissipation solver of Zhang, Hu and Adams "
+        "2017 (the velocity dissipated only where a pair compresses, at a speed proportional "
+        "to its normal velocity jump; for slow free-surface flow)",
         title="Riemann solver",
         json_schema_extra=ui("scheme", when=RSPH),
+    )
+    riemann_limiter: float = Field(
+        3.0,
+        gt=0.0,
+        le=100.0,
+        description="eta of the low-dissipation solver: its velocity dissipation speed is "
+        "min(max(eta max(U_L - U_R, 0), floor c), c), U the pair's normal velocities (3 in "
+        "Zhang et al. 2017; the low_dissipation solver only)",
+        title="Low-dissipation limiter",
+        json_schema_extra=ui("advanced", when=LOW_DISSIPATION),
+    )
+    riemann_floor: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="the low-dissipation solver's smallest velocity dissipation speed, as a "
+        "fraction of c (0: Zhang et al.'s limiter; 1: Rusanov's normal velocity dissipation; "
+        "the low_dissipation solver only)",
+        title="Low-dissipation floor",
+        json_schema_extra=ui("advanced", when=LOW_DISSIPATION),
     )
     riemann_speed: Literal["c0", "max"] = Field(
         "c0",
@@ -249,6 +273,18 @@ class SchemeOptions(BaseModel):
                 f"{self.riemann!r} only 'c0' (the default) is allowed"
             )
             raise CaseError([("riemann_speed", msg)])
+        if self.riemann != "low_dissipation" and self.riemann_limiter != 3.0:
+            msg = (
+                "riemann_limiter is the limiter of the low_dissipation solver: with riemann "
+                f"{self.riemann!r} only 3.0 (the default) is allowed"
+            )
+            raise CaseError([("riemann_limiter", msg)])
+        if self.riemann != "low_dissipation" and self.riemann_floor != 0.0:
+            msg = (
+                "riemann_floor is the floor of the low_dissipation solver: with riemann "
+                f"{self.riemann!r} only 0.0 (the default) is allowed"
+            )
+            raise CaseError([("riemann_floor", msg)])
         if self.riemann_dissipation == "sensor" and not (
             self.reconstruction == "weno" and self.weno_stencils == "adaptive"
         ):
@@ -315,6 +351,11 @@ class SchemeOptions(BaseModel):
         tr = "" if self.transport == "lagrangian" else f", {self.transport.capitalize()}"
         if self.reconstruction == "constant" and not self.well_balanced:
             tr += ", not well-balanced"
+        tr += {"rusanov": "", "hllc": ", HLLC", "low_dissipation": ", low-dissipation"}[
+            self.riemann
+        ]
+        if self.riemann == "low_dissipation" and self.riemann_floor > 0.0:
+            tr += f" (floor {self.riemann_floor:g} c)"
         return f"RSPH {RECONSTRUCTIONS[self.reconstruction]}{tr}"
 
 
@@ -322,6 +363,7 @@ class SchemeOptions(BaseModel):
 RIEMANN_SOLVERS = {
     "rusanov": lambda o: Rusanov(SPEED_CODES[o.riemann_speed]),
     "hllc": lambda o: HLLC(),
+    "low_dissipation": lambda o: LowDissipation(float(o.riemann_limiter), float(o.riemann_floor)),
 }
 
 
