@@ -232,12 +232,13 @@ def health(svc: Service) -> Any:
     reasons = []
     db = _database_problem(svc)
     queued = running = None
-    workers = 0
+    workers = warming = 0
     if db:
         reasons.append(db)
     else:
         try:
-            workers = len(svc.store.workers_alive(svc.settings.lease_seconds))
+            alive = svc.store.workers_alive(svc.settings.lease_seconds)
+            workers, warming = len(alive), sum(bool(w.warming) for w in alive)
             queued, running = svc.store.count_queue(), svc.store.count("running")
         except Exception as e:
             reasons.append(f"the job database failed a read: {type(e).__name__}")
@@ -254,6 +255,7 @@ def health(svc: Service) -> Any:
         reasons=reasons,
         version=engine.__version__,
         workers=workers,
+        warming=warming,
         queued=queued,
         running=running,
     )

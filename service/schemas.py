@@ -84,6 +84,11 @@ class Health(BaseModel):
     )
     version: str
     workers: int = Field(description="worker processes that reported within one lease")
+    warming: int = Field(
+        0,
+        description="of those, the ones still running their start-up case (WENOSPH_WARMUP: "
+        "compiling or loading the kernels of a default case; jobs wait for them meanwhile)",
+    )
     queued: int | None = Field(description="jobs waiting for a worker (null: database failed)")
     running: int | None = Field(description="jobs running (null: the database failed)")
 

@@ -26,6 +26,12 @@ class Settings(BaseSettings):
     host: str = Field("127.0.0.1", description="bind address of `wenosph serve`")
     port: int = Field(8000, ge=1, le=65535, description="port of `wenosph serve`")
     workers: int = Field(1, ge=0, le=64, description="worker processes `wenosph serve` starts")
+    warmup: bool = Field(
+        True,
+        description="a worker first runs the default vortex case for a few steps, so that a "
+        "default case's kernels are compiled (or loaded from Numba's cache) before a job waits "
+        "on them; /health counts the workers still at it",
+    )
     numba_threads: int = Field(
         0, ge=0, le=256, description="Numba threads per worker (0: cores / workers, at least 1)"
     )

@@ -92,6 +92,8 @@ class Worker(SQLModel, table=True):
     started: float
     seen: float = Field(index=True)
     job: str | None = None
+    #: running its start-up case (Settings.warmup): compiling or loading kernels
+    warming: bool = False
 
 
 class WebSession(SQLModel, table=True):
@@ -199,15 +201,20 @@ class Store:
                     raise
                 time.sleep(0.2 * (attempt + 1))
 
-    #: columns added since the first release: a database of an earlier version gets them
-    ADDED_COLUMNS = {"manifest": "TEXT", "attached_to": "VARCHAR", "damaged": "TEXT"}
+    #: columns added since the first release, by table: a database of an earlier version
+    #: gets them
+    ADDED_COLUMNS = {
+        "job": {"manifest": "TEXT", "attached_to": "VARCHAR", "damaged": "TEXT"},
+        "worker": {"warming": "BOOLEAN NOT NULL DEFAULT 0"},
+    }
 
     def _add_columns(self) -> None:
         with self.write() as c:
-            have = {row[1] for row in c.execute(text("PRAGMA table_info(job)")).all()}
-            for name, kind in self.ADDED_COLUMNS.items():
-                if name not in have:
-                    c.execute(text(f"ALTER TABLE job ADD COLUMN {name} {kind}"))
+            for table, columns in self.ADDED_COLUMNS.items():
+                have = {row[1] for row in c.execute(text(f"PRAGMA table_info({table})")).all()}
+                for name, kind in columns.items():
+                    if name not in have:
+                        c.execute(text(f"ALTER TABLE {table} ADD COLUMN {name} {kind}"))
 
     def close(self) -> None:
         self.engine.dispose()
@@ -705,15 +712,17 @@ class Store:
 
     # ---- workers (for /health) ------------------------------------------------------------
 
-    def worker_seen(self, worker: str, started: float, job: str | None = None) -> None:
+    def worker_seen(
+        self, worker: str, started: float, job: str | None = None, warming: bool = False
+    ) -> None:
         now = time.time()
         host, pid = socket.gethostname(), os.getpid()
         with self.write() as c:
             c.execute(
                 text(
-                    "INSERT INTO worker (id, host, pid, started, seen, job)"
-                    " VALUES (:id, :host, :pid, :started, :now, :job)"
-                    " ON CONFLICT(id) DO UPDATE SET seen = :now, job = :job"
+                    "INSERT INTO worker (id, host, pid, started, seen, job, warming)"
+                    " VALUES (:id, :host, :pid, :started, :now, :job, :warming)"
+                    " ON CONFLICT(id) DO UPDATE SET seen = :now, job = :job, warming = :warming"
                 ),
                 {
                     "id": worker,
@@ -722,6 +731,7 @@ class Store:
                     "started": started,
                     "now": now,
                     "job": job,
+                    "warming": warming,
                 },
             )
 

@@ -20,6 +20,7 @@ FAST = {
     "lease_seconds": 3.0,  # ten heartbeats: a loaded machine does not lose leases
     "poll_seconds": 0.1,
     "progress_seconds": 0.1,
+    "warmup": False,  # the tests that measure it turn it on
 }
 #: the header of a JSON body (the execute routes answer 415 without it)
 JSON_BODY = {"Content-Type": "application/json"}

@@ -383,6 +383,7 @@ def test_health_is_degraded_with_a_dead_worker_a_damaged_database_or_a_full_disk
         "reasons": [],
         "version": "",
         "workers": 1,
+        "warming": 0,
         "queued": 0,
         "running": 0,
     }
