@@ -96,3 +96,19 @@ def test_the_dam_break_front_is_within_the_experiments_scatter(options):
     assert k0 == 0.0 and 0.2 < h["kinetic"][-1] < h["potential"][-1]
     assert 0.0 < h["dissipated"][-1] < 0.1
     assert np.all(np.diff(h["dissipated"]) > -1e-3), np.diff(h["dissipated"]).min()
+
+
+def test_surface_elevation_is_the_top_of_each_window():
+    from engine.problems._water import surface_elevation
+
+    rng = np.random.default_rng(3)
+    x, z, dx = rng.uniform(0.0, 2.0, 400), rng.uniform(0.0, 1.0, 400), 0.05
+    px = np.concatenate([dx * (0.5 + np.arange(40)), [-1.0, 3.0]])  # two windows hold no one
+    for w in (dx, 0.5 * dx):
+        want = [
+            z[(x >= p - w) & (x < p + w)].max() + 0.5 * dx
+            if ((x >= p - w) & (x < p + w)).any()
+            else np.nan
+            for p in px
+        ]
+        np.testing.assert_array_equal(surface_elevation(x, z, dx, px, half_width=w), want)

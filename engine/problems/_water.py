@@ -36,7 +36,7 @@ from ..form import ui
 from ..geometry import wall_layers
 from ..numerics.kernel import w_array
 from ..particles import Fluid
-from ..spec import FlowCase
+from ..spec import FlowCase, step_estimate
 
 G_EARTH = 9.81
 
@@ -125,16 +125,22 @@ def probe_pressure(
     return out
 
 
-def surface_elevation(x: np.ndarray, z: np.ndarray, dx: float, px) -> np.ndarray:
-    """The top of the fluid at each abscissa px: the highest fluid particle within dx of it,
-    plus dx / 2 (a particle stands for its cell); NaN where none is."""
+def surface_elevation(
+    x: np.ndarray, z: np.ndarray, dx: float, px, half_width: float | None = None
+) -> np.ndarray:
+    """The top of the fluid at each abscissa px: the highest fluid particle with x in [px - w,
+    px + w), w = ``half_width`` (default dx), plus dx / 2 (a particle stands for its cell); NaN
+    where none is. One sort of the particles, then a maximum over each window."""
     px = np.atleast_1d(np.asarray(px, dtype=np.float64))
-    out = np.full(px.shape, np.nan)
-    for k in range(px.size):
-        near = np.abs(x - px[k]) < dx
-        if near.any():
-            out[k] = float(z[near].max()) + 0.5 * dx
-    return out
+    w = dx if half_width is None else half_width
+    order = np.argsort(x, kind="stable")
+    xs = x[order]
+    zs = np.append(z[order], -np.inf)  # reduceat's indices may reach the end
+    lo = np.searchsorted(xs, px - w, side="left")
+    hi = np.searchsorted(xs, px + w, side="left")
+    # maximum.reduceat over the pairs (lo_k, hi_k): the even results are the windows' maxima
+    top = np.maximum.reduceat(zs, np.column_stack([lo, hi]).ravel())[::2]
+    return np.where(hi > lo, top + 0.5 * dx, np.nan)
 
 
 def surface_field(v) -> np.ndarray:
@@ -153,6 +159,22 @@ def surface_field(v) -> np.ndarray:
 
 #: the field every water problem writes beside its own
 SURFACE_FIELD = {"free_surface": "1 on the free surface (Marrone et al. 2010), 0 inside, NaN walls"}
+
+
+def tank_size(
+    case: WaterCase, fluid: int, t_end: float, nu: float, margin: float = 1.0
+) -> dict[str, int]:
+    """The size of a run in ``case.tank()``: its ``fluid`` particles and the wall particles
+    (the layers beyond the sides and the bottom), and the steps to ``t_end`` at the acoustic
+    step (times ``margin``) or, if smaller, the viscous one of viscosity ``nu``."""
+    tank = case.tank()
+    nxw, nzw = tank.cells
+    L = tank.layers
+    walls = (nxw + 2 * L) * (nzw + L) - nxw * nzw
+    dt = margin * case.cfl * case.h / case.c0
+    if nu > 0.0:
+        dt = min(dt, 0.125 * case.h**2 / nu)
+    return {"particles": fluid + walls, "fluid": fluid, "steps": step_estimate(t_end, dt)}
 
 
 def energies(case: WaterCase, m, z, rho, vx, vz) -> dict[str, float]:
@@ -176,4 +198,5 @@ __all__ = [
     "hydrostatic_pressure",
     "probe_pressure",
     "surface_elevation",
+    "tank_size",
 ]

@@ -43,7 +43,6 @@ from ..form import ui
 from ..geometry import Tank, block
 from ..particles import Box
 from ..setup import Setup
-from ..spec import step_estimate
 from ._water import (
     SURFACE_FIELD,
     WaterCase,
@@ -51,6 +50,7 @@ from ._water import (
     hydrostatic_density,
     probe_pressure,
     surface_field,
+    tank_size,
 )
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
@@ -388,17 +388,10 @@ class DamBreak(FlowProblem):
         return {"front": front_data(case), "pressure": pressure_data(case)}
 
     def size(self, case: DamBreakCase) -> dict[str, int]:
-        tank = case.tank()
         fluid = case.resolution * round(case.column_height / case.dx)
-        nxw, nzw = tank.cells
-        L = tank.layers
-        walls = (nxw + 2 * L) * (nzw + L) - nxw * nzw
         t_end = case.outputs[-1] * self.time_scale(case)
         # the acoustic step, with a margin for the impacts (measured: 0.87 of it at 20 across)
-        dt = 0.8 * case.cfl * case.h / case.c0
-        if case.viscosity > 0.0:
-            dt = min(dt, 0.125 * case.h**2 / case.viscosity)
-        return {"particles": fluid + walls, "fluid": fluid, "steps": step_estimate(t_end, dt)}
+        return tank_size(case, fluid, t_end, case.viscosity, margin=0.8)
 
 
 PROBLEM = DamBreak()

@@ -29,7 +29,6 @@ from ..geometry import Tank, block
 from ..numerics.norms import rms
 from ..particles import Box
 from ..setup import Setup
-from ..spec import step_estimate
 from ._water import (
     SURFACE_FIELD,
     WaterCase,
@@ -39,6 +38,7 @@ from ._water import (
     probe_pressure,
     surface_elevation,
     surface_field,
+    tank_size,
 )
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
@@ -261,17 +261,8 @@ class HydrostaticTank(FlowProblem):
         )
 
     def size(self, case: HydrostaticTankCase) -> dict[str, int]:
-        tank = case.tank()
-        nx = round(case.width / case.dx)
-        fluid = nx * case.resolution
-        nxw, nzw = tank.cells
-        L = tank.layers
-        walls = (nxw + 2 * L) * (nzw + L) - nxw * nzw
-        t_end = case.outputs[-1] * self.time_scale(case)
-        dt = case.cfl * case.h / case.c0
-        if case.viscosity > 0.0:
-            dt = min(dt, 0.125 * case.h**2 / case.viscosity)
-        return {"particles": fluid + walls, "fluid": fluid, "steps": step_estimate(t_end, dt)}
+        fluid = round(case.width / case.dx) * case.resolution
+        return tank_size(case, fluid, case.outputs[-1] * self.time_scale(case), case.viscosity)
 
 
 PROBLEM = HydrostaticTank()

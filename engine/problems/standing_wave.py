@@ -43,14 +43,15 @@ from ..form import ui
 from ..geometry import Tank, block
 from ..particles import Box, Fluid
 from ..setup import Setup
-from ..spec import step_estimate
 from ._water import (
     SURFACE_FIELD,
     WaterCase,
     energies,
     hydrostatic_density,
     hydrostatic_pressure,
+    surface_elevation,
     surface_field,
+    tank_size,
 )
 from .base import Description, FlowProblem, FlowView, PlotSpec
 
@@ -271,7 +272,8 @@ class StandingWave(FlowProblem):
         amp = float(np.sum(V * (v.vx[:f] * mx + v.vz[:f] * mz)) / np.sum(V * (mx * mx + mz * mz)))
         dx = case.dx
         cols = dx * (0.5 + np.arange(round(case.wavelength / dx)))
-        eta = self._surface(x, z, dx, cols) - case.depth
+        # the top of each column of the lattice's width
+        eta = surface_elevation(x, z, dx, cols, half_width=0.5 * dx) - case.depth
         c = np.cos(case.k * cols)
         elev = float(np.sum(eta * c) / np.sum(c * c)) / case.A
         # the linear wave's energy: kinetic, and potential from the surface's elevation
@@ -280,16 +282,6 @@ class StandingWave(FlowProblem):
         kin = 0.5 * float(np.sum(rho * V * (v.vx[:f] ** 2 + v.vz[:f] ** 2)))
         pot = 0.5 * case.rho0 * case.gravity * float(np.nansum(eta * eta)) * dx
         return {"amplitude": amp, "elevation": elev, "energy": (kin + pot) / e0}
-
-    @staticmethod
-    def _surface(x, z, dx, cols):
-        """The top of the fluid over each column (the highest particle within dx / 2, plus
-        dx / 2), by one sort."""
-        k = np.clip(np.floor(x / dx).astype(np.int64), 0, cols.size - 1)
-        top = np.full(cols.size, -np.inf)
-        np.maximum.at(top, k, z)
-        top[~np.isfinite(top)] = np.nan
-        return top + 0.5 * dx
 
     def analyse(self, case: StandingWaveCase, h: dict[str, np.ndarray]) -> dict[str, float]:
         """Period and decay rate from the amplitude's series, the energy's decay rate (module
@@ -416,17 +408,8 @@ class StandingWave(FlowProblem):
         }
 
     def size(self, case: StandingWaveCase) -> dict[str, int]:
-        tank = case.tank()
-        nx = round(case.wavelength / case.dx)
-        fluid = nx * case.resolution
-        nxw, nzw = tank.cells
-        L = tank.layers
-        walls = (nxw + 2 * L) * (nzw + L) - nxw * nzw
-        t_end = case.outputs[-1] * self.time_scale(case)
-        dt = case.cfl * case.h / case.c0
-        if case.nu > 0.0:
-            dt = min(dt, 0.125 * case.h**2 / case.nu)
-        return {"particles": fluid + walls, "fluid": fluid, "steps": step_estimate(t_end, dt)}
+        fluid = round(case.wavelength / case.dx) * case.resolution
+        return tank_size(case, fluid, case.outputs[-1] * self.time_scale(case), case.nu)
 
 
 PROBLEM = StandingWave()
