@@ -2,7 +2,7 @@
 
     python -m bench.free_surface [--problems tank wave dam] [--schemes sph sph-delta constant
         muscl weno] [--tank 20 40 80] [--wave 10 20 40] [--dam 25 50 100]
-        [--reynolds 0 500 50] [--jsonl free_surface.jsonl] [--figure-dir DIR]
+        [--reynolds 0 500 50] [--jsonl free_surface.jsonl] [--tables-only] [--figure-dir DIR]
         [--maps 25 --figure-dir DIR]
 
 One run per problem, scheme and resolution (and Reynolds number for the wave), each in this
@@ -324,6 +324,11 @@ def main(argv=None):
     ap.add_argument("--dam", nargs="+", type=int, default=[25, 50, 100])
     ap.add_argument("--reynolds", nargs="+", type=float, default=[0.0])
     ap.add_argument("--jsonl", help="append each run here; skip the runs already in it")
+    ap.add_argument(
+        "--tables-only",
+        action="store_true",
+        help="tables and figures from --jsonl, running nothing",
+    )
     ap.add_argument("--figure-dir", help="draw the dam break's front and the wave's amplitude here")
     ap.add_argument(
         "--maps", type=int, default=0, help="particles across the column of the pressure maps"
@@ -338,6 +343,8 @@ def main(argv=None):
     rows = []
     for scheme, case in cases(a):
         k = key(scheme, case)
+        if k not in done and a.tables_only:
+            continue
         if k not in done:
             res = run_one(scheme, case)
             done.add({"scheme": scheme, "case": case, "result": res})

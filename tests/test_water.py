@@ -55,13 +55,20 @@ def test_the_experiments_data_are_the_published_values():
 
 @pytest.mark.parametrize(
     "options",
-    [{"scheme": "sph"}, pytest.param({"reconstruction": "muscl"}, marks=pytest.mark.slow)],
+    [
+        {"scheme": "sph"},
+        {"reconstruction": "constant", "riemann": "low_dissipation", "riemann_floor": 0.1},
+        pytest.param({"reconstruction": "muscl"}, marks=pytest.mark.slow),
+    ],
+    ids=["sph", "constant-low-dissipation", "muscl"],
 )
 def test_the_dam_break_front_is_within_the_experiments_scatter(options):
     """20 particles across the column, to t sqrt(g / H) = 1.2 (the front at about 3.3 a, short of
     the far wall): the front's mean deviation from Koshizuka and Oka's experiment is within the
     experiments' own scatter (Martin and Moyce's two columns against Koshizuka and Oka's, 5.4 %).
-    Measured 3.0 % (standard SPH) and 3.1 % (RSPH MUSCL) to t sqrt(g / H) = 2."""
+    Measured 3.0 % (standard SPH) and 3.1 % (RSPH MUSCL) to t sqrt(g / H) = 2; RSPH constant
+    with the low-dissipation solver 3.4 % (with Rusanov's 21 %: its dissipation at the sound
+    speed slows the front, docs/results.md)."""
     r = run("dam_break", resolution=20, outputs=[0.0, 1.2], **options)
     s = r.summary
     assert s["front_deviation_ko"] < s["front_scatter"], (
