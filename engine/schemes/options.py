@@ -174,8 +174,9 @@ class SchemeOptions(BaseModel):
         ge=0.0,
         le=1.0,
         description="the low-dissipation solver's smallest velocity dissipation speed, as a "
-        "fraction of c (0: Zhang et al.'s limiter; 1: Rusanov's normal velocity dissipation; "
-        "the low_dissipation solver only)",
+        "fraction of c (0: Zhang et al.'s limiter, which leaves still water stirring; 0.1 keeps "
+        "it still with the constant and MUSCL reconstructions, docs/results.md; 1: Rusanov's "
+        "normal velocity dissipation; the low_dissipation solver only)",
         title="Low-dissipation floor",
         json_schema_extra=ui("advanced", when=LOW_DISSIPATION),
     )
