@@ -246,12 +246,13 @@ def test_integrators_cfl_table_stops_where_error_or_steps_grow():
                 bad_steps = m == "pc" and c >= 0.8  # steps stop falling from 0.8 on
                 steps = round(40 * 0.2 / c) if not bad_steps else 40
                 spec = {**base, **integrators.SCHEMES[s], "cfl": c, "integrator": m}
-                store.done[json.dumps(spec, sort_keys=True)] = {
+                result = {
                     "status": "ok",
                     "error": 0.1 * (3.0 if bad_error else 1.0 + c / 10),
                     "steps": steps,
                     "seconds": 0.0,
                 }
+                store.records.add({"key": json.dumps(spec, sort_keys=True), "result": result})
 
     class A:
         quick = False
