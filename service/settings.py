@@ -28,9 +28,9 @@ class Settings(BaseSettings):
     workers: int = Field(1, ge=0, le=64, description="worker processes `wenosph serve` starts")
     warmup: bool = Field(
         True,
-        description="a worker first runs the default vortex case for a few steps, so that a "
-        "default case's kernels are compiled (or loaded from Numba's cache) before a job waits "
-        "on them; /health counts the workers still at it",
+        description="a worker first runs a default case for a few steps (engine.problems."
+        "WARMUP_CASE), so that its kernels are compiled (or loaded from Numba's cache) before a "
+        "job waits on them; /health counts the workers still at it",
     )
     numba_threads: int = Field(
         0, ge=0, le=256, description="Numba threads per worker (0: cores / workers, at least 1)"

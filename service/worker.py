@@ -18,11 +18,11 @@ the folder to ``jobs/<job>/`` and mark the job successful. Meanwhile
 * a job that ran longer than WENOSPH_MAX_JOB_SECONDS (its earlier attempts' time counted from
   its checkpoint) fails, with a message saying so.
 
-With WENOSPH_WARMUP (on by default) a worker first runs the default vortex case for a few steps
-(WARMUP_CASE), so that the kernels a default case needs are compiled, or loaded from Numba's
-cache, before a job waits on them: about a minute on a fresh checkout, a few seconds with the
-cache. /health counts the workers still at it (``warming``); a job queued meanwhile starts when
-it ends.
+With WENOSPH_WARMUP (on by default) a worker first runs the default vortex case for a few
+steps (``engine.problems.WARMUP_CASE``), so that the kernels a default case needs are compiled,
+or loaded from Numba's cache, before a job waits on them: about a minute on a fresh checkout, a
+few seconds with the cache. /health counts the workers still at it (``warming``); a job queued
+meanwhile starts when it ends.
 
 A worker killed outright (kill -9, lost machine) stops renewing its lease; the next sweep (by
 any worker or the API) re-queues the job, or fails it after its last attempt; a supervising
@@ -118,11 +118,6 @@ class Heartbeat(threading.Thread):
         self.join()
 
 
-#: the start-up case of WENOSPH_WARMUP: the vortex with every scheme option at its default (the
-#: web form's first job), smallest, for two output intervals' worth of steps
-WARMUP_CASE = {"problem": "vortex", "resolution": 10, "outputs": [0.005, 0.01]}
-
-
 class JobWorker:
     """The claim-run-write loop of one worker process."""
 
@@ -172,10 +167,11 @@ class JobWorker:
         return done
 
     def warm_up(self) -> float | None:
-        """Run WARMUP_CASE before the first claim; returns its seconds (None: it failed or was
-        stopped, which is logged and changes nothing else). The worker reports itself warming
-        meanwhile, from a thread (the run holds the main one)."""
+        """Run engine.problems.WARMUP_CASE before the first claim; returns its seconds (None: it
+        failed or was stopped, which is logged and changes nothing else). The worker reports
+        itself warming meanwhile, from a thread (the run holds the main one)."""
         from engine import RunCancelled, load_case, run
+        from engine.problems import WARMUP_CASE
 
         t0 = time.perf_counter()
         beating = threading.Event()
@@ -190,7 +186,7 @@ class JobWorker:
         self.store.worker_seen(self.id, self.started, warming=True)  # before the run starts
         thread = threading.Thread(target=beat, name="warm-up heartbeat", daemon=True)
         thread.start()
-        log.info("worker %s warming up: the default vortex case, small", self.id)
+        log.info("worker %s warming up: %s", self.id, WARMUP_CASE)
         try:
             run(load_case(WARMUP_CASE), lambda p: self.stop.is_set())
         except RunCancelled:

@@ -15,9 +15,10 @@ from fastapi.testclient import TestClient
 from service_helpers import fast_settings
 
 import engine
+from engine.problems import WARMUP_CASE
 from service.app import create_app
 from service.store import Store
-from service.worker import WARMUP_CASE, JobWorker
+from service.worker import JobWorker
 
 
 def compiled_signatures() -> int:

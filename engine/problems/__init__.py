@@ -63,6 +63,12 @@ def _discover() -> None:
         _DONE = True
 
 
+#: the case a job service's worker runs small at its start (its WENOSPH_WARMUP): the vortex with
+#: every scheme option at its default (the web form's first job), smallest, for two output
+#: intervals' worth of steps; here, so that the service names no problem itself
+WARMUP_CASE = {"problem": "vortex", "resolution": 10, "outputs": [0.005, 0.01]}
+
+
 def problems() -> dict[str, Problem]:
     """Every registered problem by name (built-in ones in module order)."""
     _discover()
@@ -83,6 +89,7 @@ def get(name: str) -> Problem:
 
 __all__ = [
     "STUDY",
+    "WARMUP_CASE",
     "Description",
     "FlowProblem",
     "FlowView",
