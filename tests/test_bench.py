@@ -340,3 +340,17 @@ def test_records_resume_a_study_and_skip_a_cut_line(tmp_path, capsys):
     # without a file nothing is written
     Records(None).add({"key": "k", "result": {}})
     assert len(path.read_text().splitlines()) == 4
+
+
+def test_free_surface_scheme_names_with_a_floor():
+    import argparse
+
+    from bench.free_surface import LOW_FLOOR, scheme_options
+
+    assert scheme_options("muscl-low")["riemann_floor"] == LOW_FLOOR
+    o = scheme_options("weno-low@0")
+    assert o["riemann"] == "low_dissipation" and o["riemann_floor"] == 0.0
+    assert "riemann_floor" not in scheme_options("muscl")
+    for bad in ("muscl@0.1", "nonesuch", "sph-low"):  # a floor only for a low-dissipation one
+        with pytest.raises(argparse.ArgumentTypeError, match="unknown scheme"):
+            scheme_options(bad)
