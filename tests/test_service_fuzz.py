@@ -30,14 +30,13 @@ SECONDS = int(os.environ.get("WENOSPH_FUZZ_SECONDS", "45"))
 #: the execute routes, for what no JSON schema can say (the size and cost budgets, which
 #: depend on products of keys; rules between keys, such as rho_max above rho0); the 422 is
 #: documented so, and its answer names the field and the rule.
-#: One check is off: use_after_free expects a 404 from a job after its DELETE, but DELETE here
-#: is OGC API - Processes' dismiss, which keeps the job's record with status "dismissed" (the
-#: standard's job list filters on that status; the route's description says so), and only its
-#: files go.
+#: One check is off (EXCLUDED, on the command line: ``--checks all`` there overrides a
+#: configuration file's ``enabled = false``): use_after_free expects a 404 from a job after its
+#: DELETE, but DELETE here is OGC API - Processes' dismiss, which keeps the job's record with
+#: status "dismissed" (the standard's job list filters on that status; the route's description
+#: says so), and only its files go.
+EXCLUDED = "use_after_free"
 CONFIG = """
-[checks.use_after_free]
-enabled = false
-
 [[operations]]
 include-path-regex = "/execution$"
 checks.positive_data_acceptance.expected-statuses = ["2xx", "422"]
@@ -71,6 +70,8 @@ def fuzz(tmp_path: Path, seconds: int, seed: int, caplog) -> str:
                 f"{srv.base}/openapi.json",
                 "--checks",
                 "all",
+                "--exclude-checks",
+                EXCLUDED,
                 "--max-time",
                 str(seconds),
                 "--seed",
