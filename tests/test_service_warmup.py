@@ -71,9 +71,9 @@ def test_a_shutdown_stops_the_warm_up_at_once(tmp_path: Path) -> None:
     store = Store(s.db_path)
     worker = JobWorker(s, store=store)
     worker.stop.set()  # SIGTERM before the warm-up's first step
-    t0 = time.perf_counter()
+    before = compiled_signatures()
     assert worker.warm_up() is None
-    assert time.perf_counter() - t0 < 30.0  # the case's set-up, not its kernels' compilation
+    assert compiled_signatures() == before  # stopped before any kernel was compiled or loaded
     (w,) = store.workers_alive(60)
     assert not w.warming
     # and the loop it starts runs no job: the stop was asked for

@@ -22,6 +22,12 @@ from ..numerics.riemann import HLLC, SPEED_CODES, LowDissipation, Rusanov
 MAX_WEIGHT_DECADES = 200.0
 
 RECONSTRUCTIONS = {"constant": "constant", "muscl": "MUSCL", "weno": "WENO"}
+#: the keys that belong to one Riemann solver: refused, but at their default, with another
+SOLVER_KEYS = {
+    "riemann_speed": "rusanov",
+    "riemann_limiter": "low_dissipation",
+    "riemann_floor": "low_dissipation",
+}
 #: the form shows the low-dissipation solver's keys with it alone
 LOW_DISSIPATION = {"scheme": ["rsph"], "riemann": ["low_dissipation"]}
 
@@ -268,24 +274,14 @@ class SchemeOptions(BaseModel):
 
     @model_validator(mode="after")
     def _check_scheme(self) -> SchemeOptions:
-        if self.riemann != "rusanov" and self.riemann_speed != "c0":
-            msg = (
-                f"{self.riemann_speed!r} is a wave speed of the Rusanov flux: with riemann "
-                f"{self.riemann!r} only 'c0' (the default) is allowed"
-            )
-            raise CaseError([("riemann_speed", msg)])
-        if self.riemann != "low_dissipation" and self.riemann_limiter != 3.0:
-            msg = (
-                "riemann_limiter is the limiter of the low_dissipation solver: with riemann "
-                f"{self.riemann!r} only 3.0 (the default) is allowed"
-            )
-            raise CaseError([("riemann_limiter", msg)])
-        if self.riemann != "low_dissipation" and self.riemann_floor != 0.0:
-            msg = (
-                "riemann_floor is the floor of the low_dissipation solver: with riemann "
-                f"{self.riemann!r} only 0.0 (the default) is allowed"
-            )
-            raise CaseError([("riemann_floor", msg)])
+        for key, solver in SOLVER_KEYS.items():
+            default = type(self).model_fields[key].default
+            if self.riemann != solver and getattr(self, key) != default:
+                msg = (
+                    f"{key} is a key of the {solver} solver: with riemann {self.riemann!r} only "
+                    f"{default!r} (the default) is allowed"
+                )
+                raise CaseError([(key, msg)])
         if self.riemann_dissipation == "sensor" and not (
             self.reconstruction == "weno" and self.weno_stencils == "adaptive"
         ):
