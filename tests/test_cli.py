@@ -101,6 +101,38 @@ def test_reproduce_says_where_it_writes_and_announces_compiling_once(tmp_path, c
     assert text.count("kernels compiled in") == 1, text
 
 
+def test_reproduce_in_worker_processes_gives_the_serial_tables(tmp_path):
+    # Fig. 3's three runs through prefill's two processes (three compile families, so two
+    # run at once), then the item reads them from the cache: the same numbers as one process
+    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
+    assert reproduce(serial, quick=True, only=["fig3"], quiet=True) == 0
+    assert reproduce(parallel, quick=True, only=["fig3"], quiet=True, jobs=2) == 0
+    a, b = (list(csv.DictReader((d / "fig3.csv").open())) for d in (serial, parallel))
+    assert len(a) == 3 and a == b  # every digit written, and the p error among them
+    assert float(a[2]["p_l2_rms"]) > 0
+    assert len(list((parallel / "runs").glob("*.pkl"))) == 3
+
+
+def test_compile_families_group_runs_by_their_options_not_their_sizes():
+    import engine
+    from wenosph.reproduce import family
+
+    def case(**kw):
+        return engine.load_case({"problem": "vortex", **kw})
+
+    weno = family(case(reconstruction="weno", resolution=20))
+    assert family(case(reconstruction="weno", resolution=40, alpha=0.6)) == weno
+    assert family(case(reconstruction="muscl", resolution=20)) != weno
+    assert family(case(reconstruction="weno", resolution=20, viscosity=1e-3)) != weno
+
+
+def test_reproduce_rejects_a_job_count_below_one(tmp_path, capsys):
+    argv = ["reproduce", "--quick", "--only", "fig3", "--jobs", "0", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--jobs" in err and "at least 1" in err
+
+
 def test_reproduce_rejects_unknown_items(tmp_path, capsys):
     assert reproduce(tmp_path, quick=True, only=["fig9"], quiet=True) == 2
     assert "fig9" in capsys.readouterr().err

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -22,7 +23,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
-    return reproduce(Path(args.out), quick=args.quick, only=args.only, quiet=args.quiet)
+    jobs = args.jobs if args.jobs is not None else _cores()
+    if jobs < 1:
+        print(f"wenosph: --jobs must be at least 1 (got {jobs})", file=sys.stderr)
+        return 2
+    return reproduce(Path(args.out), quick=args.quick, only=args.only, quiet=args.quiet, jobs=jobs)
+
+
+def _cores() -> int:
+    """The cores this process may run on (its CPU affinity where the platform has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
@@ -62,6 +75,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--only", nargs="*", help="only these items (e.g. fig2 fig5 table1)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
+    q.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes of one thread each for the untimed runs (default: the cores "
+        "available; 1: every run in this process). Tables 1 and 2 time their runs and always "
+        "run here alone",
+    )
     q.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("serve", help="HTTP API plus worker(s) on the data directory")

@@ -9,6 +9,9 @@ interleaved in this process.
 two cheap studies beyond it (:data:`SMOKE`) at low resolution, about a minute on 2 cores once the
 kernels are compiled; ``QUICK_BUDGET`` bounds its runs, time steps and cost units, and a test
 counts them. ``--quick --only ITEM ...`` runs any item at its low resolution.
+
+``--jobs N`` (the command line's default: the cores available) runs the untimed runs first in N
+worker processes of one thread each (:func:`prefill`), into the same cache.
 """
 
 from __future__ import annotations
@@ -126,6 +129,7 @@ class Runner:
         self.done = 0  # finished steps of the bar
         self.item = ""
         self.notice: Any = None  # wenosph.kernels.CompileNotice while reproducing
+        self.prefilled: set[str] = set()  # hashes of runs done by prefill's processes, unread
 
     def say(self, message: str) -> None:
         if not self.quiet:
@@ -160,7 +164,11 @@ class Runner:
             hit = self.cache.get(case)
             if hit is not None:
                 self.spent += hit.timings.get("total", 0.0)
-                self.advance(f"{case.name} (cached)")
+                h = engine.case_hash(case)
+                if h in self.prefilled:  # counted on the bar when its process finished it
+                    self.prefilled.discard(h)
+                else:
+                    self.advance(f"{case.name} (cached)")
                 return hit
 
         def progress(p):
@@ -173,6 +181,98 @@ class Runner:
             self.cache.put(case, r)
         self.spent += r.timings.get("total", 0.0)
         return r
+
+
+#: items whose tables report a run's own time: run in the main process alone, after the others
+TIMED = ("table1", "table2")
+
+
+def family(case) -> tuple:
+    """Which compiled kernels a run needs, roughly: its problem and its categorical options
+    (strings, flags) and whether each number is zero (a viscosity switched on compiles a viscous
+    pass, a different alpha does not). Runs of one family share their kernels, so
+    :func:`prefill` runs a family's first case alone and its others after it. Only the order of
+    the work depends on this grouping, never a result."""
+    out = [("problem", case.problem)]
+    for k, v in sorted(case.model_dump().items()):
+        if k in ("name", "outputs", "seed"):
+            continue
+        if isinstance(v, str | bool) or v is None:
+            out.append((k, v))
+        elif isinstance(v, int | float):
+            out.append((k, v == 0))
+    return tuple(out)
+
+
+def _worker_init() -> None:
+    import numba
+
+    numba.set_num_threads(1)  # one process a core: each run on one thread
+
+
+def _prefill_one(case, out: str) -> tuple[str, float, str]:
+    """In a worker process: run ``case`` into the reproduction's cache; (hash, compile s,
+    error). A failure is returned, not raised: the main process runs that case again itself
+    and reports the error the way a serial reproduction would."""
+    from .kernels import CompileNotice
+
+    notice = CompileNotice(lambda _m: None)
+    h = engine.case_hash(case)
+    try:
+        from numba.core import event
+
+        with event.install_listener("numba:compile", notice):
+            Cache(Path(out)).put(case, engine.run(case))
+    except Exception as exc:  # reported by the serial pass
+        return h, notice.seconds, f"{type(exc).__name__}: {exc}"
+    return h, notice.seconds, ""
+
+
+def prefill(rn: Runner, chosen: list[Item], jobs: int) -> None:
+    """Run the chosen items' cases (all but :data:`TIMED`'s and those cached already) in ``jobs``
+    worker processes of one thread each, into the cache that the items then read. Each
+    compile family (:func:`family`) goes first with one case, the rest of the family queued
+    once it is done, so that two processes seldom compile the same kernels at once; the
+    largest families start first."""
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    todo: dict[str, Any] = {}
+    for it in chosen:
+        if it.key in TIMED:
+            continue
+        for c in it.cases(rn):
+            h = engine.case_hash(c)
+            if h not in todo and not rn.cache.path(c).exists():
+                todo[h] = c
+    if len(todo) < 2:
+        return
+    groups: dict[tuple, list] = {}
+    for c in todo.values():
+        groups.setdefault(family(c), []).append(c)
+    order = sorted(groups.values(), key=len, reverse=True)
+    rn.say(
+        f"   {len(todo)} runs in {jobs} processes of one thread each "
+        f"({len(order)} kernel families compiled once each)"
+    )
+    compiled = 0.0
+    ctx = mp.get_context("spawn")  # a fork would copy this process's threading layer
+    with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init) as pool:
+        running = {pool.submit(_prefill_one, g[0], str(rn.out)): g for g in order}
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for f in done:
+                g = running.pop(f)
+                h, seconds, error = f.result()
+                compiled += seconds
+                if not error:
+                    rn.prefilled.add(h)
+                    rn.advance(f"{todo[h].name} (process)")
+                if g[0] is todo[h]:  # the family's first: its kernels are compiled now
+                    for c in g[1:]:
+                        running[pool.submit(_prefill_one, c, str(rn.out))] = [c]
+    if compiled > 0:
+        rn.say(f"   the processes compiled kernels for {compiled:.1f} s (cached from now on)")
 
 
 def _toml(path: Path) -> dict[str, Any]:
@@ -1162,9 +1262,14 @@ def items() -> list[Item]:
 
 
 def reproduce(
-    out: Path, quick: bool = False, only: list[str] | None = None, quiet: bool = False
+    out: Path,
+    quick: bool = False,
+    only: list[str] | None = None,
+    quiet: bool = False,
+    jobs: int = 1,
 ) -> int:
-    """Run the items (all, or ``only``), write figures, tables and report.md into ``out``."""
+    """Run the items (all, or ``only``), write figures, tables and report.md into ``out``;
+    with ``jobs`` > 1 the runs go first through :func:`prefill`'s worker processes."""
     if not CASES.is_dir():
         print(f"wenosph: case files not found at {CASES}", file=sys.stderr)
         return 2
@@ -1213,6 +1318,8 @@ def reproduce(
             bar_format="{l_bar}{bar}| {n:.0f}/{total} runs {elapsed}<{remaining} {postfix}",
         ) as rn.bar,
     ):
+        if jobs > 1:
+            prefill(rn, chosen, jobs)
         for it in chosen:
             t0 = time.perf_counter()
             rn.spent = 0.0
