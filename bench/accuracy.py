@@ -1,8 +1,8 @@
 """Time to a given accuracy: each scheme's error against its wall time, and the time it needs to
 reach fixed error levels.
 
-    python -m bench.accuracy [--quick] [--cases vortex acoustic] [--threads 1 2]
-        [--schemes LABEL ...] [--jsonl accuracy.jsonl] [--figure FILE]
+    python -m bench.accuracy [--quick] [--cases vortex acoustic taylor_green standing_wave]
+        [--threads 1 2] [--schemes LABEL ...] [--jsonl accuracy.jsonl] [--figure FILE]
 
 Each case runs every scheme of SCHEMES at each resolution of its ladder, the schemes interleaved
 at each resolution and thread count (the machine's drift hits them alike), and records the
@@ -12,7 +12,12 @@ the time to an error level is interpolated on log-log between the two resolution
 bracket it; past the finest resolution it is extrapolated from the last two points when the error
 still falls there faster than seconds^-0.2 (an order 0.6 in dx, the time growing as (R/dx)^3;
 printed with a ~), and "never" when it does not (the error levels off); below the coarsest,
-"<= " its time. The ratio is to standard SPH with Table 2's alpha = 0.6. Nothing is asserted;
+"<= " its time. The ratio is to the case's reference scheme: standard SPH with Table 2's alpha =
+0.6 on the vortex and the acoustic pulse; on the Taylor-Green vortex (Re 100, PySPH's l1 of |v|
+at t = 1) standard SPH with alpha 0 and the physical viscosity alone, as PySPH runs it; on the
+inviscid standing wave (the damping ratio's magnitude over three periods: the numerical
+dissipation, exactly 0 in linear theory) standard SPH with alpha 0.05. The last two run their own
+schemes (VISCOUS, WATER: no Eulerian transport with a free surface). Nothing is asserted;
 docs/performance.md quotes the tables.
 """
 
@@ -23,6 +28,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass, field
 
 from bench.records import Records, case_key
 
@@ -71,17 +77,77 @@ SCHEMES = {
 }
 REFERENCE = "standard SPH, alpha 0.6"
 
-#: case -> (base spec, norm, ladder, quick ladder)
+#: schemes for the cases with a physical viscosity or a free surface (SCHEMES' Eulerian transport
+#: has no free surface; Table 2's alpha 0.6 would swamp a Reynolds number of 100)
+WATER = {
+    "standard SPH, alpha 0.05": {"scheme": "sph", "alpha": 0.05},
+    "standard SPH, delta-SPH": {"scheme": "sph", "alpha": 0.05, "density_diffusion": 0.1},
+    "RSPH constant": {"reconstruction": "constant"},
+    "RSPH MUSCL": {"reconstruction": "muscl"},
+    "RSPH WENO": {"reconstruction": "weno"},
+}
+VISCOUS = {
+    "standard SPH, alpha 0": {"scheme": "sph", "alpha": 0.0},
+    "RSPH MUSCL": {"reconstruction": "muscl"},
+    "WENO Lagrangian": SCHEMES["WENO Lagrangian"],
+    "WENO Eulerian": SCHEMES["WENO Eulerian"],
+    "WENO Eulerian + sensor": SCHEMES["WENO Eulerian + sensor"],
+    "WENO Eulerian, central flux": {
+        "reconstruction": "weno",
+        "transport": "eulerian",
+        "riemann_dissipation": "none",
+    },
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One problem of the ladder: its base spec, the summary key of its error (taken in
+    absolute value), resolutions (full and --quick), error levels, schemes (label -> overrides)
+    and the scheme the ratios are to."""
+
+    base: dict
+    norm: str
+    ladder: list
+    quick: list
+    levels: tuple = (1e-2, 1e-3)
+    schemes: dict = field(default_factory=lambda: SCHEMES)
+    reference: str = REFERENCE
+    error: str = "RMS pressure error"
+
+
 CASES = {
-    "vortex": ({"problem": "vortex", "outputs": [0.37]}, "p_l2_rms", [20, 40, 80, 160], [8, 12]),
-    "acoustic": (
-        {"problem": "acoustic_pulse", "outputs": [2.0]},
-        "p_l2_rms",
-        [20, 40, 80, 160],
-        [16, 24],
+    "vortex": Case(
+        {"problem": "vortex", "outputs": [0.37]}, "p_l2_rms", [20, 40, 80, 160], [8, 12]
+    ),
+    "acoustic": Case(
+        {"problem": "acoustic_pulse", "outputs": [2.0]}, "p_l2_rms", [20, 40, 80, 160], [16, 24]
+    ),
+    # PySPH's Taylor-Green vortex at Re 100 to U t / L = 1 (cases/taylor_green.toml), its l1
+    "taylor_green": Case(
+        {"problem": "taylor_green", "reynolds": 100.0, "outputs": [1.0]},
+        "v_l1",
+        [25, 50, 100, 150],
+        [10, 14],
+        levels=(2e-2, 5e-3),
+        schemes=VISCOUS,
+        reference="standard SPH, alpha 0",
+        error="l1 of |v| (PySPH's)",
+    ),
+    # the inviscid standing wave over three periods: the damping ratio is the numerical
+    # dissipation (exact: 0), the paper's claim for WENO with a free surface
+    "standing_wave": Case(
+        {"problem": "standing_wave", "outputs": [3.0]},
+        "damping_ratio",
+        [10, 20, 40],
+        [6, 8],
+        levels=(1e-2, 3e-3),
+        schemes=WATER,
+        reference="standard SPH, alpha 0.05",
+        error="|damping ratio| (exact 0)",
     ),
 }
-LEVELS = (1e-2, 1e-3)
+LEVELS = CASES["vortex"].levels
 
 
 def time_to(points: list[tuple[float, float]], level: float) -> tuple[float, str]:
@@ -119,7 +185,7 @@ def run_one(spec: dict, norm: str) -> dict:
 
     r = engine.run(engine.load_case(spec))
     return {
-        "error": float(r.summary[norm]),
+        "error": abs(float(r.summary[norm])),
         "loop": float(r.timings["loop"]),
         "steps": int(r.summary["steps"]),
     }
@@ -132,9 +198,10 @@ def measure(a, done: Records) -> dict:
 
     out: dict = {}
     for case in a.cases:
-        base, norm, ladder, quick = CASES[case]
-        res = a.ladder or (quick if a.quick else ladder)
-        schemes = {s: SCHEMES[s] for s in a.schemes}
+        cs = CASES[case]
+        base, norm = cs.base, cs.norm
+        res = a.ladder or (cs.quick if a.quick else cs.ladder)
+        schemes = {s: cs.schemes[s] for s in (a.schemes or cs.schemes) if s in cs.schemes}
         for over in schemes.values():  # compile every variant at a small size first
             engine.run(engine.load_case({**base, **over, "resolution": res[0], "outputs": [0.01]}))
         for threads in a.threads:
@@ -158,9 +225,11 @@ def measure(a, done: Records) -> dict:
 def tables(out: dict) -> str:
     lines = []
     for case, threads in dict.fromkeys((c, t) for c, t, _ in out):
+        cs = CASES[case]
+        levels = cs.levels
         lines.append(f"\n### {case}, {threads} thread{'s' if threads > 1 else ''}\n")
-        head = ["scheme", "R/dx: error (loop s)"] + [f"time to {lv:g}" for lv in LEVELS]
-        head += [f"ratio to SPH a0.6 at {lv:g}" for lv in LEVELS]
+        head = ["scheme", "resolution: error (loop s)"] + [f"time to {lv:g}" for lv in levels]
+        head += [f"ratio to {cs.reference} at {lv:g}" for lv in levels]
         lines.append("| " + " | ".join(head) + " |")
         lines.append("|" + "---|" * len(head))
         ref = {}
@@ -170,14 +239,14 @@ def tables(out: dict) -> str:
                 continue
             tp = [(r["loop"], r["error"]) for _, r in pts]
             floor = min(e for _, e in tp)
-            tt = [time_to(tp, lv) for lv in LEVELS]
+            tt = [time_to(tp, lv) for lv in levels]
             rows[s] = (pts, tt, floor)
-            if s == REFERENCE:
-                ref = {lv: v for lv, v in zip(LEVELS, tt, strict=True)}
+            if s == cs.reference:
+                ref = {lv: v for lv, v in zip(levels, tt, strict=True)}
         for s, (pts, tt, floor) in rows.items():
             cells = [s, ", ".join(f"{n}: {r['error']:.3g} ({r['loop']:.2g})" for n, r in pts)]
             cells += [fmt_time(t, how, floor) for t, how in tt]
-            for lv, (t, how) in zip(LEVELS, tt, strict=True):
+            for lv, (t, how) in zip(levels, tt, strict=True):
                 rt = ref.get(lv, (math.nan, "never"))[0]
                 ok = math.isfinite(t) and math.isfinite(rt) and how != "at most"
                 cells.append(f"{t / rt:.3g}" if ok else "-")
@@ -197,10 +266,10 @@ def figure(out: dict, path: str) -> None:
         for (c, t, s), pts in out.items():
             if (c, t) == (case, threads):
                 ax.loglog([r["loop"] for _, r in pts], [r["error"] for _, r in pts], "o-", label=s)
-        for lv in LEVELS:
+        for lv in CASES[case].levels:
             ax.axhline(lv, color="0.6", lw=0.6, ls="--")
         ax.set_xlabel("wall seconds of the time loop")
-        ax.set_ylabel("RMS pressure error")
+        ax.set_ylabel(CASES[case].error)
         ax.set_title(f"{case}, {threads} thread{'s' if threads > 1 else ''}", fontsize=9)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6)
@@ -216,15 +285,22 @@ def main(argv=None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ap.add_argument("--quick", action="store_true", help="two small resolutions: a smoke check")
-    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument(
+        "--cases",
+        nargs="+",
+        default=["vortex", "acoustic"],
+        choices=list(CASES),
+        help="the problems (default: vortex acoustic; also taylor_green, standing_wave)",
+    )
     ap.add_argument("--threads", nargs="+", type=int, default=[1, 2])
     ap.add_argument(
         "--schemes",
         nargs="+",
-        default=list(SCHEMES),
-        choices=list(SCHEMES),
+        default=None,
+        choices=sorted({k for c in CASES.values() for k in c.schemes}),
         metavar="LABEL",
-        help="the schemes to run, by their labels in SCHEMES (default: all)",
+        help="the schemes to run, by their labels (default: each case's own: SCHEMES, and "
+        "VISCOUS and WATER for the Taylor-Green vortex and the standing wave)",
     )
     ap.add_argument(
         "--ladder", nargs="+", type=int, help="the resolutions (default: each case's own ladder)"

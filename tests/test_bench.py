@@ -286,14 +286,12 @@ def test_bench_accuracy_quick_prints_its_own_interpolation(monkeypatch, capsys, 
     from bench import accuracy
 
     keep = (accuracy.REFERENCE, "WENO Eulerian + sensor")
-    monkeypatch.setattr(accuracy, "SCHEMES", {k: accuracy.SCHEMES[k] for k in keep})
     log = tmp_path / "acc.jsonl"
-    assert (
-        accuracy.main(["--quick", "--cases", "vortex", "--threads", "1", "--jsonl", str(log)]) == 0
-    )
+    argv = ["--quick", "--cases", "vortex", "--threads", "1", "--jsonl", str(log), "--schemes"]
+    assert accuracy.main(argv + list(keep)) == 0
     out = capsys.readouterr().out
     recorded = [json.loads(line) for line in log.read_text().splitlines()]
-    assert len(recorded) == 2 * len(accuracy.CASES["vortex"][3])  # every scheme, both sizes
+    assert len(recorded) == 2 * len(accuracy.CASES["vortex"].quick)  # every scheme, both sizes
     times = {}
     for label in keep:
         over = accuracy.SCHEMES[label]
@@ -315,6 +313,25 @@ def test_bench_accuracy_quick_prints_its_own_interpolation(monkeypatch, capsys, 
     row = re.search(r"^\| WENO Eulerian \+ sensor \| (.+) \|$", out, re.M).group(1).split(" | ")
     if math.isfinite(t) and math.isfinite(ref_t) and how != "at most":
         assert row[3] == f"{t / ref_t:.3g}"
+
+
+def test_bench_accuracy_runs_the_taylor_green_vortex_and_the_standing_wave(capsys, tmp_path):
+    # each with its own error (PySPH's l1; the damping ratio's magnitude), levels and reference
+    from bench import accuracy
+
+    log = tmp_path / "acc.jsonl"
+    cases = ["taylor_green", "standing_wave"]
+    argv = ["--quick", "--cases", *cases, "--threads", "1", "--jsonl", str(log)]
+    assert accuracy.main(argv + ["--schemes", "RSPH MUSCL"]) == 0
+    out = capsys.readouterr().out
+    recorded = [json.loads(line) for line in log.read_text().splitlines()]
+    for case in cases:
+        c = accuracy.CASES[case]
+        runs = [r for r in recorded if json.loads(r["key"])["problem"] == c.base["problem"]]
+        assert len(runs) == len(c.quick)
+        assert all(0 < r["result"]["error"] < 2 and r["result"]["loop"] > 0 for r in runs)
+        assert f"### {case}, 1 thread" in out
+        assert f"time to {c.levels[0]:g}" in out and f"ratio to {c.reference}" in out
 
 
 def test_records_resume_a_study_and_skip_a_cut_line(tmp_path, capsys):
