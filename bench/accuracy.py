@@ -147,7 +147,6 @@ CASES = {
         error="|damping ratio| (exact 0)",
     ),
 }
-LEVELS = CASES["vortex"].levels
 
 
 def time_to(points: list[tuple[float, float]], level: float) -> tuple[float, str]:
@@ -311,6 +310,11 @@ def main(argv=None) -> int:
     for t in a.threads:
         if t < 1:
             ap.error(f"--threads: {t} is below 1")
+    for case in a.cases if a.schemes else ():
+        if not set(a.schemes) & set(CASES[case].schemes):
+            ap.error(
+                f"--schemes: none of them is one of {case}'s: {', '.join(CASES[case].schemes)}"
+            )
     t0 = time.perf_counter()
     out = measure(a, Records(a.jsonl))
     print("## Time to a given accuracy" + (" (quick)" if a.quick else ""))

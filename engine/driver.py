@@ -29,6 +29,13 @@ if TYPE_CHECKING:
     from .schemes.options import SchemeOptions
     from .setup import Setup
 
+#: the scheme's counters that a run with probes records at every probe sample, as running
+#: totals (series name -> scheme attribute; 0 where the scheme has none): the reconstructions
+#: that fell back (a WENO particle to the constant one, a MUSCL gradient with too few members at
+#: the free surface set to zero) and the WENO lateral stencils left out of a combination (too
+#: few members or ill-conditioned); the difference of two samples is their count in between
+SCHEME_COUNTERS = {"fallbacks": "fallbacks", "weno_lateral_dropped_total": "dropped"}
+
 
 def build_scheme(problem: FlowProblem, case: Any) -> Scheme:
     """The case's scheme on the problem's particles at t = 0."""
@@ -117,11 +124,14 @@ def run_flow(
     next_probe = [math.inf]
     if problem.probes:
         interval = problem.probe_interval(case) * tscale
+        names = ("t_hat", "time", "step", *problem.probes, *SCHEME_COUNTERS)
         if resume is not None and resume.history:
             history = {k: list(v) for k, v in resume.history.items()}
+            for k in names:  # a checkpoint written before a series existed: nan before it
+                history.setdefault(k, [math.nan] * len(history["time"]))
             next_probe[0] = history["time"][-1] + interval
         else:
-            history = {k: [] for k in ("t_hat", "time", "step", *problem.probes)}
+            history = {k: [] for k in names}
             next_probe[0] = 0.0
 
     def sample() -> None:
@@ -135,6 +145,8 @@ def run_flow(
         history["step"].append(float(integ.step_count))
         for k in problem.probes:
             history[k].append(float(values.get(k, math.nan)))
+        for k, attr in SCHEME_COUNTERS.items():
+            history[k].append(float(getattr(scheme, attr, 0)))
         while next_probe[0] <= t * (1.0 + 1e-12):
             next_probe[0] += interval if interval > 0.0 else math.inf
 

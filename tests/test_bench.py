@@ -282,7 +282,7 @@ def test_time_to_accuracy_interpolates_on_log_log_and_says_never():
     assert time_to(flat, 1e-2)[1] == "never"
 
 
-def test_bench_accuracy_quick_prints_its_own_interpolation(monkeypatch, capsys, tmp_path):
+def test_bench_accuracy_quick_prints_its_own_interpolation(capsys, tmp_path):
     from bench import accuracy
 
     keep = (accuracy.REFERENCE, "WENO Eulerian + sensor")
@@ -321,17 +321,41 @@ def test_bench_accuracy_runs_the_taylor_green_vortex_and_the_standing_wave(capsy
 
     log = tmp_path / "acc.jsonl"
     cases = ["taylor_green", "standing_wave"]
+    refs = [accuracy.CASES[c].reference for c in cases]
     argv = ["--quick", "--cases", *cases, "--threads", "1", "--jsonl", str(log)]
-    assert accuracy.main(argv + ["--schemes", "RSPH MUSCL"]) == 0
+    assert accuracy.main(argv + ["--schemes", "RSPH MUSCL", *refs]) == 0
     out = capsys.readouterr().out
     recorded = [json.loads(line) for line in log.read_text().splitlines()]
     for case in cases:
         c = accuracy.CASES[case]
-        runs = [r for r in recorded if json.loads(r["key"])["problem"] == c.base["problem"]]
-        assert len(runs) == len(c.quick)
-        assert all(0 < r["result"]["error"] < 2 and r["result"]["loop"] > 0 for r in runs)
-        assert f"### {case}, 1 thread" in out
-        assert f"time to {c.levels[0]:g}" in out and f"ratio to {c.reference}" in out
+        section = out.split(f"### {case}, 1 thread")[1].split("###")[0]
+        for label in ("RSPH MUSCL", c.reference):
+            over = c.schemes[label]
+            runs = [
+                r
+                for r in recorded
+                if json.loads(r["key"])["problem"] == c.base["problem"]
+                and all(json.loads(r["key"]).get(k) == v for k, v in over.items())
+            ]
+            assert len(runs) == len(c.quick), (case, label)
+            pts = [(r["result"]["loop"], r["result"]["error"]) for r in runs]
+            assert all(t > 0 and 0 < e < 2 for t, e in pts)
+            cells = re.search(rf"^\| {re.escape(label)} \| (.+) \|$", section, re.M).group(1)
+            cells = cells.split(" | ")
+            for k, level in enumerate(c.levels):  # time to each of the case's own levels
+                t, how = accuracy.time_to(pts, level)
+                assert cells[1 + k] == accuracy.fmt_time(t, how, min(e for _, e in pts))
+                if label == c.reference:  # the ratio of the reference to itself, where it has one
+                    ok = math.isfinite(t) and how != "at most"
+                    assert cells[1 + len(c.levels) + k] == ("1" if ok else "-")
+
+
+def test_bench_accuracy_refuses_schemes_a_case_does_not_have(capsys):
+    from bench import accuracy
+
+    with pytest.raises(SystemExit):
+        accuracy.main(["--quick", "--cases", "vortex", "--schemes", "RSPH MUSCL"])
+    assert "--schemes" in capsys.readouterr().err
 
 
 def test_records_resume_a_study_and_skip_a_cut_line(tmp_path, capsys):

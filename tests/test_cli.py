@@ -101,16 +101,24 @@ def test_reproduce_says_where_it_writes_and_announces_compiling_once(tmp_path, c
     assert text.count("kernels compiled in") == 1, text
 
 
-def test_reproduce_in_worker_processes_gives_the_serial_tables(tmp_path):
+def test_reproduce_in_worker_processes_gives_the_serial_tables(tmp_path, monkeypatch):
     # Fig. 3's three runs through prefill's two processes (three compile families, so two
-    # run at once), then the item reads them from the cache: the same numbers as one process
+    # run at once); the main process, whose engine.run now fails, only reads them from the
+    # cache: the same numbers as one process
+    from wenosph import reproduce as rep
+
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
     assert reproduce(serial, quick=True, only=["fig3"], quiet=True) == 0
+
+    def refuse(case, progress=None):
+        raise AssertionError(f"{case.name} ran in the main process")
+
+    monkeypatch.setattr(rep.engine, "run", refuse)  # the spawned workers import their own
     assert reproduce(parallel, quick=True, only=["fig3"], quiet=True, jobs=2) == 0
     a, b = (list(csv.DictReader((d / "fig3.csv").open())) for d in (serial, parallel))
     assert len(a) == 3 and a == b  # every digit written, and the p error among them
     assert float(a[2]["p_l2_rms"]) > 0
-    assert len(list((parallel / "runs").glob("*.pkl"))) == 3
+    assert "worker processes of one Numba thread" in (parallel / "report.md").read_text()
 
 
 def test_compile_families_group_runs_by_their_options_not_their_sizes():

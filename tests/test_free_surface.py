@@ -115,6 +115,9 @@ def test_a_run_with_a_free_surface_counts_and_writes_it(problem, tmp_path):
     fs = data["particles"]["fluid"]["free_surface"]
     assert set(np.unique(fs[np.isfinite(fs)])) <= {0.0, 1.0}
     assert fs[-1].sum() > 0
+    if problem == "dam_break":  # the problem with probes: the counters' series beside them
+        header = (tmp_path / "probes.csv").read_text().splitlines()[0].split(",")
+        assert {"fallbacks", "weno_lateral_dropped_total"} <= set(header)  # 0 here (SPH)
 
 
 def test_weno_leaves_lateral_stencils_out_at_a_free_surface_and_nowhere_in_a_periodic_box():
@@ -129,6 +132,24 @@ def test_weno_leaves_lateral_stencils_out_at_a_free_surface_and_nowhere_in_a_per
         engine.load_case({"problem": "hydrostatic_tank", **get("hydrostatic_tank").example})
     )
     assert tank.summary["weno_lateral_dropped"] > 0.0
+    # in a run with probes, their running total at every probe sample: 0 at the start, then
+    # more in every interval (the surface is always there)
+    dam = engine.run(
+        engine.load_case(
+            {"problem": "dam_break", "resolution": 8, "outputs": [0.3], "reconstruction": "weno"}
+        )
+    )
+    total = np.asarray(dam.history["weno_lateral_dropped_total"])
+    assert total[0] == 0.0 and len(total) > 3
+    assert np.all(np.diff(total) > 0)
+    # and the series agrees with the summary's mean: per particle per reconstruction (two a
+    # step), from the first sample (t = 0) to the last (this run's last step)
+    s = dam.summary
+    steps = np.asarray(dam.history["step"])
+    assert steps[-1] == s["steps"]
+    mean = (total[-1] - total[0]) / (2 * (steps[-1] - steps[0]) * s["particles_fluid"])
+    assert mean == pytest.approx(s["weno_lateral_dropped"], rel=1e-12)
+    assert np.all(np.asarray(dam.history["fallbacks"]) >= 0)
     box = get("acoustic_pulse")
     pulse = engine.run(engine.load_case({"problem": "acoustic_pulse", **box.example}))
     assert pulse.summary["weno_lateral_dropped"] == 0.0

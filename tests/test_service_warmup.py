@@ -6,8 +6,6 @@ compile; stopped at once by a shutdown; and the worker table of a database made 
 from __future__ import annotations
 
 import sqlite3
-import threading
-import time
 from pathlib import Path
 
 import numba
@@ -35,27 +33,22 @@ def compiled_signatures() -> int:
     return n
 
 
-def test_the_warm_up_leaves_a_default_vortex_job_nothing_to_compile(tmp_path: Path) -> None:
+def test_the_warm_up_leaves_a_default_vortex_job_nothing_to_compile(tmp_path: Path, monkeypatch):
     s = fast_settings(tmp_path / "data", warmup=True)
     with TestClient(create_app(s)) as client:
         worker = JobWorker(s)
         seen: list[int] = []
-        done = threading.Event()
+        real = engine.run
 
-        def watch() -> None:
-            while not done.is_set():
-                seen.append(client.get("/health").json()["warming"])
-                time.sleep(0.01)
+        def run_and_look(case, progress=None):  # /health as the warm-up's run starts
+            seen.append(client.get("/health").json()["warming"])
+            return real(case, progress)
 
-        watcher = threading.Thread(target=watch)
-        watcher.start()
-        try:
-            seconds = worker.warm_up()
-        finally:
-            done.set()
-            watcher.join()
+        monkeypatch.setattr(engine, "run", run_and_look)  # what warm_up imports at its call
+        seconds = worker.warm_up()
+        monkeypatch.undo()
         assert seconds is not None and seconds > 0
-        assert 1 in seen, seen  # reported while it ran
+        assert seen == [1], seen  # reported while it ran
         assert client.get("/health").json()["warming"] == 0
         # a default vortex case at another size and end time compiles nothing more
         before = compiled_signatures()

@@ -70,8 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument(
         "--quick",
         action="store_true",
-        help="a smoke check: the paper's items at low resolution (about a minute once the "
-        "kernels are compiled), into out/reproduce-quick",
+        help="a smoke check: the paper's items at low resolution (1-2 minutes with the kernels "
+        "to compile, seconds once they are), into out/reproduce-quick",
     )
     q.add_argument("--only", nargs="*", help="only these items (e.g. fig2 fig5 table1)")
     q.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -81,8 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="N",
         help="worker processes of one thread each for the untimed runs (default: the cores "
-        "available; 1: every run in this process). Tables 1 and 2 time their runs and always "
-        "run here alone",
+        "available; 1: every run in this process). The runs of Tables 1 and 2, which time "
+        "them, run in this process alone",
     )
     q.set_defaults(func=_cmd_reproduce)
 

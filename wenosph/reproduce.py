@@ -6,12 +6,13 @@ is not computed again. Table 1 is a timing and is always measured afresh, its th
 interleaved in this process.
 
 ``--quick`` is a smoke check into its own folder (``out/reproduce-quick``): the paper's items and
-two cheap studies beyond it (:data:`SMOKE`) at low resolution, about a minute on 2 cores once the
+two cheap studies beyond it (:data:`SMOKE`) at low resolution, 10-13 s on 2 cores once the
 kernels are compiled; ``QUICK_BUDGET`` bounds its runs, time steps and cost units, and a test
 counts them. ``--quick --only ITEM ...`` runs any item at its low resolution.
 
 ``--jobs N`` (the command line's default: the cores available) runs the untimed runs first in N
-worker processes of one thread each (:func:`prefill`), into the same cache.
+worker processes of one thread each (:func:`prefill`), into the same cache; the seconds the
+items report are then those of one-thread runs side by side, and report.md says so.
 """
 
 from __future__ import annotations
@@ -183,7 +184,7 @@ class Runner:
         return r
 
 
-#: items whose tables report a run's own time: run in the main process alone, after the others
+#: items whose tables report a run's own time: their runs are left to the main process, alone
 TIMED = ("table1", "table2")
 
 
@@ -229,21 +230,26 @@ def _prefill_one(case, out: str) -> tuple[str, float, str]:
 
 
 def prefill(rn: Runner, chosen: list[Item], jobs: int) -> None:
-    """Run the chosen items' cases (all but :data:`TIMED`'s and those cached already) in ``jobs``
-    worker processes of one thread each, into the cache that the items then read. Each
-    compile family (:func:`family`) goes first with one case, the rest of the family queued
-    once it is done, so that two processes seldom compile the same kernels at once; the
-    largest families start first."""
+    """Run the chosen items' cases in ``jobs`` worker processes of one thread each, into the
+    cache that the items then read: all but those cached already and those of :data:`TIMED`'s
+    items (left to the main process, alone, even where another item shares them). Each compile
+    family (:func:`family`) goes first with one case, the rest of the family queued once it is
+    done, so that two processes seldom compile the same kernels at once; the largest families
+    start first. A run that fails in a process, or a process that dies, leaves its runs to the
+    main process, which runs them as a serial reproduction would; an interruption cancels the
+    queued runs."""
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
 
+    timed = {engine.case_hash(c) for it in chosen if it.key in TIMED for c in it.cases(rn)}
     todo: dict[str, Any] = {}
     for it in chosen:
         if it.key in TIMED:
             continue
         for c in it.cases(rn):
             h = engine.case_hash(c)
-            if h not in todo and not rn.cache.path(c).exists():
+            if h not in todo and h not in timed and not rn.cache.path(c).exists():
                 todo[h] = c
     if len(todo) < 2:
         return
@@ -253,11 +259,12 @@ def prefill(rn: Runner, chosen: list[Item], jobs: int) -> None:
     order = sorted(groups.values(), key=len, reverse=True)
     rn.say(
         f"   {len(todo)} runs in {jobs} processes of one thread each "
-        f"({len(order)} kernel families compiled once each)"
+        f"({len(order)} compile families, each family's first run alone)"
     )
     compiled = 0.0
     ctx = mp.get_context("spawn")  # a fork would copy this process's threading layer
-    with ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init) as pool:
+    pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init)
+    try:
         running = {pool.submit(_prefill_one, g[0], str(rn.out)): g for g in order}
         while running:
             done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -271,6 +278,12 @@ def prefill(rn: Runner, chosen: list[Item], jobs: int) -> None:
                 if g[0] is todo[h]:  # the family's first: its kernels are compiled now
                     for c in g[1:]:
                         running[pool.submit(_prefill_one, c, str(rn.out))] = [c]
+    except BrokenProcessPool as exc:
+        rn.say(f"   a worker process died ({exc}): the runs left go in this process")
+    except BaseException:  # an interruption: drop the queue, leave the running ones
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True, cancel_futures=True)
     if compiled > 0:
         rn.say(f"   the processes compiled kernels for {compiled:.1f} s (cached from now on)")
 
@@ -1330,7 +1343,7 @@ def reproduce(
             order = [i.key for i in items()]
             sections = {k: sections[k] for k in order if k in sections}
             store.write_text(json.dumps(sections))
-            _write_report(report, sections, quick)
+            _write_report(report, sections, quick, jobs)
             rn.say(f"   done in {time.perf_counter() - t0:.0f} s")
         rn.bar.n = rn.bar.total = max(rn.done, 1)
         rn.bar.refresh()
@@ -1344,7 +1357,7 @@ def reproduce(
 QUICK_NOTE = "QUICK MODE (low-resolution smoke check): not the paper's resolutions."
 
 
-def _write_report(path: Path, sections: dict, quick: bool) -> None:
+def _write_report(path: Path, sections: dict, quick: bool, jobs: int = 1) -> None:
     v = engine.result.versions()
     head = [
         "# wenosph reproduction of Antona et al. (Water 2021)",
@@ -1354,6 +1367,13 @@ def _write_report(path: Path, sections: dict, quick: bool) -> None:
         "Software: " + ", ".join(f"{k} {x}" for k, x in v.items()),
         "",
     ]
+    if jobs > 1:
+        head += [
+            f"Runs: in {jobs} worker processes of one Numba thread each, side by side (those of "
+            "Tables 1 and 2 alone in the main process), so the seconds below are one-thread "
+            "times beside other runs.",
+            "",
+        ]
     body = []
     for title, text, secs in sections.values():
         body += [
