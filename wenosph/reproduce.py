@@ -165,7 +165,7 @@ class Runner:
             hit = self.cache.get(case)
             if hit is not None:
                 self.spent += hit.timings.get("total", 0.0)
-                h = engine.case_hash(case)
+                h = engine.case_hash(case) if self.prefilled else ""
                 if h in self.prefilled:  # counted on the bar when its process finished it
                     self.prefilled.discard(h)
                 else:
@@ -215,17 +215,14 @@ def _prefill_one(case, out: str) -> tuple[str, float, str]:
     """In a worker process: run ``case`` into the reproduction's cache; (hash, compile s,
     error). A failure is returned, not raised: the main process runs that case again itself
     and reports the error the way a serial reproduction would."""
-    from .kernels import CompileNotice
+    from .kernels import compile_notice
 
-    notice = CompileNotice(lambda _m: None)
     h = engine.case_hash(case)
-    try:
-        from numba.core import event
-
-        with event.install_listener("numba:compile", notice):
+    with compile_notice(lambda _m: None) as notice:  # silent here: only its seconds are kept
+        try:
             Cache(Path(out)).put(case, engine.run(case))
-    except Exception as exc:  # reported by the serial pass
-        return h, notice.seconds, f"{type(exc).__name__}: {exc}"
+        except Exception as exc:  # reported by the serial pass
+            return h, notice.seconds, f"{type(exc).__name__}: {exc}"
     return h, notice.seconds, ""
 
 
