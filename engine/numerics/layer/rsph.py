@@ -699,20 +699,90 @@ PairWork = namedtuple("PairWork", "W Jb TP")
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
+def _row_block(i, sl, kb, e, kf, stage, par, work):
+    """One block of row i's owned pairs, from slot sl: up to PBLOCK of them gathered into the
+    work array W, their midpoint states and geometry computed there (:func:`_block_states`).
+    Returns (n, sl, kf): the block's pairs, the next slot and the next face.
+
+    The fluid partners (slots sl .. kb-1 of the owned tail) come first, their packed rows
+    ``TP`` (:func:`_pack_partners`) eight at a time by :func:`_gather_fluid`; the boundary
+    particles (slots kb .. e-1, faces if the stage has them, numbered from kf) after them, by
+    scalar loads; then the partners' reconstructions eight at a time (:func:`_recon_cols`)
+    from their numbers kept in Jb. A fluid column leaves W's face-state rows as they are (the
+    block reads them only through a select on the face flag). Nothing here depends on the
+    physics: a function of its own, not inlined into :func:`_pair_rows`, so that it is
+    compiled once however many combinations of physics values a process runs
+    (docs/performance.md, "Cold compilation"). One call site of the reconstructions' gather
+    and of the states, so that they are inlined once.
+    """
+    W = work.W
+    Jb = work.Jb
+    TP = work.TP
+    L = stage.M
+    idx = stage.idx
+    Lx = stage.L[0]
+    Lz = stage.L[1]
+    Qf = stage.Qf
+    nrow = stage.start.shape[0] - 1
+    use_faces = stage.fstart.shape[0] == nrow + 1
+    muscl = par.recon == RECON_MUSCL
+    renorm = par.divergence == DIV_RENORMALISED
+    xi = stage.r[0][i]
+    zi = stage.r[1][i]
+    phi_i = stage.phi[i]
+    B = PBLOCK
+    n = 0
+    nj = 0
+    if sl < kb:
+        n = min(B, kb - sl)
+        # no periodic direction: _gather_fluid's vectorised loop in a copy without the minimum
+        # image, whose selects LLVM otherwise computes in every lane (docs/performance.md)
+        if Lx == 0.0 and Lz == 0.0:  # a copy without the image code (L = 0 a constant in it)
+            _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, 0.0, 0.0)
+        else:
+            _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, Lx, Lz)
+        nj = n
+        if renorm:
+            for c in range(n):
+                _gather_matrix(W, c, idx[sl + c], L)
+        sl += n
+    while n < B and kb <= sl < e:
+        j = idx[sl]
+        _gather_partner(W, n, j, (xi, zi), stage)
+        W[_W_PH * B + n] = phi_i
+        if use_faces:
+            # the wall rule's data; the partner's reconstruction is not used
+            W[_W_FACE * B + n] = 1.0
+            for k in range(3):
+                W[(_W_QF + k) * B + n] = Qf[kf, k]
+            kf += 1
+            for k in range(15 if not muscl else 6):
+                W[(_W_REC + k) * B + n] = 0.0
+        else:
+            W[_W_FACE * B + n] = 0.0
+            Jb[n] = j
+            nj = n + 1
+        if renorm:
+            # a boundary particle has no matrix: its fluid partner's
+            _gather_matrix(W, n, i, L)
+        n += 1
+        sl += 1
+    _recon_cols(W, Jb, nj, muscl, stage.C, stage.grad)
+    return n, sl, kf
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _pair_rows(lo, hi, stage, par, riemann, eos, viscosity, wall, work, F):
     """:func:`rsph_pair_terms` for rows lo..hi-1, conservative forms, MUSCL or degree-2 WENO.
 
-    Each row's owned pairs are gathered, PBLOCK at a time, into the work array W (the fluid
-    partners' packed rows ``TP``, :func:`_pack_partners`, eight at a time by
-    :func:`_gather_fluid`; the boundary particles by scalar loads; the partners'
-    reconstructions eight at a time, :func:`_recon_cols`, from their numbers kept in Jb), then
-    :func:`_pair_block` computes their terms vectorised. The terms are those of the scalar
-    pass, bit for bit. The owned pairs are the tail of the row's sorted inner part, fluid
-    partners first and boundary particles (faces) last, so the gather is two loops with no
-    per-slot test of ownership or of being a face (docs/performance.md); the fluid partners
-    start a block at column 0, and their packed rows are gathered a block at a time; a fluid
-    column leaves W's face-state rows as they are (the block reads them only through a select
-    on the face flag). Compiled without reference counting, like
+    Each row's owned pairs go in blocks of up to PBLOCK through the work array W: gathered and
+    reconstructed by :func:`_row_block`, which does not depend on the physics and is compiled
+    once, then their terms computed vectorised by :func:`_block_physics`, the part inlined
+    here and so compiled for each combination of physics values. The terms are those of the
+    scalar pass, bit for bit. The owned pairs are the tail of the row's sorted inner part,
+    fluid partners first and boundary particles (faces) last, so the gather is two loops with
+    no per-slot test of ownership or of being a face (docs/performance.md); the fluid partners
+    start a block at column 0. Compiled without reference counting, like
     :func:`engine.numerics.weno._weno_rows_fast` (it allocates nothing and returns no array),
     so that the inlined helpers taking arrays and containers add no calls to the loops. The
     physics comes as its four values (:class:`RSPHPhysics`' fields), as the calling parallel
@@ -720,37 +790,16 @@ def _pair_rows(lo, hi, stage, par, riemann, eos, viscosity, wall, work, F):
     """
     phys = RSPHPhysics(riemann, eos, viscosity, wall)
     W = work.W
-    Jb = work.Jb
-    TP = work.TP
-    x = stage.r[0]
-    z = stage.r[1]
-    phi = stage.phi
-    L = stage.M
-    C = stage.C
-    grad = stage.grad
     start = stage.start
     idx = stage.idx
     ninner = stage.ninner
-    Lx = stage.L[0]
-    Lz = stage.L[1]
     fstart = stage.fstart
-    Qf = stage.Qf
     ioff = stage.ioff
     pid = stage.pid
     nrow = start.shape[0] - 1
     use_faces = fstart.shape[0] == nrow + 1
-    muscl = par.recon == RECON_MUSCL
-    renorm = par.divergence == DIV_RENORMALISED
-    h = par.h
-    supp2 = 4.0 * h * h * EDGE2
-    B = PBLOCK
-    # no periodic direction: _gather_fluid's vectorised loop in a copy without the minimum
-    # image, whose selects LLVM otherwise computes in every lane (docs/performance.md)
-    open_box = Lx == 0.0 and Lz == 0.0
+    supp2 = 4.0 * par.h * par.h * EDGE2
     for i in range(lo, hi):
-        xi = x[i]
-        zi = z[i]
-        phi_i = phi[i]
         s0 = start[i]
         e = s0 + ninner[i]
         # the sorted inner part's owned tail: fluid partners j > i, then the boundary particles
@@ -758,51 +807,11 @@ def _pair_rows(lo, hi, stage, par, riemann, eos, viscosity, wall, work, F):
         k0 = first_owned(idx, s0, e, i)
         kb = first_owned(idx, k0, e, nrow - 1)
         p0 = pid[ioff[i] + (k0 - s0)] if k0 < e else 0
-        n = 0
-        nj = 0
         # faces are numbered in slot order over the inner part, and all of them are owned
         kf = fstart[i] if use_faces else 0
-        # blocks of up to B owned pairs in slot order: the fluid partners from column 0 (they
-        # lead the owned tail), the boundary particles after them; one call site of the
-        # reconstructions' gather and of the block's terms, so that they are inlined once
-        # (docs/performance.md, "Cold compilation")
         sl = k0
         while sl < e:
-            n = 0
-            nj = 0
-            if sl < kb:
-                n = min(B, kb - sl)
-                if open_box:  # a copy without the image code (L = 0 a constant in it)
-                    _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, 0.0, 0.0)
-                else:
-                    _gather_fluid(W, Jb, TP, idx, sl, n, xi, zi, phi_i, Lx, Lz)
-                nj = n
-                if renorm:
-                    for c in range(n):
-                        _gather_matrix(W, c, idx[sl + c], L)
-                sl += n
-            while n < B and kb <= sl < e:
-                j = idx[sl]
-                _gather_partner(W, n, j, (xi, zi), stage)
-                W[_W_PH * B + n] = phi_i
-                if use_faces:
-                    # the wall rule's data; the partner's reconstruction is not used
-                    W[_W_FACE * B + n] = 1.0
-                    for k in range(3):
-                        W[(_W_QF + k) * B + n] = Qf[kf, k]
-                    kf += 1
-                    for k in range(15 if not muscl else 6):
-                        W[(_W_REC + k) * B + n] = 0.0
-                else:
-                    W[_W_FACE * B + n] = 0.0
-                    Jb[n] = j
-                    nj = n + 1
-                if renorm:
-                    # a boundary particle has no matrix: its fluid partner's
-                    _gather_matrix(W, n, i, L)
-                n += 1
-                sl += 1
-            _recon_cols(W, Jb, nj, muscl, C, grad)
+            n, sl, kf = _row_block(i, sl, kb, e, kf, stage, par, work)
             _pair_block(i, n, p0, W, F, stage, par, phys, supp2)
             p0 += n
 
