@@ -700,9 +700,9 @@ PairWork = namedtuple("PairWork", "W Jb TP")
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _row_block(i, sl, kb, e, kf, stage, par, work):
-    """One block of row i's owned pairs, from slot sl: up to PBLOCK of them gathered into the
-    work array W, their midpoint states and geometry computed there (:func:`_block_states`).
-    Returns (n, sl, kf): the block's pairs, the next slot and the next face.
+    """One block of row i's owned pairs, from slot sl: up to PBLOCK of them and their partners'
+    reconstructions gathered into the work array W, for :func:`_pair_block`. Returns (n, sl,
+    kf): the block's pairs, the next slot and the next face.
 
     The fluid partners (slots sl .. kb-1 of the owned tail) come first, their packed rows
     ``TP`` (:func:`_pack_partners`) eight at a time by :func:`_gather_fluid`; the boundary
@@ -712,8 +712,8 @@ def _row_block(i, sl, kb, e, kf, stage, par, work):
     block reads them only through a select on the face flag). Nothing here depends on the
     physics: a function of its own, not inlined into :func:`_pair_rows`, so that it is
     compiled once however many combinations of physics values a process runs
-    (docs/performance.md, "Cold compilation"). One call site of the reconstructions' gather
-    and of the states, so that they are inlined once.
+    (docs/performance.md, "Cold compilation"). One call site of the reconstructions' gather,
+    so that it is inlined once.
     """
     W = work.W
     Jb = work.Jb
@@ -777,7 +777,7 @@ def _pair_rows(lo, hi, stage, par, riemann, eos, viscosity, wall, work, F):
 
     Each row's owned pairs go in blocks of up to PBLOCK through the work array W: gathered and
     reconstructed by :func:`_row_block`, which does not depend on the physics and is compiled
-    once, then their terms computed vectorised by :func:`_block_physics`, the part inlined
+    once, then their terms computed vectorised by :func:`_pair_block`, the part inlined
     here and so compiled for each combination of physics values. The terms are those of the
     scalar pass, bit for bit. The owned pairs are the tail of the row's sorted inner part,
     fluid partners first and boundary particles (faces) last, so the gather is two loops with
