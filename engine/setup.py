@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .boundary import Boundary
+from .numerics.kernel import H_OVER_DX
 from .particles import Fluid
 
 
@@ -33,6 +35,9 @@ class Setup:
     #: whether the fluid has a free surface: the schemes then find its particles at every stage
     #: (engine.numerics.surface) for the transport velocity and the reconstruction
     free_surface: bool = False
+    #: the smoothing length over the particle spacing, h / dx (the scan length of the free
+    #: surface's detection is a number of spacings: engine.numerics.surface)
+    h_over_dx: float = H_OVER_DX
 
     def __post_init__(self) -> None:
         n = np.asarray(self.x).shape[0]
@@ -41,6 +46,8 @@ class Setup:
                 raise ValueError(f"Setup.{k} must have the shape of x, ({n},)")
         if len(self.gravity) != 2 or not all(np.isfinite(g) for g in self.gravity):
             raise ValueError(f"Setup.gravity must be two finite numbers, got {self.gravity}")
+        if not (math.isfinite(self.h_over_dx) and self.h_over_dx > 0.0):
+            raise ValueError(f"Setup.h_over_dx must be a positive number, got {self.h_over_dx}")
         if n - self.nf != self.boundary.count:
             raise ValueError(
                 f"Setup has {n - self.nf} particles beyond the fluid, its boundary "

@@ -18,14 +18,17 @@ from engine.numerics.surface import (
 )
 
 DX = 0.05
-H = 2.0 * DX
+#: the smoothing lengths over the spacing the detection is checked at: the engine's default and
+#: DualSPHysics's (the water cases' ``h_over_dx``)
+H_OVER_DX = [2.0, 1.41]
 
 
-def detect(x, z):
-    nb = build_neighbours(x, z, 2.0 * H, nquery=x.size)
+def detect(x, z, h_over_dx=2.0):
+    h = h_over_dx * DX
+    nb = build_neighbours(x, z, 2.0 * h, nquery=x.size)
     rows = Rows(nb.start, nb.idx, nb.ninner, np.zeros(2))
     out = new_surface(x.size)
-    detect_surface(points(x, z, np.full(x.size, DX * DX)), rows, H, SCAN_SPACINGS * DX, out)
+    detect_surface(points(x, z, np.full(x.size, DX * DX)), rows, h, SCAN_SPACINGS * DX, out)
     return out
 
 
@@ -35,9 +38,10 @@ def lattice(n=40):
     return X.ravel(), Z.ravel()
 
 
-def test_a_square_block_has_exactly_its_outer_row_on_the_surface():
+@pytest.mark.parametrize("h_over_dx", H_OVER_DX)
+def test_a_square_block_has_exactly_its_outer_row_on_the_surface(h_over_dx):
     x, z = lattice()
-    s = detect(x, z)
+    s = detect(x, z, h_over_dx)
     L = 40 * DX
     edge = (x < DX) | (x > L - DX) | (z < DX) | (z > L - DX)
     np.testing.assert_array_equal(s.flag.astype(bool), edge)
@@ -52,29 +56,33 @@ def test_a_square_block_has_exactly_its_outer_row_on_the_surface():
     np.testing.assert_allclose(s.n[0][side], 0.0, atol=1e-12)
 
 
-def test_a_disc_has_its_rim_on_the_surface_and_normals_within_ten_degrees():
+@pytest.mark.parametrize("h_over_dx", H_OVER_DX)
+def test_a_disc_has_its_rim_on_the_surface_and_normals_within_ten_degrees(h_over_dx):
+    """Ten degrees at h = 2 dx (measured 5.7); fifteen at 1.41 dx (measured 13.4): the normal
+    is the gradient of the kernel sum over half as many neighbours, on the rim's staircase."""
     x, z = lattice()
     c = 20 * DX
     r = np.hypot(x - c, z - c)
     keep = r < 16 * DX
     x, z, r = x[keep], z[keep], r[keep]
-    s = detect(x, z)
+    s = detect(x, z, h_over_dx)
     flag = s.flag.astype(bool)
     # every particle within 0.7 dx of the rim is found, none deeper than 2 dx
     assert flag[r > 16 * DX - 0.7 * DX].all()
     assert not flag[r < 16 * DX - 2.0 * DX].any()
     cosang = (s.n[0] * (x - c) + s.n[1] * (z - c)) / r
     ang = np.degrees(np.arccos(np.clip(cosang[flag], -1.0, 1.0)))
-    assert ang.max() < 10.0, ang.max()  # measured 5.7 degrees on this lattice
+    assert ang.max() < (10.0 if h_over_dx == 2.0 else 15.0), ang.max()
 
 
-def test_a_hole_is_surface_too():
+@pytest.mark.parametrize("h_over_dx", H_OVER_DX)
+def test_a_hole_is_surface_too(h_over_dx):
     x, z = lattice()
     c = 20 * DX
     r = np.hypot(x - c, z - c)
     keep = r > 8 * DX
     x, z, r = x[keep], z[keep], r[keep]
-    s = detect(x, z)
+    s = detect(x, z, h_over_dx)
     flag = s.flag.astype(bool)
     L = 40 * DX
     outer = (x < DX) | (x > L - DX) | (z < DX) | (z > L - DX)

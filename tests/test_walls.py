@@ -8,6 +8,8 @@ after every step), and walls in uniform motion carry water at rest with them.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -103,8 +105,11 @@ def test_the_wall_velocity_mirrors_or_reflects_the_fluid(slip):
     np.testing.assert_allclose(bs.vz[bottom], uz, atol=1e-12)
 
 
-@pytest.mark.parametrize("scheme", list(SCHEMES))
-def test_still_water_between_walls_stays_still(scheme):
+@pytest.mark.parametrize(
+    "scheme, h_over_dx",
+    [(s, 2.0) for s in SCHEMES] + [("sph", 1.41), ("muscl", 1.41)],
+)
+def test_still_water_between_walls_stays_still(scheme, h_over_dx):
     """300 steps (t sqrt(g / H) = 0.6, two acoustic crossings of the depth) of still water at
     H / dx = 10: the bottom pressure within dx / 2H = 5 % of its exact value, the largest speed
     below 0.05 sqrt(g H), the mass conserved to round-off, no particle beyond a wall's face.
@@ -118,9 +123,16 @@ def test_still_water_between_walls_stays_still(scheme):
     SPH with and without delta-SPH); they fall below 1 % and 0.3 % by t sqrt(g / H) = 5
     (docs/results.md, "Still water"). A wall that lost its hydrostatic pressure shows as a
     bottom pressure off by tens of per cent and speeds of O(sqrt(g H)) within 50 steps.
+
+    Also at DualSPHysics's smoothing length, h = 1.41 dx (``h_over_dx``; about 25 neighbours
+    within 2h, three wall layers for standard SPH): the same bounds.
     """
-    P, c = tank_case(**SCHEMES[scheme])
+    P, c = tank_case(**SCHEMES[scheme], h_over_dx=h_over_dx)
     setup = P.build(c)
+    assert setup.h == pytest.approx(h_over_dx * c.dx)
+    if (scheme, h_over_dx) == ("sph", 1.41):
+        # the support 2h = 2.82 dx: three wall layers, against four at h = 2 dx
+        assert c.layers() == 3 and tank_case(scheme="sph")[1].layers() == 4
     sim = Simulation(setup, c.scheme_options())
     s = sim.scheme
     m0 = s.totals()["mass"]
@@ -139,6 +151,11 @@ def test_still_water_between_walls_stays_still(scheme):
     assert obs["max_speed"] < 0.05, obs["max_speed"]
     assert abs(s.totals()["mass"] / m0 - 1.0) < 1e-13
     assert deepest == 0.0
+    if scheme != "weno":  # WENO's rows reach 4h
+        # rows of the support 2h: about pi (2 h / dx)^2 neighbours a particle, fewer at the
+        # walls and the surface
+        full = math.pi * (2.0 * h_over_dx) ** 2
+        assert 0.6 * full < s.lists.mean_neighbours < 1.1 * full, s.lists.mean_neighbours
 
 
 def jet(options, speed=0.1):

@@ -105,6 +105,40 @@ def test_the_dam_break_front_is_within_the_experiments_scatter(options):
     assert np.all(np.diff(h["dissipated"]) > -1e-3), np.diff(h["dissipated"]).min()
 
 
+def test_the_dam_break_at_dualsphysics_settings_keeps_its_front_within_the_scatter():
+    """Standard SPH as DualSPHysics runs it by default: h = 1.41 dx (``h_over_dx``, about 25
+    neighbours) and one rate evaluation a step (``integrator = "pec"``), 20 particles across
+    the column to t sqrt(g / H) = 1.2: the front within the experiments' scatter as at the
+    engine's defaults, the mass conserved to round-off, no particle in a wall. Measured 4.5 %
+    from Koshizuka and Oka's front against the scatter's 5.4 % (2.3 % at h = 2 dx, either
+    integrator): the smaller support's front runs ahead of the experiments' (2.48 a at t sqrt(g
+    / H) = 1 against 2.38 a at h = 2 dx)."""
+    r = run(
+        "dam_break",
+        resolution=20,
+        outputs=[0.0, 1.2],
+        scheme="sph",
+        integrator="pec",
+        h_over_dx=1.41,
+    )
+    s = r.summary
+    assert s["front_deviation_ko"] < s["front_scatter"], s["front_deviation_ko"]
+    assert 20.0 < s["neighbours_mean"] < 28.0, s["neighbours_mean"]
+    assert mass_drift(r) < 1e-13
+    assert r.snapshots[-1].observables["penetration"] == 0.0
+
+
+@pytest.mark.parametrize("value", [1.0, 2.5])
+def test_the_smoothing_length_ratio_is_refused_outside_its_range(value):
+    with pytest.raises(engine.CaseError) as e:
+        engine.load_case({"problem": "dam_break", "resolution": 20, "h_over_dx": value})
+    msg = dict(e.value.errors)["h_over_dx"]
+    assert ("greater than or equal to 1.3" if value < 1.3 else "less than or equal to 2") in msg
+    # a problem without walls has no such key
+    with pytest.raises(engine.CaseError, match="h_over_dx"):
+        engine.load_case({"problem": "vortex", "resolution": 20, "h_over_dx": 1.41})
+
+
 def test_surface_elevation_is_the_top_of_each_window():
     from engine.problems._water import surface_elevation
 

@@ -34,7 +34,7 @@ from pydantic import Field
 
 from ..form import ui
 from ..geometry import wall_layers
-from ..numerics.kernel import w_array
+from ..numerics.kernel import H_OVER_DX, w_array
 from ..particles import Fluid
 from ..spec import FlowCase, step_estimate
 
@@ -75,6 +75,15 @@ class WaterCase(FlowCase):
         title="Wall condition",
         json_schema_extra=ui("problem"),
     )
+    h_over_dx: float = Field(
+        H_OVER_DX,
+        ge=1.3,
+        le=2.0,
+        description="smoothing length over particle spacing, h / dx: 2 (the paper's; about 50 "
+        "neighbours within the support 2h) by default; 1.41 is DualSPHysics's default (about 25)",
+        title="Smoothing length h / dx",
+        json_schema_extra=ui("advanced"),
+    )
 
     @property
     def depth(self) -> float:
@@ -87,6 +96,11 @@ class WaterCase(FlowCase):
 
     def fluid(self) -> Fluid:
         return Fluid(self.c0, self.rho0, self.viscosity)
+
+    @property
+    def h(self) -> float:
+        """The smoothing length, h_over_dx spacings."""
+        return self.h_over_dx * self.dx
 
     def layers(self) -> int:
         """Wall layers that fill the scheme's rows (the kernel support, or WENO's 4h)."""
@@ -143,15 +157,16 @@ def surface_elevation(
     return np.where(hi > lo, top + 0.5 * dx, np.nan)
 
 
-def surface_field(v) -> np.ndarray:
+def surface_field(v, dx: float) -> np.ndarray:
     """The ``free_surface`` field of a view: 1 for the fluid's free-surface particles, 0 for the
-    others, NaN for the walls (engine.numerics.surface on fresh rows of the kernel support)."""
+    others, NaN for the walls (engine.numerics.surface on fresh rows of the kernel support; the
+    scan length SCAN_SPACINGS particle spacings dx)."""
     from ..numerics.surface import SCAN_SPACINGS, detect_surface, new_surface
     from ..particles import support_rows
 
     p = v.particles
     out = new_surface(p.nf)
-    detect_surface(p.points(), support_rows(p), p.h, SCAN_SPACINGS * p.h / 2.0, out)
+    detect_surface(p.points(), support_rows(p), p.h, SCAN_SPACINGS * dx, out)
     field = np.full(p.n, np.nan)
     field[: p.nf] = out.flag
     return field

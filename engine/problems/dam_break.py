@@ -252,6 +252,7 @@ class DamBreak(FlowProblem):
             walls,
             (0.0, -case.gravity),
             free_surface=True,
+            h_over_dx=case.h_over_dx,
         )
 
     def time_scale(self, case: DamBreakCase) -> float:
@@ -339,7 +340,7 @@ class DamBreak(FlowProblem):
         obs["max_speed"] = float(
             np.hypot(v.vx[:f], v.vz[:f]).max() / math.sqrt(2 * case.gravity * case.column_height)
         )
-        return {"p_hat": p_all / scale, "free_surface": surface_field(v)}, obs
+        return {"p_hat": p_all / scale, "free_surface": surface_field(v, case.dx)}, obs
 
     def describe(self, case: DamBreakCase) -> Description:
         tank = case.tank()

@@ -142,6 +142,7 @@ class HydrostaticTank(FlowProblem):
             walls,
             (0.0, -case.gravity),
             free_surface=True,
+            h_over_dx=case.h_over_dx,
         )
 
     def time_scale(self, case: HydrostaticTankCase) -> float:
@@ -200,7 +201,11 @@ class HydrostaticTank(FlowProblem):
         n = v.particles.n
         err = np.full(n, np.nan)
         err[:f] = (p - pe) / scale
-        return {"p_hat": p_all / scale, "p_error": err, "free_surface": surface_field(v)}, obs
+        return {
+            "p_hat": p_all / scale,
+            "p_error": err,
+            "free_surface": surface_field(v, case.dx),
+        }, obs
 
     def _walls(self, case):
         return case.tank().walls(slip=case.slip)

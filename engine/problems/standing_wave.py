@@ -224,6 +224,7 @@ class StandingWave(FlowProblem):
             walls,
             (0.0, -case.gravity),
             free_surface=True,
+            h_over_dx=case.h_over_dx,
         )
 
     def time_scale(self, case: StandingWaveCase) -> float:
@@ -346,7 +347,11 @@ class StandingWave(FlowProblem):
         obs["amplitude_exact"] = math.cos(case.omega * v.t) * math.exp(-case.decay * v.t)
         walls = case.tank().walls(slip=case.slip)
         obs["penetration"] = walls.penetration(v.x[:f], v.z[:f]) / case.dx
-        return {"p_hat": p_all / scale, "p_error": err, "free_surface": surface_field(v)}, obs
+        return {
+            "p_hat": p_all / scale,
+            "p_error": err,
+            "free_surface": surface_field(v, case.dx),
+        }, obs
 
     def describe(self, case: StandingWaveCase) -> Description:
         tank = case.tank()

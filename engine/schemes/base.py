@@ -109,7 +109,7 @@ class Scheme(ABC):
             self._hw = 0.5 * self.radius_factor * setup.h
         #: the free surface's particles and normals of the latest stage (None without one)
         self.surface = new_surface(nf) if setup.free_surface else None
-        self._scan = SCAN_SPACINGS * setup.h / 2.0  # the scan length, 1.33 dx (h = 2 dx)
+        self._scan = SCAN_SPACINGS * setup.h / setup.h_over_dx  # the scan length, 1.33 dx
         self.surface_count = 0  # surface particles summed over stages
         self.timings = Timings()
         self.fallbacks = 0
@@ -178,6 +178,9 @@ class Scheme(ABC):
     rate_keys: ClassVar[tuple[str, ...]] = ()
     #: counters summed over the run that its results report (saved with the state)
     counter_keys: ClassVar[tuple[str, ...]] = ("fallbacks", "surface_count")
+    #: whether the rates use the free surface (the transport velocity, the reconstruction's
+    #: fallbacks): if so it is detected at every stage, otherwise only for the summary
+    surface_in_rates: ClassVar[bool] = True
 
     # ---- shared -------------------------------------------------------------------------
     D: list[np.ndarray]
@@ -261,7 +264,7 @@ class Scheme(ABC):
         self.stage_name = stage
         self.sync(t)
         rows = self.lists.rows()
-        if self.surface is not None:
+        if self.surface is not None and self.surface_in_rates:
             detect_surface(self.particles.points(), rows, self.h, self._scan, self.surface)
             self.surface_count += int(self.surface.flag.sum())
         self.compute_rates(t, rows)
@@ -275,10 +278,15 @@ class Scheme(ABC):
             axpy(u, u0, d, dt, f)
 
     def stats(self) -> dict[str, float]:
-        """Scheme-specific counts for the run's summary: the mean share of fluid particles on
-        the free surface, where there is one."""
+        """Scheme-specific counts for the run's summary: the share of fluid particles on the
+        free surface, where there is one: its mean over the stages where the rates use it
+        (:attr:`surface_in_rates`), otherwise the share now, detected once."""
         if self.surface is None:
             return {}
+        if not self.surface_in_rates:
+            rows = self.lists.rows()
+            detect_surface(self.particles.points(), rows, self.h, self._scan, self.surface)
+            return {"surface_fraction": int(self.surface.flag.sum()) / max(self.nf, 1)}
         stages = max(self.timings.stages, 1)
         return {"surface_fraction": self.surface_count / (stages * max(self.nf, 1))}
 
