@@ -20,14 +20,14 @@ minimum of the rounds is kept):
 - ``h/dx 1.41, pec, delta-SPH``: the same with density diffusion 0.1.
 
 Printed per setting: the particles (all: fluid and walls, as DualSPHysics counts them), the
-mean neighbours within 2h, seconds a step, particle-steps a second and pair interactions a
-second (ordered pairs within 2h, times the rate evaluations a step), and the ratios between the
-settings, measured side by side. DualSPHysics itself is not run here (its build is not part of
-this project): its figure, 1.24e6 particle-steps a second on one thread for its 21,001-particle
-example on the same 2-core machine (DualSPHysics 5.4's CPU solver, its own makefile, -O3
--ffast-math), is the one the project's performance issue records, and the ratio to it is printed
-as such, not as a side-by-side measurement. Nothing is asserted; docs/performance.md quotes the
-table.
+fluid's mean row length (its neighbours within 2h plus the Verlet skin), seconds a step,
+particle-steps a second and row visits a second (the fluid's rows, times the rate evaluations a
+step), and the ratios between the settings, measured side by side. DualSPHysics itself is not
+run here (its build is not part of this project): its figure, 1.24e6 particle-steps a second on
+one thread for its 21,001-particle example on the same 2-core machine (DualSPHysics 5.4's CPU
+solver, its own makefile, -O3 -ffast-math), is the one the project's performance issue records,
+and the ratio to it is printed as such, not as a side-by-side measurement. Nothing is asserted;
+docs/performance.md quotes the table.
 """
 
 from __future__ import annotations
@@ -107,8 +107,8 @@ def main(argv=None) -> int:
         f"{a.steps} steps from t sqrt(g / H) = {a.start:g}, best of {a.rounds} rounds\n"
     )
     print(
-        "| setting | particles (fluid) | neighbours | s per step | particle-steps/s "
-        "| pair interactions/s | to the first | to DualSPHysics's 1.24e6 (recorded) |"
+        "| setting | particles (fluid) | row length | s per step | particle-steps/s "
+        "| row visits/s | to the first | to DualSPHysics's 1.24e6 (recorded) |"
     )
     print("|---|---|---|---|---|---|---|---|")
     first = None
@@ -122,7 +122,7 @@ def main(argv=None) -> int:
         first = first or rate
         print(
             f"| {label} | {n} ({nf}) | {nb:.1f} | {per:.4g} | {rate:.3g} | "
-            f"{n * nb * evals / per:.3g} | {rate / first:.2f} | {rate / DUALSPHYSICS_RATE:.2f} |"
+            f"{nf * nb * evals / per:.3g} | {rate / first:.2f} | {rate / DUALSPHYSICS_RATE:.2f} |"
         )
     return 0
 

@@ -32,8 +32,9 @@ class Setup:
     boundary: Boundary = field(default_factory=Boundary)
     #: a constant body force per unit mass (gx, gz), e.g. gravity (0, -g); none by default
     gravity: tuple[float, float] = (0.0, 0.0)
-    #: whether the fluid has a free surface: the schemes then find its particles at every stage
-    #: (engine.numerics.surface) for the transport velocity and the reconstruction
+    #: whether the fluid has a free surface: the schemes then find its particles
+    #: (engine.numerics.surface), at every stage where the rates use them (the transport
+    #: velocity, the reconstruction: Scheme.surface_in_rates)
     free_surface: bool = False
     #: the smoothing length over the particle spacing, h / dx (the scan length of the free
     #: surface's detection is a number of spacings: engine.numerics.surface)

@@ -403,3 +403,30 @@ def test_free_surface_scheme_names_with_a_floor():
     assert "viscous_form" not in scheme_options("sph")
     with pytest.raises(argparse.ArgumentTypeError, match="only \\+monaghan"):
         scheme_options("sph+morse")
+
+
+def test_dam_break_rate_prints_four_self_consistent_settings(capsys):
+    """bench.dam_break_rate at a toy size: four rows, the first the reference, each rate its
+    particles over its seconds a step, and DualSPHysics's smoothing length with fewer
+    particles (three wall layers, not four) and shorter rows."""
+    from bench import dam_break_rate
+
+    assert dam_break_rate.main(["--resolution", "8", "--steps", "2", "--rounds", "1"]) == 0
+    rows = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| h/dx")]
+    assert len(rows) == 4
+    cells = [[c.strip() for c in ln.strip("|").split("|")] for ln in rows]
+    n = [int(c[1].split()[0]) for c in cells]
+    length = [float(c[2]) for c in cells]
+    per = [float(c[3]) for c in cells]
+    rate = [float(c[4]) for c in cells]
+    first = [float(c[6]) for c in cells]
+    assert first[0] == 1.0
+    # printed to 3 significant figures (rates: at most 5e-3 off) and 4 (seconds), and the
+    # ratios to 2 decimals from the unrounded rates
+    for k in range(4):
+        assert rate[k] == pytest.approx(n[k] / per[k], rel=6e-3)
+        assert first[k] == pytest.approx(rate[k] / rate[0], rel=1.1e-2, abs=0.006)
+    assert n[2] == n[3] < n[0] == n[1]
+    assert length[2] < 0.7 * length[0]
+    with pytest.raises(SystemExit):
+        dam_break_rate.main(["--start", "3"])

@@ -4,6 +4,8 @@ the schemes (the transport velocity along it, the counts, the HDF5 field)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -57,7 +59,7 @@ def test_a_square_block_has_exactly_its_outer_row_on_the_surface(h_over_dx):
 
 
 @pytest.mark.parametrize("h_over_dx", H_OVER_DX)
-def test_a_disc_has_its_rim_on_the_surface_and_normals_within_ten_degrees(h_over_dx):
+def test_a_disc_has_its_rim_on_the_surface_and_its_normals_nearly_radial(h_over_dx):
     """Ten degrees at h = 2 dx (measured 5.7); fifteen at 1.41 dx (measured 13.4): the normal
     is the gradient of the kernel sum over half as many neighbours, on the rim's staircase."""
     x, z = lattice()
@@ -107,17 +109,36 @@ def test_the_shifting_velocity_loses_its_normal_component_in_the_surface_layer()
     np.testing.assert_array_equal(vx[~layer], 1.0)
 
 
-@pytest.mark.parametrize("problem", ["hydrostatic_tank", "dam_break"])
-def test_a_run_with_a_free_surface_counts_and_writes_it(problem, tmp_path):
+@pytest.mark.parametrize(
+    "problem, scheme",
+    [("hydrostatic_tank", "sph"), ("dam_break", "sph"), ("dam_break", "rsph")],
+)
+def test_a_run_with_a_free_surface_counts_and_writes_it(problem, scheme, tmp_path):
+    """Standard SPH's rates do not use the surface: it detects it for the summary (the share at
+    the end) and the snapshots' field; RSPH at every stage (the summary's share the mean over
+    them). Either way the share is that of a surface about one particle deep: the column's
+    perimeter over its area, within a factor of two."""
     import engine
     from engine.problems import get
     from wenosph.output.files import write_result
     from wenosph.output.hdf5 import read_h5md
 
     p = get(problem)
-    case = engine.load_case({"problem": problem, **p.example, "scheme": "sph"})
+    case = engine.load_case({"problem": problem, **p.example, "scheme": scheme})
     r = engine.run(case)
-    assert 0.0 < r.summary["surface_fraction"] < 0.5
+    fluid = r.snapshots[-1].fields["kind"] == 0
+    nf = int(fluid.sum())
+    # the top row only in the tank (its walls fill the support); the column's top and free
+    # side in the dam break (a wide, 2a high: 3 sqrt(nf / 2) particles)
+    z0 = r.snapshots[0].fields["z"][fluid]
+    top = int((z0 > z0.max() - 0.5 * case.dx).sum())
+    perimeter = top if problem == "hydrostatic_tank" else 3.0 * math.sqrt(nf / 2.0)
+    share = r.summary["surface_fraction"]
+    assert 0.5 * perimeter / nf < share < 2.0 * perimeter / nf, (share, perimeter / nf)
+    # the last snapshot's field against the summary (SPH: the same state; RSPH: its mean)
+    last = np.nanmean(r.snapshots[-1].fields["free_surface"][fluid])
+    if scheme == "sph":
+        assert last == pytest.approx(share, rel=1e-12)
     write_result(r, tmp_path)
     data = read_h5md(tmp_path / "result.h5")
     fs = data["particles"]["fluid"]["free_surface"]

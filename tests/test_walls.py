@@ -152,8 +152,8 @@ def test_still_water_between_walls_stays_still(scheme, h_over_dx):
     assert abs(s.totals()["mass"] / m0 - 1.0) < 1e-13
     assert deepest == 0.0
     if scheme != "weno":  # WENO's rows reach 4h
-        # rows of the support 2h: about pi (2 h / dx)^2 neighbours a particle, fewer at the
-        # walls and the surface
+        # rows of the support 2h and the Verlet skin: about pi (2 h / dx)^2 neighbours a
+        # particle, fewer at the walls and the surface
         full = math.pi * (2.0 * h_over_dx) ** 2
         assert 0.6 * full < s.lists.mean_neighbours < 1.1 * full, s.lists.mean_neighbours
 

@@ -29,7 +29,8 @@ from numba import njit
 
 #: support radius in units of h
 SUPPORT = 2.0
-#: the smoothing length of every problem's lattice in units of its spacing (docs/spec.md 1)
+#: the smoothing length in units of the lattice's spacing (docs/spec.md 1): every problem's but
+#: the water ones', whose ``h_over_dx`` defaults to it (engine.problems._water)
 H_OVER_DX = 2.0
 
 
@@ -45,7 +46,8 @@ def w_array(r, h: float):
 
 
 def smoothing_length(dx: float) -> float:
-    """h = 2 dx: the one place the ratio of the smoothing length to the spacing is set."""
+    """h = 2 dx, the default ratio of the smoothing length to the spacing (the water problems
+    take theirs from ``h_over_dx``)."""
     return H_OVER_DX * dx
 
 

@@ -17,8 +17,8 @@ support as fluid would, so no particle at a wall is taken for a surface one):
 
 Marrone et al. scan with the kernel's smoothing length at h / dx = 1.33; here the scan length is
 ``scan`` times the particle spacing (1.33 by default, the same region in spacings), so that the
-test does not depend on this code's h / dx = 2: the detection on known sets (a block, a disc, a
-block with a hole) is tested in tests/test_free_surface.py.
+test does not depend on this code's h / dx (2 by default): the detection on known sets (a
+block, a disc, a block with a hole) is tested in tests/test_free_surface.py.
 
 Output per fluid particle: the flag (1 surface, 0 not), lambda and n (zero for an interior
 particle whose nu vanishes).

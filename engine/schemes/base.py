@@ -33,7 +33,7 @@ from ..numerics.physics import SLIP_RULES, Gravity, NoForce
 from ..numerics.surface import SCAN_SPACINGS, detect_surface, new_surface
 from ..numerics.update import axpy
 from ..numerics.walls import FluidState, WallRows, WallState, adami_states, wall_rows
-from ..particles import NeighbourLists, ParticleSet
+from ..particles import NeighbourLists, ParticleSet, support_rows
 from .options import riemann_solver, viscosity
 
 if TYPE_CHECKING:
@@ -107,10 +107,11 @@ class Scheme(ABC):
             # the wall pass's support: the rows' radius, so that every wall particle that is a
             # member of a fluid particle's stencil has a state (engine.numerics.walls)
             self._hw = 0.5 * self.radius_factor * setup.h
-        #: the free surface's particles and normals of the latest stage (None without one)
+        #: the free surface's particles and normals (None without one): of the latest stage if
+        #: the rates use them (:attr:`surface_in_rates`), else of the latest summary
         self.surface = new_surface(nf) if setup.free_surface else None
         self._scan = SCAN_SPACINGS * setup.h / setup.h_over_dx  # the scan length, 1.33 dx
-        self.surface_count = 0  # surface particles summed over stages
+        self.surface_count = 0  # surface particles summed over the stages that detect them
         self.timings = Timings()
         self.fallbacks = 0
         self.nchunk = max(1, 8 * numba.get_num_threads())
@@ -284,7 +285,9 @@ class Scheme(ABC):
         if self.surface is None:
             return {}
         if not self.surface_in_rates:
-            rows = self.lists.rows()
+            # fresh rows of the support, so that the scheme's own lists (their rebuilds, their
+            # slot order) are left as the run had them
+            rows = support_rows(self.particles)
             detect_surface(self.particles.points(), rows, self.h, self._scan, self.surface)
             return {"surface_fraction": int(self.surface.flag.sum()) / max(self.nf, 1)}
         stages = max(self.timings.stages, 1)

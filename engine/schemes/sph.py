@@ -83,7 +83,7 @@ class SPH(Scheme):
     state_keys = ("rho", "vx", "vz", "mass")
     rate_keys = ("visc",)
     # its rates do not use the free surface: detected for the summary and the outputs only
-    # (at every stage it cost 44 % of a dam-break step: docs/performance.md)
+    # (at every stage it would take 44 % of a dam-break step: docs/performance.md)
     surface_in_rates = False
 
     def __init__(self, setup, options):
