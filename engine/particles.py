@@ -15,6 +15,7 @@ import numpy as np
 from .numerics.containers import Points, Rows
 from .numerics.neighbours import Neighbours, build_neighbours, max_displacement, wrap_into
 from .numerics.physics import LinearEOS
+from .numerics.surface import Surface, detect_surface, new_surface
 
 #: default Verlet skin in units of h (the case key ``verlet_skin``; docs/design.md: 0.1 h costs
 #: ~10 % more pair visits and saves most rebuilds; docs/performance.md measures others)
@@ -192,6 +193,15 @@ def support_rows(particles: ParticleSet) -> Rows:
     p = particles
     nb = build_neighbours(p.x, p.z, 2.0 * p.h, nquery=p.nf, box=p.box.lengths, origin=p.box.origin)
     return Rows(nb.start, nb.idx, nb.ninner, p.box.periods)
+
+
+def surface_now(particles: ParticleSet, scan: float) -> Surface:
+    """The fluid's free surface as the particles stand (engine.numerics.surface, scan length
+    ``scan``), on fresh rows of the support: for diagnostics, leaving a scheme's own lists (their
+    rebuilds, their slot order) as its run has them."""
+    out = new_surface(particles.nf)
+    detect_surface(particles.points(), support_rows(particles), particles.h, scan, out)
+    return out
 
 
 def lattice_count(n: int) -> int:

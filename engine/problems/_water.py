@@ -161,14 +161,12 @@ def surface_field(v, dx: float) -> np.ndarray:
     """The ``free_surface`` field of a view: 1 for the fluid's free-surface particles, 0 for the
     others, NaN for the walls (engine.numerics.surface on fresh rows of the kernel support; the
     scan length SCAN_SPACINGS particle spacings dx)."""
-    from ..numerics.surface import SCAN_SPACINGS, detect_surface, new_surface
-    from ..particles import support_rows
+    from ..numerics.surface import SCAN_SPACINGS
+    from ..particles import surface_now
 
     p = v.particles
-    out = new_surface(p.nf)
-    detect_surface(p.points(), support_rows(p), p.h, SCAN_SPACINGS * dx, out)
     field = np.full(p.n, np.nan)
-    field[: p.nf] = out.flag
+    field[: p.nf] = surface_now(p, SCAN_SPACINGS * dx).flag
     return field
 
 

@@ -33,7 +33,7 @@ from ..numerics.physics import SLIP_RULES, Gravity, NoForce
 from ..numerics.surface import SCAN_SPACINGS, detect_surface, new_surface
 from ..numerics.update import axpy
 from ..numerics.walls import FluidState, WallRows, WallState, adami_states, wall_rows
-from ..particles import NeighbourLists, ParticleSet, support_rows
+from ..particles import NeighbourLists, ParticleSet, surface_now
 from .options import riemann_solver, viscosity
 
 if TYPE_CHECKING:
@@ -285,10 +285,7 @@ class Scheme(ABC):
         if self.surface is None:
             return {}
         if not self.surface_in_rates:
-            # fresh rows of the support, so that the scheme's own lists (their rebuilds, their
-            # slot order) are left as the run had them
-            rows = support_rows(self.particles)
-            detect_surface(self.particles.points(), rows, self.h, self._scan, self.surface)
+            self.surface = surface_now(self.particles, self._scan)
             return {"surface_fraction": int(self.surface.flag.sum()) / max(self.nf, 1)}
         stages = max(self.timings.stages, 1)
         return {"surface_fraction": self.surface_count / (stages * max(self.nf, 1))}
