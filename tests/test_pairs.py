@@ -31,6 +31,7 @@ from engine.numerics.layer.sph import (
     SPHPhysics,
     SPHRates,
     SPHState,
+    density_diffusion,
     sph_pack,
     sph_rates,
     sph_rates_fast,
@@ -38,7 +39,7 @@ from engine.numerics.layer.sph import (
 from engine.numerics.muscl import LIMITER_CODES
 from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector, within_images
 from engine.numerics.pairs import INSERTION_MAX, build_pairs, first_owned, sort_inner
-from engine.numerics.physics import FaceStates, Inviscid, Laminar, LinearEOS
+from engine.numerics.physics import DensityDiffusion, FaceStates, Inviscid, Laminar, LinearEOS
 from engine.numerics.riemann import HLLC, SPEED_CODES, Rusanov
 from tests.conftest import perturbed_lattice
 
@@ -330,6 +331,91 @@ def test_sph_fast_form_over_several_blocks_and_threads(rng, tensile, with_bounda
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
     for a, b in zip(got[0], got[-1], strict=True):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("with_boundary", [False, True], ids=["fluid", "boundary"])
+def test_sph_fast_form_diffusion_equals_the_strict_pass(rng, with_boundary):
+    """The delta-SPH diffusion in the fast pass (its fifth term) equals the strict pass's
+    (density_diffusion after sph_rates) to round-off on rows of several blocks, random states,
+    gravity along both axes for the hydrostatic part, the lattice's last rows as boundary
+    partners (which the diffusion leaves out); 1 and 2 threads give the same bits; without the
+    diffusion the fast pass gives the bits it gave before (NoDiffusion compiles no term)."""
+    n, L = 24, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.25, rng)
+    h = 3.3 * dx
+    nf = x.size - (3 * n if with_boundary else 0)
+    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=(L, L))
+    rows = nb.rows()
+    m = x.size
+    rho = 1.0 + 0.01 * rng.normal(size=m)
+    vx, vz = 0.05 * rng.normal(size=(2, m))
+    mass = rho * dx * dx * rng.uniform(0.9, 1.1, m)
+    state = SPHState(rho, vx, vz, mass)
+    par = SPHParams(h, 10.0, 0.3, True)
+    eos = LinearEOS(10.0, 1.0)
+    dd = DensityDiffusion(0.1, h, 10.0, 1.0, np.array([0.3, -9.81]))
+    pts = points(x, z, mass / rho)
+    ref = SPHRates(*[np.zeros(nf) for _ in range(4)])
+    sph_rates(pts, state, rows, par, SPHPhysics(eos, Inviscid()), ref)
+    plain = ref.drho.copy()
+    density_diffusion(pts, rho, rows, nf, dd, ref.drho)
+    # the diffusion moves the rates by a good part of themselves: a dropped term shows
+    assert np.abs(ref.drho - plain).max() > 0.05 * np.abs(plain).max()
+    T = np.empty((m, 8))
+    sph_pack(pts, state, eos, T)
+    got = []
+    old = numba.get_num_threads()
+    try:
+        for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(k)
+            out = SPHRates(*[np.full(nf, np.nan) for _ in range(4)])
+            sph_rates_fast(T, rows, par, SPHPhysics(eos, Inviscid(), dd), out)
+            got.append(out)
+    finally:
+        numba.set_num_threads(old)
+    for a, b in zip(got[0], ref, strict=True):
+        # the diffusion's terms are as large as the continuity's and differ by as many
+        # roundings (V_b = m_b (1 / rho_b), W'(r) / r from q = r (1 / h)): the same bound
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
+    for a, b in zip(got[0], got[-1], strict=True):
+        assert np.array_equal(a, b)
+    out = SPHRates(*[np.full(nf, np.nan) for _ in range(4)])
+    sph_rates_fast(T, rows, par, SPHPhysics(eos, Inviscid()), out)
+    np.testing.assert_allclose(out.drho, plain, rtol=0, atol=1e-13 * np.abs(plain).max())
+    assert np.array_equal(out.dvx, got[0].dvx) and np.array_equal(out.visc, got[0].visc)
+
+
+def test_density_diffusion_is_a_laplacian_and_leaves_still_water(rng):
+    """The diffusion is delta h c0 times Brookshaw's Laplacian of the density: on a lattice
+    with h = 2 dx, rho = rho0 + a x^2 + b x z gives 2 a delta h c0 at the interior particles
+    (the kernel's lattice sums: 0.09 % measured; bound 1 %; a factor 2 or a sign would
+    be 100 %); still water's hydrostatic density, rho0 + rho0 g . r / c0^2, is not diffused (the
+    Fourtakas correction, exact: the two density differences are the same numbers but for the
+    roundings of rho), under gravity in any direction."""
+    n, L = 40, 1.0
+    dx = L / n
+    g1 = (np.arange(n) + 0.5) * dx
+    x, z = (a.ravel() for a in np.meshgrid(g1, g1, indexing="ij"))
+    h = 2.0 * dx
+    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h)
+    rows = nb.rows()
+    V = np.full(x.size, dx * dx)
+    pts = points(x, z, V)
+    c0, rho0, delta = 10.0, 1.0, 0.1
+    inner = (np.abs(x - 0.5) < 0.5 - 2 * h) & (np.abs(z - 0.5) < 0.5 - 2 * h)
+    a2, bxz = 0.3, 0.7
+    rho = rho0 + a2 * x * x + bxz * x * z
+    drho = np.zeros(x.size)
+    density_diffusion(
+        pts, rho, rows, x.size, DensityDiffusion(delta, h, c0, rho0, np.zeros(2)), drho
+    )
+    want = 2.0 * a2 * delta * h * c0
+    np.testing.assert_allclose(drho[inner], want, rtol=1e-2)
+    for g in (np.array([0.0, -9.81]), np.array([3.0, -2.0])):
+        rho = rho0 + rho0 * (g[0] * x + g[1] * z) / (c0 * c0)
+        drho = np.zeros(x.size)
+        density_diffusion(pts, rho, rows, x.size, DensityDiffusion(delta, h, c0, rho0, g), drho)
+        assert np.abs(drho).max() < 1e-12 * delta * h * c0 * rho0 / (dx * dx)
 
 
 def test_sph_fast_form_pair_halves_exactly_opposite(rng):

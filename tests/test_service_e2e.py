@@ -286,6 +286,11 @@ def test_serve_runs_api_and_worker_and_a_restart_keeps_jobs(tmp_path: Path) -> N
             assert re.search(
                 rf"job {job} attempt 1 resumed from its checkpoint at \d+ finished", log
             )
+            # the worker removes the checkpoint just after the result is committed (so that a
+            # crash between the two keeps one of them): the status can be read in between
+            deadline = time.monotonic() + 30
+            while (s.checkpoints_dir / job).exists() and time.monotonic() < deadline:
+                time.sleep(0.1)
             assert not (s.checkpoints_dir / job).exists()
             assert c.get(f"/jobs/{done}").json()["status"] == "successful"
             assert c.get("/jobs").json()["numberMatched"] == 2

@@ -31,6 +31,8 @@ Generics here (``values`` are the classes that implement them):
   (the pair-projected form, Monaghan 1997);
 * ``acceleration(force, x, z)`` - :class:`Gravity` (constant), :class:`NoForce` (zero; the
   schemes do not call the body-force pass for it);
+* ``diffuses(dd)``, ``diffusion_constants(dd)`` - standard SPH's density diffusion:
+  :class:`NoDiffusion`, :class:`DensityDiffusion` (delta-SPH; the pair term is the layer's);
 * ``wall_state(wall, QL, Qw, n)`` - the state beyond a fluid-boundary face: :class:`FaceStates`
   (prescribed by the boundary), :class:`OwnState` (the boundary particle's own state),
   :class:`WallMirror` (a solid wall: the fluid's state mirrored in it); and
@@ -276,6 +278,75 @@ def no_acceleration(force, x, z):
     return 0.0, 0.0
 
 
+# ---- density diffusion ------------------------------------------------------------------------
+
+#: no density diffusion (the paper's standard SPH)
+NoDiffusion = namedtuple("NoDiffusion", "")
+#: the delta-SPH density diffusion of standard SPH (Molteni and Colagrossi 2009, with the
+#: hydrostatic correction of Fourtakas et al. 2019): delta the coefficient, h, c0, rho0, and the
+#: body force g (a float64 array of dim components; zeros without one)
+DensityDiffusion = namedtuple("DensityDiffusion", "delta h c0 rho0 g")
+
+DIFFUSES: dict = {}
+DIFFUSION_CONSTANTS: dict = {}
+
+
+def diffuses(dd):
+    """Whether ``dd`` adds a density diffusion (a constant of the compiled code: the pair loop's
+    diffusion terms are compiled only where it is True). Compiled code only."""
+    raise TypeError("diffuses() is a compiled generic: call it from a compiled function")
+
+
+def diffusion_constants(dd):
+    """(s, gh) of the density diffusion ``dd``: the scale s of its sum, drho_a/dt += s sum_b
+    V_b (rho_ba - g_h . r_ba) W'(r_ab) / r_ab (the Laplacian of Brookshaw 1985), and gh, the
+    still water's density gradient (a tuple of dim numbers), whose part of rho_ba is taken out
+    (:mod:`engine.numerics.layer.sph`, ``density_diffusion``). Compiled code only."""
+    raise TypeError("diffusion_constants() is a compiled generic: call it from compiled code")
+
+
+@overload(diffuses, inline="always")
+def _diffuses(dd):
+    impl = resolve(DIFFUSES, dd, "diffuses")
+    return impl.py_func
+
+
+@overload(diffusion_constants, inline="always")
+def _diffusion_constants(dd):
+    impl = resolve(DIFFUSION_CONSTANTS, dd, "diffusion_constants")
+    return impl.py_func
+
+
+@implements(DIFFUSES, NoDiffusion)
+@njit(cache=True, inline="always", error_model="numpy")
+def no_diffusion(dd):
+    """No diffusion: the pair loop compiles no diffusion term."""
+    return False
+
+
+@implements(DIFFUSION_CONSTANTS, NoDiffusion)
+@njit(cache=True, inline="always", error_model="numpy")
+def no_diffusion_constants(dd):
+    """Zeros (never read: :func:`diffuses` is False)."""
+    return 0.0, (0.0, 0.0)
+
+
+@implements(DIFFUSES, DensityDiffusion)
+@njit(cache=True, inline="always", error_model="numpy")
+def density_diffuses(dd):
+    """The delta-SPH term is on."""
+    return True
+
+
+@implements(DIFFUSION_CONSTANTS, DensityDiffusion)
+@njit(cache=True, inline="always", error_model="numpy")
+def density_diffusion_constants(dd):
+    """s = 2 delta h c0 (so that the sum is delta h c0 nabla^2 rho) and gh = rho0 g / c0^2, the
+    density gradient of still water under the linear equation of state."""
+    kh = dd.rho0 / (dd.c0 * dd.c0)
+    return 2.0 * dd.delta * dd.h * dd.c0, (kh * dd.g[0], kh * dd.g[1])
+
+
 # ---- wall rules --------------------------------------------------------------------------------
 
 #: Q_R at a fluid-boundary face is the state the boundary prescribes there (its face states,
@@ -457,6 +528,10 @@ SLIP_RULES = {"free": FreeSlip, "no": NoSlip}
 
 __all__ = [
     "DENSITY",
+    "DensityDiffusion",
+    "NoDiffusion",
+    "diffuses",
+    "diffusion_constants",
     "FaceStates",
     "FreeSlip",
     "NoSlip",

@@ -22,17 +22,15 @@ from numba import njit
 
 from ..numerics.layer.forces import add_body_force
 from ..numerics.layer.sph import (
-    DensityDiffusion,
     SPHParams,
     SPHPhysics,
     SPHRates,
     SPHState,
-    density_diffusion,
     sph_pack,
     sph_rates_fast,
     wall_viscosity,
 )
-from ..numerics.physics import viscous_dt
+from ..numerics.physics import DensityDiffusion, NoDiffusion, viscous_dt
 from ..numerics.update import axpy
 from ..numerics.walls import FluidState
 from .base import Scheme
@@ -100,14 +98,16 @@ class SPH(Scheme):
         self._out = SPHRates(*self.D, self.visc)
         o = options
         self.par = SPHParams(p.h, self.fluid.c0, o.alpha, o.tensile)
-        self.physics = SPHPhysics(self.eos, self.viscosity)
-        self.T = np.empty((p.x.shape[0], 8))  # the packed table (sph_pack)
         g = self.force.g if self.forced else np.zeros(p.dim)
-        self.diffusion = (
+        diffusion = (
             DensityDiffusion(o.density_diffusion, p.h, self.fluid.c0, self.fluid.rho0, g)
             if o.density_diffusion > 0.0
-            else None
+            else NoDiffusion()
         )
+        # the fluid's rows come first and the boundary particles after them, as the fast
+        # pass's diffusion expects (it leaves out the partners past the rows)
+        self.physics = SPHPhysics(self.eos, self.viscosity, diffusion)
+        self.T = np.empty((p.x.shape[0], 8))  # the packed table (sph_pack)
         self._ones = np.ones(f)
 
     @property
@@ -149,9 +149,7 @@ class SPH(Scheme):
         state = SPHState(self.rho, self.vx, self.vz, self.mass)
         pts = p.points()
         sph_pack(pts, state, self.eos, self.T)
-        sph_rates_fast(self.T, rows, self.par, self.physics, self._out)
-        if self.diffusion is not None:
-            density_diffusion(pts, self.rho, rows, self.nf, self.diffusion, self.D[0])
+        sph_rates_fast(self.T, rows, self.par, self.physics, self._out)  # with the diffusion
         if self.viscous and self.boundary.follows_fluid:
             _, dvx, dvz = self.D
             wall_viscosity(pts, state, rows, self.nf, self._ghost, self.viscosity, self.h, dvx, dvz)

@@ -7,13 +7,16 @@
     mu_ab     = h v_ab . r_ab / (r_ab^2 + 0.01 h^2)
     T_ab      = f^4 (R_a + R_b), f = W(r) / W(h / 1.5),
                 R = 0.01 p / rho^2 (p > 0), -0.2 p / rho^2 (p < 0)   (Monaghan 2000)
+    and, with delta-SPH, drho_a/dt += 2 delta h c0 sum_b V_b (rho_ba - rho_ba^H) W'(r_ab) / r_ab
+    over the fluid partners (:func:`density_diffusion`)
 
-p from the equation of state and the viscous force (Morris et al. 1997) are values of
-:mod:`engine.numerics.physics` (:class:`SPHPhysics`), which select the compiled code of each
-loop. Boundary particles enter as neighbours b with the state their boundary gives.
+p from the equation of state, the viscous force (Morris et al. 1997) and the density diffusion
+are values of :mod:`engine.numerics.physics` (:class:`SPHPhysics`), which select the compiled
+code of each loop. Boundary particles enter as neighbours b with the state their boundary gives.
 
-Two forms of the same rates: :func:`sph_rates` (the formulas as written, the oracle) and
-:func:`sph_rates_fast` (the packed, vectorised form the scheme uses).
+Two forms of the same rates: :func:`sph_rates` with :func:`density_diffusion` (the formulas as
+written, the oracle) and :func:`sph_rates_fast` (the packed, vectorised form the scheme uses,
+the diffusion in the same pass).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from numba import njit, prange
 
 from ..kernel import dw_dr_over_r, dw_dr_over_r_of_q, w, w_of_q
 from ..neighbours import EDGE2, pair_vector, pair_vector_near, within_images
-from ..physics import pressure, viscous
+from ..physics import NoDiffusion, diffuses, diffusion_constants, pressure, viscous
 from ..simd import gather_cols8, wide_vectors
 
 #: rho, vx, vz, m (n,) of all particles
@@ -36,8 +39,9 @@ SPHRates = namedtuple("SPHRates", "drho dvx dvz visc")
 #: the discretisation: h, the artificial viscosity's alpha and reference sound speed c0,
 #: tensile (bool) Monaghan's correction
 SPHParams = namedtuple("SPHParams", "h c0 alpha tensile")
-#: the physics (values of engine.numerics.physics): eos, viscosity
-SPHPhysics = namedtuple("SPHPhysics", "eos viscosity")
+#: the physics (values of engine.numerics.physics): eos, viscosity, the density diffusion
+#: (:class:`~engine.numerics.physics.NoDiffusion` unless given)
+SPHPhysics = namedtuple("SPHPhysics", "eos viscosity diffusion", defaults=(NoDiffusion(),))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -98,9 +102,10 @@ def sph_rates(pts, state, rows, par, phys, out):
     ``state`` (:class:`SPHState`), ``rows`` (:class:`~engine.numerics.containers.Rows`),
     ``par`` (:class:`SPHParams`), ``phys`` (:class:`SPHPhysics`). Writes ``out``
     (:class:`SPHRates`): drho, dvx, dvz and visc[a] = max(0, max_b v_ab . r_ab / (r^2 + 0.01
-    h^2)) for the time-step rule.
+    h^2)) for the time-step rule. Without the density diffusion, which
+    :func:`density_diffusion` adds.
     """
-    _sph_rates_pass(pts, state, rows, par, *phys, out)
+    _sph_rates_pass(pts, state, rows, par, phys.eos, phys.viscosity, out)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -160,9 +165,9 @@ SBLOCK = 64
 #: the packed particle table's columns (:func:`sph_pack`): 64 bytes a particle
 T_X, T_Z, T_VX, T_VZ, T_RHO, T_M, T_P, T_IRHO = range(8)
 #: the work array's rows: 0-7 the partners' packed rows (their positions, velocities, ...), then
-#: the four terms of each pair
+#: the four terms of each pair and its density diffusion's
 _S_OUT = 8
-_S_ROWS = 12
+_S_ROWS = 13
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -192,10 +197,13 @@ def sph_pack(pts, state, eos, T):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _sph_block(W, n, ti, L, k, viscosity, near):
+def _sph_block(W, n, ti, L, k, viscosity, near, dd, J, nf, gh):
     """Columns 0 .. n-1 of W (partner rows gathered, W's rows 0-7) -> their four terms, W's
     rows _S_OUT ..: V_b (v_ab . g_a), m_b P_ab g_a with the viscous force (two components) and
-    v_ab . r_ab / (r^2 + eta^2); zeros outside the support or for a coincident partner.
+    v_ab . r_ab / (r^2 + eta^2); zeros outside the support or for a coincident partner. With a
+    density diffusion ``dd`` a fifth, -V_b (rho_ba - gh . r_ba) W'(r) / r for a fluid partner
+    (``J`` the partners' indices, fluid below ``nf``; ``gh`` the still water's density gradient,
+    :func:`~engine.numerics.physics.diffusion_constants`), zero for a boundary one.
 
     Reads W alone and writes W's result rows; every branch is a select: LLVM vectorises the
     loop. ``ti`` is particle a's (x, z, vx, vz, rho, p, 1 / rho, R_a), ``L`` the periodic
@@ -251,10 +259,15 @@ def _sph_block(W, n, ti, L, k, viscosity, near):
         W[(_S_OUT + 1) * B + c] = 0.0 if out else fx
         W[(_S_OUT + 2) * B + c] = 0.0 if out else fz
         W[(_S_OUT + 3) * B + c] = 0.0 if out else tv * (rhoi + rhob)
+        if diffuses(dd):  # a constant of the compiled code: no such lines without diffusion
+            # r_ba = r_b - r_a = (dx, dz); V_b = m_b / rho_b
+            drh = rhob - rhoi - (gh[0] * dx + gh[1] * dz)
+            skip = out | (J[c] >= nf)
+            W[(_S_OUT + 4) * B + c] = 0.0 if skip else -(mb * ib) * drh * f1
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _sph_rows(lo, hi, T, rows, near, par, viscosity, W, out):
+def _sph_rows(lo, hi, T, rows, nf, near, par, viscosity, dd, W, out):
     """:func:`sph_rates_fast` for rows lo .. hi-1 (W the chunk's work array, ``out`` the
     :class:`SPHRates`). Compiled without reference counting (it allocates nothing), so that the
     slices of ``idx`` and the inlined helpers add no calls to the loops."""
@@ -276,6 +289,7 @@ def _sph_rows(lo, hi, T, rows, near, par, viscosity, W, out):
     supp2 = 4.0 * h * h * EDGE2  # W vanishes at 2h: the margin only saves work
     wdpinv = 1.0 / w(h / 1.5, h)
     hinv = 1.0 / h
+    ds, gh = diffusion_constants(dd)
     # no periodic direction: the block loop's copy without the minimum image, whose selects
     # LLVM otherwise computes in every lane (a division and a rounding a slot)
     open_box = Lx == 0.0 and Lz == 0.0
@@ -289,6 +303,7 @@ def _sph_rows(lo, hi, T, rows, near, par, viscosity, W, out):
         axx = 0.0
         azz = 0.0
         vm = 0.0
+        dif = 0.0
         e = start[a] + ninner[a]
         for b0 in range(start[a], e, B):
             n = min(B, e - b0)
@@ -297,26 +312,33 @@ def _sph_rows(lo, hi, T, rows, near, par, viscosity, W, out):
             # direction (no image code), positions within 1.25 periods (the image's selects
             # alone), and the general image
             k = (h, hinv, c0, alpha, tensile, wdpinv, eta2, supp2)
+            J = idx[b0:]
             if open_box:
-                _sph_block(W, n, ti, (0.0, 0.0), k, viscosity, False)
+                _sph_block(W, n, ti, (0.0, 0.0), k, viscosity, False, dd, J, nf, gh)
             elif near:
-                _sph_block(W, n, ti, (Lx, Lz), k, viscosity, True)
+                _sph_block(W, n, ti, (Lx, Lz), k, viscosity, True, dd, J, nf, gh)
             else:
-                _sph_block(W, n, ti, (Lx, Lz), k, viscosity, False)
+                _sph_block(W, n, ti, (Lx, Lz), k, viscosity, False, dd, J, nf, gh)
             for c in range(n):  # in slot order, as the reference
                 ad += W[_S_OUT * B + c]
                 axx -= W[(_S_OUT + 1) * B + c]
                 azz -= W[(_S_OUT + 2) * B + c]
                 vm = max(vm, W[(_S_OUT + 3) * B + c])
+            if diffuses(dd):
+                for c in range(n):
+                    dif += W[(_S_OUT + 4) * B + c]
         drho[a] = rhoi * ad
+        if diffuses(dd):
+            drho[a] += ds * dif
         dvx[a] = axx
         dvz[a] = azz
         visc[a] = vm
 
 
 def sph_rates_fast(T, rows, par, phys, out):
-    """The rates of :func:`sph_rates` (the same sums, every pair from both of its rows, in slot
-    order), the form the scheme uses: each row's partners gathered from the packed table ``T``
+    """The rates of :func:`sph_rates`, with :func:`density_diffusion` added where ``phys`` has
+    one (the same sums, every pair from both of its rows, in slot order), the form the scheme
+    uses: each row's partners gathered from the packed table ``T``
     (:func:`sph_pack`) eight at a time, SBLOCK a block, their terms computed by a vectorised
     loop (:func:`_sph_block`, 512-bit vectors), then summed in slot order.
 
@@ -332,14 +354,15 @@ def sph_rates_fast(T, rows, par, phys, out):
     the pair vectors come from :func:`pair_vector_near`, the same numbers without the far
     branch's division in every lane.
     """
-    _sph_fast_pass(T, rows, par, phys.viscosity, out)
+    _sph_fast_pass(T, rows, par, phys.viscosity, phys.diffusion, out)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _sph_fast_pass(T, rows, par, viscosity, out):
-    """:func:`sph_rates_fast` in chunks of rows (:func:`_sph_rows`); the viscosity as a value
-    of its own (Numba cannot compile a parallel loop in a function that takes a tuple of
-    tuples)."""
+def _sph_fast_pass(T, rows, par, viscosity, diffusion, out):
+    """:func:`sph_rates_fast` in chunks of rows (:func:`_sph_rows`); the viscosity and the
+    diffusion as values of their own (Numba cannot compile a parallel loop in a function that
+    takes a tuple of tuples). The partners past the rows are the boundary particles, which the
+    diffusion leaves out."""
     start = rows.start
     nrow = start.shape[0] - 1
     nchunk = max(1, min(nrow, 256))
@@ -348,13 +371,9 @@ def _sph_fast_pass(T, rows, par, viscosity, out):
     for ch in prange(nchunk):
         wide_vectors()
         W = np.zeros(_S_ROWS * SBLOCK)
-        _sph_rows(ch * per, min(nrow, (ch + 1) * per), T, rows, near, par, viscosity, W, out)
-
-
-#: the delta-SPH density diffusion (Molteni and Colagrossi 2009, with the hydrostatic correction
-#: of Fourtakas et al. 2019): delta the coefficient, h, c0, rho0, and the body force g (an
-#: array of dim components; zero without one)
-DensityDiffusion = namedtuple("DensityDiffusion", "delta h c0 rho0 g")
+        lo = ch * per
+        hi = min(nrow, (ch + 1) * per)
+        _sph_rows(lo, hi, T, rows, nrow, near, par, viscosity, diffusion, W, out)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -368,7 +387,11 @@ def density_diffusion(pts, rho, rows, nf, dd, drho):
     water, linear equation of state) is taken out, as Fourtakas et al. (Comput. Fluids 190,
     2019) do, so that still water is not diffused out of balance. Boundary particles do not
     enter (their density is a construct of the wall: DualSPHysics' choice for its fluid-only
-    diffusion). V_b = m_b / rho_b is the particle volume.
+    diffusion). V_b = m_b / rho_b is the particle volume. ``dd`` a
+    :class:`~engine.numerics.physics.DensityDiffusion`.
+
+    The formula as written, pair by pair: the reference of the diffusion that
+    :func:`sph_rates_fast` computes in its own pass (tests/test_pairs.py).
     """
     x = pts.r[0]
     z = pts.r[1]
@@ -449,7 +472,6 @@ def wall_viscosity(pts, state, rows, nf, ghost, viscosity, h, dvx, dvz):
 
 __all__ = [
     "wall_viscosity",
-    "DensityDiffusion",
     "density_diffusion",
     "SPHParams",
     "SPHPhysics",
