@@ -18,8 +18,9 @@ What is measured, per force evaluation (one evaluation of every pair's force) an
   evaluation at start-up).
 - wenosph: ``scheme = "sph"`` on the periodic ``acoustic_pulse`` box with the same nx x nx
   particles (the flow does not change the cost of a pair), time loop seconds per step (the
-  minimum of the rounds, compilation excluded). Its predictor-corrector evaluates the forces twice
-  a step.
+  minimum of the rounds, compilation excluded), with each integrator of ``--integrators``: the
+  predictor-corrector (``pc``, the paper's and the default) evaluates the forces twice a step,
+  ``pec`` once (docs/results.md, "One rate evaluation a step"), as PySPH's does.
 
 Pair interactions a stage: ordered pairs (i, j), i != j, within the kernel's support, counted on
 the lattice (PySPH: quintic spline, support 3h, h = hdx dx; wenosph: cubic spline, support 2h,
@@ -41,7 +42,8 @@ import numpy as np
 
 import engine
 
-EVALUATIONS = {"PySPH": 1, "wenosph": 2}  # force evaluations a step (module docstring)
+#: force evaluations a step (module docstring): PySPH's, and wenosph's by integrator
+EVALUATIONS = {"PySPH": 1, "pc": 2, "pec": 1}
 
 
 def lattice_pairs(nx: int, support_in_dx: float) -> int:
@@ -87,10 +89,15 @@ def pysph_per_step(python: str, nx: int, k1: int, k2: int, threads: int, hdx: fl
     ) / (k2 - k1)
 
 
-def wenosph_per_step(nx: int, steps: int) -> float:
-
+def wenosph_per_step(nx: int, steps: int, integrator: str = "pc") -> float:
     case = engine.load_case(
-        {"problem": "acoustic_pulse", "resolution": nx // 2, "scheme": "sph", "outputs": [1.0]}
+        {
+            "problem": "acoustic_pulse",
+            "resolution": nx // 2,
+            "scheme": "sph",
+            "integrator": integrator,
+            "outputs": [1.0],
+        }
     )
     sim = engine.simulation(case)
     far = 1e9  # one stable step at a time toward a far time: never shortened to land on it
@@ -117,6 +124,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--hdx", type=float, default=1.0, help="PySPH's h / dx (its example's default)")
     ap.add_argument("--steps", type=int, nargs=2, default=[20, 120], metavar=("K1", "K2"))
+    ap.add_argument(
+        "--integrators",
+        nargs="+",
+        choices=("pc", "pec"),
+        default=["pc", "pec"],
+        help="wenosph's integrators to time (pc: two force evaluations a step; pec: one)",
+    )
     args = ap.parse_args(argv)
     if not args.pysph:
         ap.error("--pysph: the path of PySPH's interpreter is required (README, 'Benchmarks')")
@@ -134,28 +148,32 @@ def main(argv: list[str] | None = None) -> int:
         "| pairs an evaluation | pair interactions/s |"
     )
     print("|---|---|---|---|---|---|---|---|")
+    mine = [f"wenosph {i}" for i in args.integrators]
     for nx in args.nx:
         pysph_seconds(args.pysph, nx, 2, args.threads, args.hdx)  # build and cache its extension
-        best = {"PySPH": float("inf"), "wenosph": float("inf")}
-        for _ in range(args.rounds):  # alternating: noise hits both alike
+        best = dict.fromkeys(["PySPH", *mine], float("inf"))
+        for _ in range(args.rounds):  # alternating: noise hits every code alike
             best["PySPH"] = min(
                 best["PySPH"], pysph_per_step(args.pysph, nx, k1, k2, args.threads, args.hdx)
             )
-            best["wenosph"] = min(best["wenosph"], wenosph_per_step(nx, k2 - k1))
-        pairs = {"PySPH": lattice_pairs(nx, 3.0 * args.hdx), "wenosph": lattice_pairs(nx, 4.0)}
+            for code, integ in zip(mine, args.integrators, strict=True):
+                best[code] = min(best[code], wenosph_per_step(nx, k2 - k1, integ))
         rate, steps = {}, {}
-        for code in ("PySPH", "wenosph"):
-            e = EVALUATIONS[code]
-            rate[code] = pairs[code] / (best[code] / e)
+        for code in best:
+            pysph = code == "PySPH"
+            e = EVALUATIONS["PySPH" if pysph else code.split()[1]]
+            pairs = lattice_pairs(nx, 3.0 * args.hdx if pysph else 4.0)
+            rate[code] = pairs / (best[code] / e)
             steps[code] = nx * nx / best[code]
             print(
                 f"| {nx} | {nx * nx} | {code} | {best[code]:.4g} | {steps[code]:.3g} | {e} | "
-                f"{pairs[code]} | {rate[code]:.3g} |"
+                f"{pairs} | {rate[code]:.3g} |"
             )
-        print(
-            f"| {nx} | | ratio wenosph / PySPH | | {steps['wenosph'] / steps['PySPH']:.2f} | | | "
-            f"{rate['wenosph'] / rate['PySPH']:.2f} |"
-        )
+        for code in mine:
+            print(
+                f"| {nx} | | ratio {code} / PySPH | | {steps[code] / steps['PySPH']:.2f} | | | "
+                f"{rate[code] / rate['PySPH']:.2f} |"
+            )
     return 0
 
 

@@ -110,21 +110,31 @@ def test_the_shifting_velocity_loses_its_normal_component_in_the_surface_layer()
 
 
 @pytest.mark.parametrize(
-    "problem, scheme",
-    [("hydrostatic_tank", "sph"), ("dam_break", "sph"), ("dam_break", "rsph")],
+    "problem, scheme, every_stage",
+    [
+        ("hydrostatic_tank", {"scheme": "sph"}, False),
+        ("dam_break", {"scheme": "sph"}, False),
+        ("dam_break", {"scheme": "rsph"}, False),
+        ("dam_break", {"scheme": "rsph", "reconstruction": "muscl"}, True),
+    ],
+    ids=["tank-sph", "dam-sph", "dam-weno", "dam-muscl"],
 )
-def test_a_run_with_a_free_surface_counts_and_writes_it(problem, scheme, tmp_path):
-    """Standard SPH's rates do not use the surface: it detects it for the summary (the share at
-    the end) and the snapshots' field; RSPH at every stage (the summary's share the mean over
-    them). Either way the share is that of a surface about one particle deep: the column's
-    perimeter over its area, within a factor of two."""
+def test_a_run_with_a_free_surface_counts_and_writes_it(problem, scheme, every_stage, tmp_path):
+    """Where the rates do not use the surface (standard SPH; RSPH's WENO with Lagrangian
+    transport, whose sectors count their own members) it is detected for the summary (the share
+    at the end) and the snapshots' field; where they do (MUSCL's fallback, the shifting's
+    projection) at every stage, the summary's share the mean over them. Either way the share is
+    that of a surface about one particle deep: the column's perimeter over its area, within a
+    factor of two."""
     import engine
     from engine.problems import get
     from wenosph.output.files import write_result
     from wenosph.output.hdf5 import read_h5md
 
     p = get(problem)
-    case = engine.load_case({"problem": problem, **p.example, "scheme": scheme})
+    case = engine.load_case({"problem": problem, **p.example, **scheme})
+    sim = engine.simulation(case)
+    assert sim.scheme.surface_in_rates is every_stage
     r = engine.run(case)
     fluid = r.snapshots[-1].fields["kind"] == 0
     nf = int(fluid.sum())
@@ -135,9 +145,9 @@ def test_a_run_with_a_free_surface_counts_and_writes_it(problem, scheme, tmp_pat
     perimeter = top if problem == "hydrostatic_tank" else 3.0 * math.sqrt(nf / 2.0)
     share = r.summary["surface_fraction"]
     assert 0.5 * perimeter / nf < share < 2.0 * perimeter / nf, (share, perimeter / nf)
-    # the last snapshot's field against the summary (SPH: the same state; RSPH: its mean)
+    # the last snapshot's field against the summary (detected once: the same state)
     last = np.nanmean(r.snapshots[-1].fields["free_surface"][fluid])
-    if scheme == "sph":
+    if not every_stage:
         assert last == pytest.approx(share, rel=1e-12)
     write_result(r, tmp_path)
     data = read_h5md(tmp_path / "result.h5")

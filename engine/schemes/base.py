@@ -180,8 +180,9 @@ class Scheme(ABC):
     #: counters summed over the run that its results report (saved with the state)
     counter_keys: ClassVar[tuple[str, ...]] = ("fallbacks", "surface_count")
     #: whether the rates use the free surface (the transport velocity, the reconstruction's
-    #: fallbacks): if so it is detected at every stage, otherwise only for the summary
-    surface_in_rates: ClassVar[bool] = True
+    #: fallbacks): if so it is detected at every stage, otherwise only for the summary and the
+    #: snapshots (a scheme sets it from its options)
+    surface_in_rates: bool = True
 
     # ---- shared -------------------------------------------------------------------------
     D: list[np.ndarray]

@@ -190,6 +190,10 @@ class RSPH(Scheme):
         self.flagged = 0  # particles given the nine stencils, summed over stages (adaptive)
         self._lagrangian = o.transport in ("lagrangian", "shifting", "regularised")
         self._shifting = o.transport in ("shifting", "regularised")
+        # the free surface enters the rates through the shifting's projection and MUSCL's
+        # fallback only (WENO's sectors count their own members): otherwise it is detected for
+        # the summary and the snapshots alone, as standard SPH does
+        self.surface_in_rates = self._shifting or self._recon == RECON_MUSCL
         self.shift_x = np.zeros(f)
         self.shift_z = np.zeros(f)
         # reuse_reconstruction: the stage that made the latest C / grad (_reuses); None when
