@@ -34,6 +34,9 @@ from bench.records import Records, case_key
 SCHEMES = {
     "sph": {"scheme": "sph"},
     "sph-delta": {"scheme": "sph", "density_diffusion": 0.1},
+    # the wall particles' extrapolated velocity in the artificial viscosity (wall_av)
+    "sph-xav": {"scheme": "sph", "wall_av": "extrapolated"},
+    "sph-delta-xav": {"scheme": "sph", "density_diffusion": 0.1, "wall_av": "extrapolated"},
     "constant": {"scheme": "rsph", "reconstruction": "constant"},
     "constant-plain": {"scheme": "rsph", "reconstruction": "constant", "well_balanced": False},
     "muscl": {"scheme": "rsph", "reconstruction": "muscl"},

@@ -26,6 +26,7 @@ G = 9.81
 SCHEMES = {
     "sph": {"scheme": "sph"},
     "sph-delta": {"scheme": "sph", "density_diffusion": 0.1},
+    "sph-xav": {"scheme": "sph", "wall_av": "extrapolated"},
     "constant": {"reconstruction": "constant"},
     "muscl": {"reconstruction": "muscl"},
     "weno": {"reconstruction": "weno"},
@@ -103,6 +104,41 @@ def test_the_wall_velocity_mirrors_or_reflects_the_fluid(slip):
     ux, uz = (0.3, 0.1) if slip == "free" else (-0.3, 0.1)
     np.testing.assert_allclose(bs.vx[bottom], ux, atol=1e-12)
     np.testing.assert_allclose(bs.vz[bottom], uz, atol=1e-12)
+
+
+def test_the_artificial_viscosity_at_a_wall_brakes_sliding_water_with_the_walls_velocity():
+    """A uniform stream U = 0.1 c0 along the bottom of a tank (40 x 20 particles), the rates
+    of the bottom rows away from the side walls. The fluid pairs carry no artificial viscosity
+    (v_ab = 0). With the wall's own velocity (``wall_av = "wall"``, the default) the wall
+    particles ahead of each sliding particle approach it and their Pi_ab brakes it (measured
+    -7.8 m/s^2, most of g, whatever the slip rule); with the extrapolated velocity of a free-slip
+    wall (the stream's own, mirrored normal: zero relative velocity) there is no force beyond
+    round-off (measured 3e-13); with a no-slip wall's (2 v_w - v, the relative velocity 2U) the
+    brake is exactly twice the wall velocity's, pair by pair (Pi_ab is linear in v_ab while the
+    particles approach)."""
+    dvx = {}
+    for slip, av in (
+        ("free", "wall"),
+        ("no", "wall"),
+        ("free", "extrapolated"),
+        ("no", "extrapolated"),
+    ):
+        P, c = tank_case(scheme="sph", slip=slip, wall_av=av, aspect=2.0, resolution=20)
+        setup = P.build(c)
+        f = setup.nf
+        setup.vx[:f] = 0.1 * c.c0
+        D = Simulation(setup, c.scheme_options()).scheme.rates(0.0)
+        x, z = setup.x[:f], setup.z[:f]
+        rows = (x > 3 * c.h) & (x < x.max() - 3 * c.h) & (z < 2 * c.h)
+        assert rows.sum() > 50
+        dvx[slip, av] = D[1][rows].copy()
+    assert dvx["free", "wall"].min() < -0.5 * G
+    np.testing.assert_array_equal(dvx["free", "wall"], dvx["no", "wall"])
+    assert np.abs(dvx["free", "extrapolated"]).max() < 1e-10 * G
+    base = dvx["free", "extrapolated"]
+    np.testing.assert_allclose(
+        dvx["no", "extrapolated"] - base, 2.0 * (dvx["free", "wall"] - base), rtol=1e-9, atol=1e-10
+    )
 
 
 @pytest.mark.parametrize(
@@ -210,7 +246,7 @@ def test_a_jet_thrown_at_a_wall_does_not_enter_it(scheme):
     assert p.x[: p.nf].max() < 1.0 + 0.5 * dx
 
 
-@pytest.mark.parametrize("scheme", ["sph", "muscl"])
+@pytest.mark.parametrize("scheme", ["sph", "sph-xav", "muscl"])
 def test_walls_in_uniform_motion_carry_still_water_with_them(scheme):
     """The tank and its water translate at a constant velocity U = 0.05 c0 = 0.5 sqrt(g H)
     (Galilean invariance): after 200 steps every particle's velocity is U to within 0.1 U

@@ -153,3 +153,32 @@ def test_surface_elevation_is_the_top_of_each_window():
             for p in px
         ]
         np.testing.assert_array_equal(surface_elevation(x, z, dx, px, half_width=w), want)
+
+
+def test_standard_sph_reaches_buchners_wall_on_time_with_the_extrapolated_wall_velocity():
+    """Buchner's column (H high, 2H wide, 15 particles per H) to t sqrt(g / H) = 3.5: with the
+    wall particles' extrapolated velocity in the artificial viscosity (``wall_av =
+    "extrapolated"``) the probe's pressure rises within 0.15 of the experiment's rise (its first
+    sample above 0.1 rho0 g H after t sqrt(g / H) = 2, 2.49; measured 2.58 at 15, 25 and 50
+    particles per H, 0.15 the spread of the peer codes' and resolutions' rises in
+    docs/results.md); with the wall's own velocity the same run rises more than 0.4 later
+    (measured 3.36): the artificial viscosity of the pairs with the wall particles ahead of a
+    particle sliding along the floor brakes the thin surge (docs/results.md, "Beside PySPH on the
+    same cases"). Mass to round-off. Without that brake the surge, one or two particles thick,
+    sinks into the floor by up to 0.64 dx here (0.96 dx at 25 per H; 0.57 dx with the wall's
+    velocity): the wall velocity's Pi_ab of the wall particles ahead also pushed the layer up
+    (along r_ab), which its pressure, that of a layer cut by the free surface, does not replace.
+    Bound 1 dx: short of the second wall row (1.5 dx beyond the face); a wall losing its
+    pressure lets particles through it within steps."""
+    data = experiment("buchner_2002")
+    t_exp = float(data[(data[:, 0] > 2.0) & (data[:, 1] > 0.1), 0].min())
+    assert t_exp == pytest.approx(2.49, abs=0.01)
+    outputs = [0.0, 2.0, 2.5, 3.0, 3.5]
+    base = {"geometry": "buchner", "resolution": 30, "outputs": outputs, "scheme": "sph"}
+    ext = run("dam_break", **base, wall_av="extrapolated")
+    wall = run("dam_break", **base)
+    t_ext = ext.summary["impact_time"]
+    assert abs(t_ext - t_exp) < 0.15, t_ext
+    assert wall.summary["impact_time"] > t_ext + 0.4, wall.summary["impact_time"]
+    assert mass_drift(ext) < 1e-13
+    assert max(v.observables["penetration"] for v in ext.snapshots) < 1.0

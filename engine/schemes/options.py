@@ -123,6 +123,16 @@ class SchemeOptions(BaseModel):
         title="Density diffusion delta",
         json_schema_extra=ui("scheme", when={"scheme": ["sph"]}),
     )
+    wall_av: Literal["wall", "extrapolated"] = Field(
+        "wall",
+        description="the solid wall particles' velocity in standard SPH's artificial viscosity: "
+        "wall, the wall's own (as in its continuity equation; a drag on water sliding along a "
+        "free-slip wall); extrapolated, the fluid's velocity extrapolated to them by the wall's "
+        "slip rule (Adami et al. 2012), as in the viscous force: free-slip walls exert no "
+        "tangential force (docs/design.md, Walls)",
+        title="Wall velocity in the artificial viscosity",
+        json_schema_extra=ui("scheme", when={"scheme": ["sph"]}),
+    )
     tensile: bool = Field(
         True,
         description="Monaghan's tensile correction (SPH)",
@@ -376,7 +386,8 @@ class SchemeOptions(BaseModel):
         """A short human label: 'standard SPH (alpha = 0.05)', 'RSPH WENO, Eulerian', ..."""
         if self.scheme == "sph":
             dd = f", delta = {self.density_diffusion:g}" if self.density_diffusion > 0 else ""
-            return f"standard SPH (alpha = {self.alpha:g}{dd})"
+            wall = ", extrapolated wall velocity" if self.wall_av == "extrapolated" else ""
+            return f"standard SPH (alpha = {self.alpha:g}{dd}{wall})"
         tr = "" if self.transport == "lagrangian" else f", {self.transport.capitalize()}"
         if self.reconstruction == "constant" and not self.well_balanced:
             tr += ", not well-balanced"

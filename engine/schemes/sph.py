@@ -26,6 +26,7 @@ from ..numerics.layer.sph import (
     SPHPhysics,
     SPHRates,
     SPHState,
+    rows_meeting_boundary,
     sph_pack,
     sph_rates_fast,
     wall_viscosity,
@@ -109,6 +110,8 @@ class SPH(Scheme):
         self.physics = SPHPhysics(self.eos, self.viscosity, diffusion)
         self.T = np.empty((p.x.shape[0], 8))  # the packed table (sph_pack)
         self._ones = np.ones(f)
+        # (the rows' slot array they were found in, the rows meeting a wall particle)
+        self._meeting_rows: tuple[np.ndarray | None, np.ndarray] = (None, np.empty(0, np.int64))
 
     @property
     def moving(self) -> bool:
@@ -150,9 +153,14 @@ class SPH(Scheme):
         pts = p.points()
         sph_pack(pts, state, self.eos, self.T)
         sph_rates_fast(self.T, rows, self.par, self.physics, self._out)  # with the diffusion
-        if self.viscous and self.boundary.follows_fluid:
-            _, dvx, dvz = self.D
-            wall_viscosity(pts, state, rows, self.nf, self._ghost, self.viscosity, self.h, dvx, dvz)
+        av = self.options.wall_av == "extrapolated"
+        if (self.viscous or av) and self.boundary.follows_fluid:
+            if self._meeting_rows[0] is not rows.idx:  # found again for each neighbour build
+                self._meeting_rows = (rows.idx, rows_meeting_boundary(rows, self.nf))
+            w = self._meeting_rows[1]
+            wall_viscosity(
+                pts, state, rows, w, self.nf, self._ghost, self.viscosity, self.par, av, self._out
+            )
         if self.forced:
             _, dvx, dvz = self.D
             add_body_force(self.force, pts, self._ones, dvx, dvz)

@@ -424,13 +424,43 @@ def density_diffusion(pts, rho, rows, nf, dd, drho):
         drho[a] += k * acc
 
 
+@njit(cache=True, error_model="numpy")
+def rows_meeting_boundary(rows, nf):
+    """The rows (ascending) with a boundary partner (index nf or more) among their inner slots:
+    those :func:`wall_viscosity` has work in, found once a neighbour build."""
+    start = rows.start
+    idx = rows.idx
+    ninner = rows.ninner
+    n = start.shape[0] - 1
+    out = np.empty(n, np.int64)
+    k = 0
+    for a in range(n):
+        for s in range(start[a], start[a] + ninner[a]):
+            if idx[s] >= nf:
+                out[k] = a
+                k += 1
+                break
+    return out[:k].copy()
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def wall_viscosity(pts, state, rows, nf, ghost, viscosity, h, dvx, dvz):
-    """The viscous force between the fluid and solid wall particles with the wall particles'
-    extrapolated velocity (Adami et al. 2012: ``ghost`` = (vx, vz), (nb,) each) instead of the
-    wall's own, which :func:`sph_rates_fast` used (the wall particles carry the wall's velocity
-    in the continuity equation and the artificial viscosity): the difference, added in place to
-    dvx, dvz of the fluid particles. ``state`` (:class:`SPHState`) the velocities the rates saw.
+def wall_viscosity(pts, state, rows, targets, nf, ghost, viscosity, par, av, out):
+    """The fluid-wall pairs' viscous terms with the wall particles' extrapolated velocity
+    (Adami et al. 2012: ``ghost`` = (vx, vz), (nb,) each) instead of the wall's own, which
+    :func:`sph_rates_fast` used (the wall particles carry the wall's velocity in the continuity
+    equation): the difference, added in place to ``out``'s dvx, dvz of the fluid particles.
+    The viscous force always (a no-op for :class:`~engine.numerics.physics.Inviscid`); with
+    ``av`` the artificial viscosity Pi_ab too (the ``wall_av = "extrapolated"`` option), and
+    then ``out.visc``, the time-step rule's largest v_ab . r_ab / (r^2 + eta^2), takes the
+    extrapolated velocity's where it is larger. ``state`` (:class:`SPHState`) the velocities
+    the rates saw, ``par`` (:class:`SPHParams`) h, c0 and alpha; ``targets`` the rows that
+    meet a boundary particle (:func:`rows_meeting_boundary`), the only ones with work here.
+
+    Pi_ab = -alpha c0 h (v_ab . r_ab) / ((r^2 + eta^2) rhobar_ab) where v_ab . r_ab < 0, as in
+    the pair pass: with the wall's velocity (at rest) a particle sliding along the wall
+    approaches the wall particles ahead of it, and their Pi_ab brakes it whatever the slip
+    rule; with a free-slip wall's extrapolated velocity (the fluid's tangential velocity, its
+    normal one mirrored) only the motion towards the wall is resisted.
     """
     x = pts.r[0]
     z = pts.r[1]
@@ -445,10 +475,18 @@ def wall_viscosity(pts, state, rows, nf, ghost, viscosity, h, dvx, dvz):
     ninner = rows.ninner
     Lx = rows.L[0]
     Lz = rows.L[1]
+    h = par.h
+    cav = -par.alpha * par.c0 * h
+    eta2 = 0.01 * h * h
     supp2 = 4.0 * h * h * EDGE2
-    for a in prange(start.shape[0] - 1):
+    dvx = out.dvx
+    dvz = out.dvz
+    visc = out.visc
+    for k in prange(targets.shape[0]):
+        a = targets[k]
         ax = 0.0
         az = 0.0
+        vm = visc[a]
         qa = (rho[a], vx[a], vz[a])
         for s in range(start[a], start[a] + ninner[a]):
             b = idx[s]
@@ -462,15 +500,30 @@ def wall_viscosity(pts, state, rows, nf, ghost, viscosity, h, dvx, dvz):
             f1 = dw_dr_over_r(r, h)
             sc = m[b] / (rho[a] * rho[b])
             n = (dx / r, dz / r)
-            w1 = viscous(viscosity, (0.0, 0.0), qa, (rho[b], gx_[b - nf], gz_[b - nf]), f1, sc, n)
+            gbx = gx_[b - nf]
+            gbz = gz_[b - nf]
+            w1 = viscous(viscosity, (0.0, 0.0), qa, (rho[b], gbx, gbz), f1, sc, n)
             w0 = viscous(viscosity, (0.0, 0.0), qa, (rho[b], vx[b], vz[b]), f1, sc, n)
             ax -= w1[0] - w0[0]
             az -= w1[1] - w0[1]
+            if av:
+                # r_ab = r_a - r_b = -(dx, dz)
+                vr1 = -((vx[a] - gbx) * dx + (vz[a] - gbz) * dz) / (r2 + eta2)
+                vr0 = -((vx[a] - vx[b]) * dx + (vz[a] - vz[b]) * dz) / (r2 + eta2)
+                rbar = 0.5 * (rho[a] + rho[b])
+                p1 = cav * vr1 / rbar if vr1 < 0.0 else 0.0
+                p0 = cav * vr0 / rbar if vr0 < 0.0 else 0.0
+                # -m_b Pi_ab grad_a W_ab, grad_a W_ab = W'(r) / r r_ab
+                ax += m[b] * (p1 - p0) * f1 * dx
+                az += m[b] * (p1 - p0) * f1 * dz
+                vm = max(vm, vr1)
         dvx[a] += ax
         dvz[a] += az
+        visc[a] = vm
 
 
 __all__ = [
+    "rows_meeting_boundary",
     "wall_viscosity",
     "density_diffusion",
     "SPHParams",
