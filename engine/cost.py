@@ -70,6 +70,21 @@ DIVERGENCE_ADD: dict[str, float] = {
 #: a periodic box costs more per particle-step: every particle owns a row (a vortex's dummies
 #: own none) and every pair vector takes the minimum image (measured 1.4-2.9 at L/dx = 40)
 PERIODIC_FACTOR = 2.0
+#: the smoothing length the factors were measured at, in spacings (h = 2 dx, the paper's)
+H_OVER_DX_MEASURED = 2.0
+
+
+def support_factor(h_over_dx: float) -> float:
+    """The cost per particle-step at another smoothing length (the water problems'
+    ``h_over_dx``) over the factors' own at h = 2 dx: (h / dx) / 2. The rows shrink as
+    (h / dx)^2 but a particle's own work does not; measured side by side at h = 1.41 dx
+    (the Martin and Moyce column at 50 across, one thread, per particle-step): standard SPH
+    0.61, MUSCL 0.58, WENO 0.69, the constant reconstruction 0.69, all below 1.41 / 2 = 0.705,
+    so that the estimate errs long as the factors do; the time step, which is proportional to
+    h, is in the steps already."""
+    return h_over_dx / H_OVER_DX_MEASURED
+
+
 #: one fit per particle (the reconstruction study) in the same unit
 FIT_FACTORS: dict[str, float] = {"csph": 2.0, "mls": 5.5}
 #: seconds per cost unit on the 2-core development machine (2 Numba threads)
@@ -145,6 +160,7 @@ __all__ = [
     "SCHEME_FACTORS",
     "SECONDS_PER_UNIT",
     "Cost",
+    "support_factor",
     "estimate",
     "scheme_factor",
     "scheme_key",

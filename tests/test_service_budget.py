@@ -80,6 +80,8 @@ def test_cost_is_particles_times_steps_times_the_documented_factor(name) -> None
         {"fit": "mls", "degree": 1},
         {"divergence": "corrected3"},
         {"reconstruction": "muscl", "divergence": "corrected1"},
+        {"scheme": "sph", "h_over_dx": 1.41},
+        {"reconstruction": "muscl", "h_over_dx": 1.5},
     ]
     for over in variants:
         try:
@@ -96,6 +98,7 @@ def test_cost_is_particles_times_steps_times_the_documented_factor(name) -> None
             if case.scheme == "rsph":
                 f += DIVERGENCE_ADD[case.divergence]
             f *= PERIODIC_FACTOR if periodic else 1.0
+            f *= getattr(case, "h_over_dx", 2.0) / 2.0  # the water problems' smoothing length
         elif case.problem == "reconstruction":
             f = FIT_FACTORS[case.fit] * DEGREE_FACTORS[(case.fit, case.degree)]
         else:
@@ -110,6 +113,7 @@ def test_cost_is_particles_times_steps_times_the_documented_factor(name) -> None
         assert f"| degree {degree}, {fit} | x {factor:g} |" in readme, (fit, degree)
     for form, add in DIVERGENCE_ADD.items():
         assert f"| divergence {form} | + {add:g} |" in readme, form
+    assert "| h_over_dx (the water problems) | x (h / dx) / 2 |" in readme
 
 
 def test_the_costlier_options_are_priced_higher() -> None:

@@ -36,7 +36,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from ..cost import PERIODIC_FACTOR, scheme_factor
+from ..cost import H_OVER_DX_MEASURED, PERIODIC_FACTOR, scheme_factor, support_factor
 from ..driver import run_flow
 from ..particles import Box
 from ..progress import ProgressCallback
@@ -140,7 +140,9 @@ class Problem:
         scheme's factor for a flow case, 1 otherwise unless the problem says better."""
         if isinstance(case, SchemeOptions):
             periodic = any(L > 0 for L in self.describe(case).box.lengths)
-            return scheme_factor(case) * (PERIODIC_FACTOR if periodic else 1.0)
+            # the water problems' smoothing length (h_over_dx); the others' is the factors' own
+            support = support_factor(getattr(case, "h_over_dx", H_OVER_DX_MEASURED))
+            return scheme_factor(case) * (PERIODIC_FACTOR if periodic else 1.0) * support
         return 1.0
 
     def exact(self, case: Any, x: np.ndarray, z: np.ndarray, t: float) -> dict[str, np.ndarray]:
