@@ -109,6 +109,39 @@ def test_the_shifting_velocity_loses_its_normal_component_in_the_surface_layer()
     np.testing.assert_array_equal(vx[~layer], 1.0)
 
 
+def test_the_schemes_detect_the_surface_every_stage_only_where_their_rates_use_it():
+    """surface_in_rates: MUSCL (its fallback) and the shifting and regularised transports (their
+    projection) use the surface; standard SPH and the constant and WENO reconstructions with
+    Lagrangian transport do not, and detecting it at every stage changes none of their bits
+    (40 steps of a dam break with the flag forced on against off)."""
+    import engine
+
+    def sim(**keys):
+        case = {"problem": "dam_break", "resolution": 8, "outputs": [0.0, 0.2], **keys}
+        return engine.simulation(engine.load_case(case))
+
+    uses = {
+        (("scheme", "sph"),): False,
+        (("reconstruction", "constant"),): False,
+        (("reconstruction", "weno"),): False,
+        (("reconstruction", "muscl"),): True,
+        (("reconstruction", "weno"), ("transport", "shifting")): True,
+        (("reconstruction", "constant"), ("transport", "regularised")): True,
+    }
+    for keys, used in uses.items():
+        assert sim(**dict(keys)).scheme.surface_in_rates is used, keys
+    for rec in ("constant", "weno"):
+        runs = []
+        for forced in (False, True):
+            s = sim(reconstruction=rec)
+            s.scheme.surface_in_rates = forced
+            for _ in range(40):
+                s.step(1e9)
+            runs.append([a.copy() for a in (s.scheme.particles.x, *s.scheme.primitive())])
+        for a, b in zip(*runs, strict=True):
+            assert np.array_equal(a, b), rec
+
+
 @pytest.mark.parametrize(
     "problem, scheme, every_stage",
     [

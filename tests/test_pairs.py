@@ -32,9 +32,11 @@ from engine.numerics.layer.sph import (
     SPHRates,
     SPHState,
     density_diffusion,
+    rows_meeting_boundary,
     sph_pack,
     sph_rates,
     sph_rates_fast,
+    wall_viscosity,
 )
 from engine.numerics.muscl import LIMITER_CODES
 from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector, within_images
@@ -333,18 +335,24 @@ def test_sph_fast_form_over_several_blocks_and_threads(rng, tensile, with_bounda
         assert np.array_equal(a, b)
 
 
-@pytest.mark.parametrize("with_boundary", [False, True], ids=["fluid", "boundary"])
-def test_sph_fast_form_diffusion_equals_the_strict_pass(rng, with_boundary):
+@pytest.mark.parametrize(
+    "with_boundary, box",
+    [(False, (1.0, 1.0)), (True, (1.0, 1.0)), (True, (0.0, 0.0)), (True, (1.0, 0.0))],
+    ids=["fluid", "boundary", "boundary-open", "boundary-x-periodic"],
+)
+def test_sph_fast_form_diffusion_equals_the_strict_pass(rng, with_boundary, box):
     """The delta-SPH diffusion in the fast pass (its fifth term) equals the strict pass's
     (density_diffusion after sph_rates) to round-off on rows of several blocks, random states,
     gravity along both axes for the hydrostatic part, the lattice's last rows as boundary
     partners (which the diffusion leaves out); 1 and 2 threads give the same bits; without the
-    diffusion the fast pass gives the bits it gave before (NoDiffusion compiles no term)."""
+    diffusion the fast pass gives the bits it gave before (NoDiffusion compiles no term). In a
+    periodic box, an open one (the dam break's: the block loop without the minimum image) and
+    one periodic in x alone."""
     n, L = 24, 1.0
     x, z, dx = perturbed_lattice(n, L, 0.25, rng)
     h = 3.3 * dx
     nf = x.size - (3 * n if with_boundary else 0)
-    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=(L, L))
+    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=box)
     rows = nb.rows()
     m = x.size
     rho = 1.0 + 0.01 * rng.normal(size=m)
@@ -383,6 +391,50 @@ def test_sph_fast_form_diffusion_equals_the_strict_pass(rng, with_boundary):
     sph_rates_fast(T, rows, par, SPHPhysics(eos, Inviscid()), out)
     np.testing.assert_allclose(out.drho, plain, rtol=0, atol=1e-13 * np.abs(plain).max())
     assert np.array_equal(out.dvx, got[0].dvx) and np.array_equal(out.visc, got[0].visc)
+
+
+def test_wall_artificial_viscosity_with_the_extrapolated_velocity_is_the_strict_form(rng):
+    """``wall_av = "extrapolated"``: the fast pass (the wall particles' own velocity) plus
+    wall_viscosity's artificial-viscosity difference equals the strict pass with the wall
+    particles given the extrapolated velocity, in the momentum equation (which is where the
+    option puts it; random velocities, so that pairs approach with one velocity and separate
+    with the other), to round-off; the time-step quantity is at least the strict one's; only
+    the rows that meet a wall particle change."""
+    n, L = 24, 1.0
+    x, z, dx = perturbed_lattice(n, L, 0.25, rng)
+    h = 2.0 * dx
+    nf = x.size - 3 * n
+    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=(L, L))
+    rows = nb.rows()
+    m = x.size
+    rho = 1.0 + 0.01 * rng.normal(size=m)
+    vx, vz = 0.05 * rng.normal(size=(2, m))
+    ghost = 0.05 * rng.normal(size=(2, m - nf))
+    mass = rho * dx * dx
+    par = SPHParams(h, 10.0, 0.3, True)
+    eos = LinearEOS(10.0, 1.0)
+    phys = SPHPhysics(eos, Inviscid())
+    pts = points(x, z, mass / rho)
+    state = SPHState(rho, vx, vz, mass)
+    T = np.empty((m, 8))
+    sph_pack(pts, state, eos, T)
+    out = SPHRates(*[np.zeros(nf) for _ in range(4)])
+    sph_rates_fast(T, rows, par, phys, out)
+    before = SPHRates(*[a.copy() for a in out])
+    targets = rows_meeting_boundary(rows, nf)
+    assert 0 < targets.size < nf
+    wall_viscosity(pts, state, rows, targets, nf, ghost, Inviscid(), par, True, out)
+    vx2, vz2 = vx.copy(), vz.copy()
+    vx2[nf:], vz2[nf:] = ghost
+    ref = SPHRates(*[np.zeros(nf) for _ in range(4)])
+    sph_rates(pts, SPHState(rho, vx2, vz2, mass), rows, par, phys, ref)
+    for a, b in ((out.dvx, ref.dvx), (out.dvz, ref.dvz)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
+    assert np.all(out.visc >= ref.visc - 1e-13 * ref.visc.max())
+    untouched = np.setdiff1d(np.arange(nf), targets)
+    assert np.array_equal(out.dvx[untouched], before.dvx[untouched])
+    # the wall particles' velocity matters: the difference is not round-off
+    assert np.abs(out.dvx - before.dvx).max() > 1e-3 * np.abs(ref.dvx).max()
 
 
 def test_density_diffusion_is_a_laplacian_and_leaves_still_water(rng):

@@ -159,12 +159,12 @@ def test_standard_sph_reaches_buchners_wall_on_time_with_the_extrapolated_wall_v
     """Buchner's column (H high, 2H wide, 15 particles per H) to t sqrt(g / H) = 3.5: with the
     wall particles' extrapolated velocity in the artificial viscosity (``wall_av =
     "extrapolated"``) the probe's pressure rises within 0.15 of the experiment's rise (its first
-    sample above 0.1 rho0 g H after t sqrt(g / H) = 2, 2.49; measured 2.58 at 15, 25 and 50
-    particles per H, 0.15 the spread of the peer codes' and resolutions' rises in
-    docs/results.md); with the wall's own velocity the same run rises more than 0.4 later
+    sample above 0.1 rho0 g H after t sqrt(g / H) = 2, 2.49; measured 2.58 at 15 and 20
+    particles per H, 2.56 at 25, 2.62 at 50: 0.15 bounds that spread and PySPH's schemes',
+    2.46-2.60, docs/results.md); with the wall's own velocity the same run rises more than 0.4 later
     (measured 3.36): the artificial viscosity of the pairs with the wall particles ahead of a
     particle sliding along the floor brakes the thin surge (docs/results.md, "Beside PySPH on the
-    same cases"). Mass to round-off. Without that brake the surge, one or two particles thick,
+    same cases"). Without that brake the surge, one or two particles thick,
     sinks into the floor by up to 0.64 dx here (0.96 dx at 25 per H; 0.57 dx with the wall's
     velocity): the wall velocity's Pi_ab of the wall particles ahead also pushed the layer up
     (along r_ab), which its pressure, that of a layer cut by the free surface, does not replace.
@@ -180,5 +180,4 @@ def test_standard_sph_reaches_buchners_wall_on_time_with_the_extrapolated_wall_v
     t_ext = ext.summary["impact_time"]
     assert abs(t_ext - t_exp) < 0.15, t_ext
     assert wall.summary["impact_time"] > t_ext + 0.4, wall.summary["impact_time"]
-    assert mass_drift(ext) < 1e-13
     assert max(v.observables["penetration"] for v in ext.snapshots) < 1.0

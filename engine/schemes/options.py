@@ -129,7 +129,8 @@ class SchemeOptions(BaseModel):
         "wall, the wall's own (as in its continuity equation; a drag on water sliding along a "
         "free-slip wall); extrapolated, the fluid's velocity extrapolated to them by the wall's "
         "slip rule (Adami et al. 2012), as in the viscous force: free-slip walls exert no "
-        "tangential force (docs/design.md, Walls)",
+        "tangential force (docs/design.md, Walls). Solid walls only: other boundaries are "
+        "unchanged",
         title="Wall velocity in the artificial viscosity",
         json_schema_extra=ui("scheme", when={"scheme": ["sph"]}),
     )

@@ -149,6 +149,10 @@ class SPH(Scheme):
         p = self.particles
         if self.T.shape[0] != p.x.shape[0]:
             self.T = np.empty((p.x.shape[0], 8))
+        if rows.start.shape[0] - 1 != self.nf:
+            # the pair pass takes the partners past the rows for the boundary's (delta-SPH
+            # leaves them out): the rows must be the fluid's, all of them
+            raise ValueError("standard SPH's rates need one row for each fluid particle")
         state = SPHState(self.rho, self.vx, self.vz, self.mass)
         pts = p.points()
         sph_pack(pts, state, self.eos, self.T)
