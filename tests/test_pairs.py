@@ -292,32 +292,24 @@ def test_sph_fast_form_equals_the_strict_full_list(case):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
 
 
-@pytest.mark.parametrize("tensile", [True, False])
-@pytest.mark.parametrize("with_boundary", [False, True], ids=["fluid", "boundary"])
-def test_sph_fast_form_over_several_blocks_and_threads(rng, tensile, with_boundary):
-    """Rows longer than two of the fast form's blocks (SBLOCK = 64; h = 3.3 dx gives about 150
-    slots a row), a periodic box, random states, the lattice's last rows as boundary partners
-    (indices past the rows): the fast form equals the strict one to round-off, and 1 and 2
-    threads give the same bits."""
+def random_sph_lattice(rng, h_over_dx, with_boundary, box=(1.0, 1.0)):
+    """A perturbed 24 x 24 lattice of unit side, its last three rows boundary particles if
+    ``with_boundary``, rows of 2.2 h for the fluid, random densities, velocities and masses:
+    (neighbours, nf, h, points, SPHState)."""
     n, L = 24, 1.0
     x, z, dx = perturbed_lattice(n, L, 0.25, rng)
-    h = 3.3 * dx
+    h = h_over_dx * dx
     nf = x.size - (3 * n if with_boundary else 0)
-    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=(L, L))
-    assert nb.ninner.max() > 2 * SBLOCK
-    rows = nb.rows()
+    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=box)
     m = x.size
     rho = 1.0 + 0.01 * rng.normal(size=m)
     vx, vz = 0.05 * rng.normal(size=(2, m))
     mass = rho * dx * dx * rng.uniform(0.9, 1.1, m)
-    state = SPHState(rho, vx, vz, mass)
-    par = SPHParams(h, 10.0, 0.3, tensile)
-    phys = SPHPhysics(LinearEOS(10.0, 1.0), Inviscid())
-    ref = SPHRates(*[np.zeros(nf) for _ in range(4)])
-    pts = points(x, z, mass / rho)
-    sph_rates(pts, state, rows, par, phys, ref)
-    T = np.empty((m, 8))
-    sph_pack(pts, state, phys.eos, T)
+    return nb, nf, h, points(x, z, mass / rho), SPHState(rho, vx, vz, mass)
+
+
+def fast_on_each_thread_count(T, rows, nf, par, phys):
+    """sph_rates_fast on 1 and (where there are two) 2 threads: one SPHRates for each."""
     got = []
     old = numba.get_num_threads()
     try:
@@ -328,6 +320,27 @@ def test_sph_fast_form_over_several_blocks_and_threads(rng, tensile, with_bounda
             got.append(out)
     finally:
         numba.set_num_threads(old)
+    return got
+
+
+@pytest.mark.parametrize("tensile", [True, False])
+@pytest.mark.parametrize("with_boundary", [False, True], ids=["fluid", "boundary"])
+def test_sph_fast_form_over_several_blocks_and_threads(rng, tensile, with_boundary):
+    """Rows longer than two of the fast form's blocks (SBLOCK = 64; h = 3.3 dx gives about 150
+    slots a row), a periodic box, random states, the lattice's last rows as boundary partners
+    (indices past the rows): the fast form equals the strict one to round-off, and 1 and 2
+    threads give the same bits."""
+    nb, nf, h, pts, state = random_sph_lattice(rng, 3.3, with_boundary)
+    assert nb.ninner.max() > 2 * SBLOCK
+    rows = nb.rows()
+    m = state.rho.size
+    par = SPHParams(h, 10.0, 0.3, tensile)
+    phys = SPHPhysics(LinearEOS(10.0, 1.0), Inviscid())
+    ref = SPHRates(*[np.zeros(nf) for _ in range(4)])
+    sph_rates(pts, state, rows, par, phys, ref)
+    T = np.empty((m, 8))
+    sph_pack(pts, state, phys.eos, T)
+    got = fast_on_each_thread_count(T, rows, nf, par, phys)
     for a, b in zip(got[0], ref, strict=True):
         assert np.abs(b).max() > 0.0
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * np.abs(b).max())
@@ -348,21 +361,13 @@ def test_sph_fast_form_diffusion_equals_the_strict_pass(rng, with_boundary, box)
     diffusion the fast pass gives the bits it gave before (NoDiffusion compiles no term). In a
     periodic box, an open one (the dam break's: the block loop without the minimum image) and
     one periodic in x alone."""
-    n, L = 24, 1.0
-    x, z, dx = perturbed_lattice(n, L, 0.25, rng)
-    h = 3.3 * dx
-    nf = x.size - (3 * n if with_boundary else 0)
-    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=box)
+    nb, nf, h, pts, state = random_sph_lattice(rng, 3.3, with_boundary, box)
     rows = nb.rows()
-    m = x.size
-    rho = 1.0 + 0.01 * rng.normal(size=m)
-    vx, vz = 0.05 * rng.normal(size=(2, m))
-    mass = rho * dx * dx * rng.uniform(0.9, 1.1, m)
-    state = SPHState(rho, vx, vz, mass)
+    m = state.rho.size
+    rho = state.rho
     par = SPHParams(h, 10.0, 0.3, True)
     eos = LinearEOS(10.0, 1.0)
     dd = DensityDiffusion(0.1, h, 10.0, 1.0, np.array([0.3, -9.81]))
-    pts = points(x, z, mass / rho)
     ref = SPHRates(*[np.zeros(nf) for _ in range(4)])
     sph_rates(pts, state, rows, par, SPHPhysics(eos, Inviscid()), ref)
     plain = ref.drho.copy()
@@ -371,16 +376,7 @@ def test_sph_fast_form_diffusion_equals_the_strict_pass(rng, with_boundary, box)
     assert np.abs(ref.drho - plain).max() > 0.05 * np.abs(plain).max()
     T = np.empty((m, 8))
     sph_pack(pts, state, eos, T)
-    got = []
-    old = numba.get_num_threads()
-    try:
-        for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
-            numba.set_num_threads(k)
-            out = SPHRates(*[np.full(nf, np.nan) for _ in range(4)])
-            sph_rates_fast(T, rows, par, SPHPhysics(eos, Inviscid(), dd), out)
-            got.append(out)
-    finally:
-        numba.set_num_threads(old)
+    got = fast_on_each_thread_count(T, rows, nf, par, SPHPhysics(eos, Inviscid(), dd))
     for a, b in zip(got[0], ref, strict=True):
         # the diffusion's terms are as large as the continuity's and differ by as many
         # roundings (V_b = m_b (1 / rho_b), W'(r) / r from q = r (1 / h)): the same bound
@@ -400,22 +396,14 @@ def test_wall_artificial_viscosity_with_the_extrapolated_velocity_is_the_strict_
     option puts it; random velocities, so that pairs approach with one velocity and separate
     with the other), to round-off; the time-step quantity is at least the strict one's; only
     the rows that meet a wall particle change."""
-    n, L = 24, 1.0
-    x, z, dx = perturbed_lattice(n, L, 0.25, rng)
-    h = 2.0 * dx
-    nf = x.size - 3 * n
-    nb = build_neighbours(x, z, 2.2 * h, inner=2.1 * h, nquery=nf, box=(L, L))
+    nb, nf, h, pts, state = random_sph_lattice(rng, 2.0, True)
     rows = nb.rows()
-    m = x.size
-    rho = 1.0 + 0.01 * rng.normal(size=m)
-    vx, vz = 0.05 * rng.normal(size=(2, m))
+    rho, vx, vz, mass = state
+    m = rho.size
     ghost = 0.05 * rng.normal(size=(2, m - nf))
-    mass = rho * dx * dx
     par = SPHParams(h, 10.0, 0.3, True)
     eos = LinearEOS(10.0, 1.0)
     phys = SPHPhysics(eos, Inviscid())
-    pts = points(x, z, mass / rho)
-    state = SPHState(rho, vx, vz, mass)
     T = np.empty((m, 8))
     sph_pack(pts, state, eos, T)
     out = SPHRates(*[np.zeros(nf) for _ in range(4)])
