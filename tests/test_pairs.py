@@ -32,7 +32,6 @@ from engine.numerics.layer.sph import (
     SPHRates,
     SPHState,
     density_diffusion,
-    rows_meeting_boundary,
     sph_pack,
     sph_rates,
     sph_rates_fast,
@@ -43,6 +42,7 @@ from engine.numerics.neighbours import EDGE2, build_neighbours, pair_vector, wit
 from engine.numerics.pairs import INSERTION_MAX, build_pairs, first_owned, sort_inner
 from engine.numerics.physics import DensityDiffusion, FaceStates, Inviscid, Laminar, LinearEOS
 from engine.numerics.riemann import HLLC, SPEED_CODES, Rusanov
+from engine.numerics.walls import wall_rows
 from tests.conftest import perturbed_lattice
 
 
@@ -409,7 +409,7 @@ def test_wall_artificial_viscosity_with_the_extrapolated_velocity_is_the_strict_
     out = SPHRates(*[np.zeros(nf) for _ in range(4)])
     sph_rates_fast(T, rows, par, phys, out)
     before = SPHRates(*[a.copy() for a in out])
-    targets = rows_meeting_boundary(rows, nf)
+    targets = np.unique(wall_rows(rows.start, rows.idx, nf, m - nf)[1])
     assert 0 < targets.size < nf
     wall_viscosity(pts, state, rows, targets, nf, ghost, Inviscid(), par, True, out)
     vx2, vz2 = vx.copy(), vz.copy()

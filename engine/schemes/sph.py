@@ -26,7 +26,6 @@ from ..numerics.layer.sph import (
     SPHPhysics,
     SPHRates,
     SPHState,
-    rows_meeting_boundary,
     sph_pack,
     sph_rates_fast,
     wall_viscosity,
@@ -110,8 +109,9 @@ class SPH(Scheme):
         self.physics = SPHPhysics(self.eos, self.viscosity, diffusion)
         self.T = np.empty((p.x.shape[0], 8))  # the packed table (sph_pack)
         self._ones = np.ones(f)
-        # (the rows' slot array they were found in, the rows meeting a wall particle)
-        self._meeting_rows: tuple[np.ndarray | None, np.ndarray] = (None, np.empty(0, np.int64))
+        self._wall_av = options.wall_av == "extrapolated"
+        # (the wall rows they were found from, the fluid rows that meet a wall particle)
+        self._meeting_rows: tuple[object, np.ndarray] = (None, np.empty(0, np.int64))
 
     @property
     def moving(self) -> bool:
@@ -157,10 +157,12 @@ class SPH(Scheme):
         pts = p.points()
         sph_pack(pts, state, self.eos, self.T)
         sph_rates_fast(self.T, rows, self.par, self.physics, self._out)  # with the diffusion
-        av = self.options.wall_av == "extrapolated"
+        av = self._wall_av
         if (self.viscous or av) and self.boundary.follows_fluid:
-            if self._meeting_rows[0] is not rows.idx:  # found again for each neighbour build
-                self._meeting_rows = (rows.idx, rows_meeting_boundary(rows, self.nf))
+            # the fluid rows that hold a wall particle: those of the wall rows (the transposed
+            # fluid-wall slots the wall state was extrapolated over this stage), once a build
+            if self._meeting_rows[0] is not self._wrows:
+                self._meeting_rows = (self._wrows, np.unique(self._wrows.idx))
             w = self._meeting_rows[1]
             wall_viscosity(
                 pts, state, rows, w, self.nf, self._ghost, self.viscosity, self.par, av, self._out

@@ -424,25 +424,6 @@ def density_diffusion(pts, rho, rows, nf, dd, drho):
         drho[a] += k * acc
 
 
-@njit(cache=True, error_model="numpy")
-def rows_meeting_boundary(rows, nf):
-    """The rows (ascending) with a boundary partner (index nf or more) among their inner slots:
-    those :func:`wall_viscosity` has work in, found once a neighbour build."""
-    start = rows.start
-    idx = rows.idx
-    ninner = rows.ninner
-    n = start.shape[0] - 1
-    out = np.empty(n, np.int64)
-    k = 0
-    for a in range(n):
-        for s in range(start[a], start[a] + ninner[a]):
-            if idx[s] >= nf:
-                out[k] = a
-                k += 1
-                break
-    return out[:k].copy()
-
-
 @njit(cache=True, parallel=True, error_model="numpy")
 def wall_viscosity(pts, state, rows, targets, nf, ghost, viscosity, par, av, out):
     """The fluid-wall pairs' viscous terms with the wall particles' extrapolated velocity
@@ -454,7 +435,8 @@ def wall_viscosity(pts, state, rows, targets, nf, ghost, viscosity, par, av, out
     then ``out.visc``, the time-step rule's largest v_ab . r_ab / (r^2 + eta^2), takes the
     extrapolated velocity's where it is larger. ``state`` (:class:`SPHState`) the velocities
     the rates saw, ``par`` (:class:`SPHParams`) h, c0 and alpha; ``targets`` the rows that
-    meet a boundary particle (:func:`rows_meeting_boundary`), the only ones with work here.
+    hold a boundary particle (the others have no work here; the scheme takes them from the
+    transposed wall rows, :func:`engine.numerics.walls.wall_rows`).
 
     Pi_ab = -alpha c0 h (v_ab . r_ab) / ((r^2 + eta^2) rhobar_ab) where v_ab . r_ab < 0, as in
     the pair pass: with the wall's velocity (at rest) a particle sliding along the wall
@@ -523,7 +505,6 @@ def wall_viscosity(pts, state, rows, targets, nf, ghost, viscosity, par, av, out
 
 
 __all__ = [
-    "rows_meeting_boundary",
     "wall_viscosity",
     "density_diffusion",
     "SPHParams",
